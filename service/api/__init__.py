@@ -1,0 +1,1 @@
+"""The HTTP layer: dependencies, error documents and one router per resource (``routes/``)."""

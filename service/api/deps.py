@@ -1,0 +1,62 @@
+"""Typed dependencies: the settings, the job store, the queue and the API key check."""
+
+from __future__ import annotations
+
+import hmac
+from dataclasses import dataclass
+from typing import Annotated
+
+from fastapi import Depends, Request, Security
+from fastapi.security import APIKeyHeader
+
+from service.api.errors import ApiError
+from service.jobs.queue import JobQueue
+from service.jobs.store import JobStore
+from service.settings import Settings
+
+
+@dataclass
+class Services:
+    """What the app opens at start (in its lifespan) and closes at the end."""
+
+    store: JobStore
+    queue: JobQueue
+
+
+def get_settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def get_services(request: Request) -> Services:
+    return request.app.state.services
+
+
+def get_store(services: Annotated[Services, Depends(get_services)]) -> JobStore:
+    return services.store
+
+
+def get_queue(services: Annotated[Services, Depends(get_services)]) -> JobQueue:
+    return services.queue
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+StoreDep = Annotated[JobStore, Depends(get_store)]
+QueueDep = Annotated[JobQueue, Depends(get_queue)]
+
+_api_key_header = APIKeyHeader(
+    name="X-API-Key", auto_error=False, description="required on every /v1 route when the server sets WFW_API_KEY"
+)
+
+
+def require_api_key(settings: SettingsDep, key: Annotated[str | None, Security(_api_key_header)]) -> None:
+    if settings.api_key is None:
+        return
+    expected = settings.api_key.get_secret_value().encode()
+    if key is None or not hmac.compare_digest(key.encode(), expected):
+        raise ApiError(
+            401,
+            "unauthorized",
+            "missing or wrong API key: send it in the X-API-Key header",
+            [{"loc": "header.X-API-Key", "msg": "missing" if key is None else "wrong key"}],
+            headers={"WWW-Authenticate": "ApiKey"},
+        )

@@ -1,0 +1,46 @@
+"""Liveness and readiness (no API key: for load balancers and container health checks)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel
+
+from service.api.deps import QueueDep, StoreDep
+
+router = APIRouter(tags=["health"])
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+
+
+class Ready(BaseModel):
+    status: Literal["ready", "not ready"]
+    checks: dict[str, str]
+
+
+@router.get("/healthz", response_model=Health, summary="The process is up")
+def healthz() -> Health:
+    return Health(status="ok")
+
+
+@router.get(
+    "/readyz",
+    response_model=Ready,
+    summary="The database and the queue answer",
+    responses={503: {"model": Ready, "description": "a dependency does not answer"}},
+)
+def readyz(store: StoreDep, queue: QueueDep) -> Ready | JSONResponse:
+    checks: dict[str, str] = {}
+    for name, ping in (("database", store.ping), ("queue", queue.ping)):
+        try:
+            ping()
+            checks[name] = "ok"
+        except Exception as exc:  # noqa: BLE001 - report, do not fail
+            checks[name] = f"error: {type(exc).__name__}: {exc}"[:300]
+    if all(v == "ok" for v in checks.values()):
+        return Ready(status="ready", checks=checks)
+    return JSONResponse(Ready(status="not ready", checks=checks).model_dump(), status_code=503)

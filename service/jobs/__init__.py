@@ -1,0 +1,1 @@
+"""Jobs: the store (SQLAlchemy), the queue (Huey), the runners per kind and the worker process."""

@@ -1,0 +1,149 @@
+"""Runners: one entry per job kind, mapping the kind to the solver (or synthesis) function it calls.
+
+A runner has two halves. ``prepare`` runs in the API process: it validates the problem (or spec)
+and returns the document to store, or raises :class:`InputError` naming the fields. ``run`` runs in
+a worker: it calls the function with the stored document and options, the ``progress`` and
+``cancel`` hooks, and returns an :class:`Outcome` (the result as JSON data).
+
+A kind whose function is not importable (not written yet, or not in this build) is *unavailable*:
+the API answers 422 with the reason instead of queuing a job that can only fail. Plugins named in
+``WFW_RUNNER_PLUGINS`` may :func:`register` more runners or replace one (the tests do).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+
+class InputError(ValueError):
+    """Bad input found by a runner's ``prepare``: ``errors`` is ``[{"loc": "problem.robot", "msg": ...}]``."""
+
+    def __init__(self, errors: list[dict[str, str]]):
+        super().__init__("; ".join(f"{e['loc']}: {e['msg']}" for e in errors))
+        self.errors = errors
+
+
+@dataclass(frozen=True)
+class Hooks:
+    """What a running job may call: ``progress(report)`` between batches, ``cancel()`` to poll."""
+
+    progress: Callable[[Mapping[str, Any]], None]
+    cancel: Callable[[], bool]
+
+
+@dataclass(frozen=True)
+class Outcome:
+    result: dict[str, Any]
+    cancelled: bool = False
+
+
+Prepare = Callable[[Any], dict[str, Any]]
+Run = Callable[[dict[str, Any], dict[str, Any], Hooks], Outcome]
+
+
+@dataclass(frozen=True)
+class Runner:
+    kind: str
+    entry: str  # "module:function" that must be importable for the kind to be available
+    prepare: Prepare
+    run: Run
+
+    def unavailable_reason(self) -> str | None:
+        module, _, attr = self.entry.partition(":")
+        try:
+            mod = importlib.import_module(module)
+        except Exception as exc:  # noqa: BLE001 - any import failure makes the kind unavailable
+            return f"kind {self.kind!r} is not available on this server: cannot import {module} ({exc})"
+        if not callable(getattr(mod, attr, None)):
+            return f"kind {self.kind!r} is not available on this server: {module}.{attr} does not exist yet"
+        return None
+
+
+def _function(entry: str) -> Callable[..., Any]:
+    module, _, attr = entry.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+# --- problems ---------------------------------------------------------------------------------
+def _join(prefix: str, loc: str) -> str:
+    if not loc:
+        return prefix
+    return f"{prefix}{loc}" if loc.startswith("[") else f"{prefix}.{loc}"
+
+
+def load_problem(data: Any, field: str = "problem") -> Any:
+    """A validated ``solver.Problem``; :class:`InputError` with locs under ``field`` otherwise."""
+    from solver.errors import ProblemError
+    from solver.problem import Problem
+
+    try:
+        return Problem.from_dict(data)
+    except ProblemError as exc:
+        raise InputError([{"loc": _join(field, e["loc"]), "msg": e["msg"]} for e in exc.errors]) from None
+
+
+def prepare_problem(data: Any) -> dict[str, Any]:
+    return load_problem(data).to_dict()
+
+
+def prepare_mapping(data: Any) -> dict[str, Any]:
+    if not isinstance(data, Mapping):
+        raise InputError([{"loc": "spec", "msg": "expected an object"}])
+    return dict(data)
+
+
+def _as_json(value: Any) -> Any:
+    dump = getattr(value, "model_dump", None)
+    return dump(mode="json") if dump is not None else value
+
+
+def _was_cancelled(result: Any) -> bool:
+    stats = getattr(result, "stats", None)
+    return getattr(stats, "status", None) == "cancelled"
+
+
+# --- runs -------------------------------------------------------------------------------------
+def budgeted(entry: str, loader: Callable[[dict[str, Any]], Any] = load_problem) -> Run:
+    """A run that calls ``function(problem, **options, progress=..., cancel=...)``: the shape of
+    ``solver.verify``, ``solver.map_workspace``, ``solver.total_orientation`` and the synthesis loop."""
+
+    def run(doc: dict[str, Any], options: dict[str, Any], hooks: Hooks) -> Outcome:
+        result = _function(entry)(
+            loader(doc), **options, progress=lambda p: hooks.progress(_as_json(p)), cancel=hooks.cancel
+        )
+        return Outcome(_as_json(result), cancelled=_was_cancelled(result))
+
+    return run
+
+
+def run_point_check(doc: dict[str, Any], options: dict[str, Any], hooks: Hooks) -> Outcome:
+    return Outcome(_as_json(_function("solver:point_check")(load_problem(doc), list(options["pose"]))))
+
+
+REGISTRY: dict[str, Runner] = {}
+
+
+def register(runner: Runner) -> None:
+    REGISTRY[runner.kind] = runner
+
+
+def get(kind: str) -> Runner | None:
+    return REGISTRY.get(kind)
+
+
+def load_plugins(modules: list[str]) -> None:
+    for name in modules:
+        importlib.import_module(name)
+
+
+for _runner in (
+    Runner("verify", "solver:verify", prepare_problem, budgeted("solver:verify")),
+    Runner("check", "solver:point_check", prepare_problem, run_point_check),
+    Runner("map", "solver:map_workspace", prepare_problem, budgeted("solver:map_workspace")),
+    Runner("orient", "solver:total_orientation", prepare_problem, budgeted("solver:total_orientation")),
+    Runner("synthesize", "synthesis:synthesize", prepare_mapping, budgeted("synthesis:synthesize", dict)),
+):
+    register(_runner)

@@ -1,0 +1,105 @@
+"""The worker process: a Huey consumer running jobs, and a sweeper keeping the store and the queue
+honest.
+
+The sweeper runs at start and then every ``sweep_seconds``:
+- running jobs whose lease expired (their worker was killed, lost its machine, hung) go back to the
+  queue while attempts remain, or fail with the reason; never stuck in ``running``;
+- queued jobs that the queue does not hold (a message lost with a crashed broker, or never sent
+  because the API died between storing and enqueuing) are enqueued again.
+
+SIGINT stops after the running jobs end (a second SIGINT stops at once); SIGTERM stops at once and
+hands this worker's running jobs back to the queue, so that another worker takes them up.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import threading
+import time
+import uuid
+from datetime import timedelta
+
+from service.jobs import runners
+from service.jobs.db import init_db, make_engine, utcnow
+from service.jobs.execute import RunningJob, execute_job
+from service.jobs.queue import JobQueue, make_huey
+from service.jobs.store import JobStore
+from service.settings import Settings
+
+log = logging.getLogger("wfw.worker")
+
+
+class Worker:
+    def __init__(self, settings: Settings, concurrency: int = 1):
+        self.settings = settings
+        self.concurrency = concurrency
+        self.id = f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+        runners.load_plugins(settings.runner_plugins)
+        self.engine = make_engine(settings.resolved_database_url)
+        init_db(self.engine)
+        self.store = JobStore(self.engine)
+        self.queue = JobQueue(make_huey(settings), self._handle)
+        self.running: dict[str, RunningJob] = {}
+        self._stop = threading.Event()
+
+    def _handle(self, job_id: str) -> None:
+        execute_job(job_id, worker=self.id, store=self.store, settings=self.settings, running=self.running)
+
+    # --- the sweeper ----------------------------------------------------------------------------
+    def sweep(self) -> None:
+        reaped = self.store.reap_stale(timedelta(seconds=self.settings.lease_seconds))
+        for job_id in reaped.requeued:
+            log.warning("job %s: its worker was lost; queued again", job_id)
+            self.queue.enqueue(job_id)
+        for job_id in reaped.failed:
+            log.warning("job %s: its worker was lost and no attempt is left; failed", job_id)
+        grace = utcnow() - timedelta(seconds=max(2 * self.settings.sweep_seconds, 2.0))
+        queued = self.store.queued_ids(older_than=grace)
+        if queued:
+            missing = set(queued) - self.queue.pending_job_ids()
+            for job_id in sorted(missing, key=queued.index):
+                log.warning("job %s: queued but not in the queue; enqueued again", job_id)
+                self.queue.enqueue(job_id)
+
+    def _sweep_loop(self) -> None:
+        while not self._stop.wait(self.settings.sweep_seconds):
+            try:
+                self.sweep()
+            except Exception:  # noqa: BLE001 - keep sweeping; the database may be back next time
+                log.exception("sweep failed")
+
+    # --- life -----------------------------------------------------------------------------------
+    def run(self) -> None:
+        log.info("worker %s starting (%d concurrent jobs)", self.id, self.concurrency)
+        self.sweep()
+        sweeper = threading.Thread(target=self._sweep_loop, name="sweeper", daemon=True)
+        sweeper.start()
+        consumer = self.queue.huey.create_consumer(
+            workers=self.concurrency,
+            worker_type="thread",
+            periodic=False,
+            initial_delay=0.05,
+            max_delay=self.settings.poll_max_delay,
+            check_worker_health=True,
+        )
+        try:
+            consumer.run()
+        finally:
+            self._stop.set()
+            self.shutdown()
+
+    def shutdown(self, wait: float = 5.0) -> None:
+        """Hand running jobs back to the queue and stop their runs."""
+        for job_id, job in list(self.running.items()):
+            if self.store.release(job_id, self.id):
+                log.warning("job %s: handed back to the queue (worker stopping)", job_id)
+                self.queue.enqueue(job_id)
+            job.stop.set()
+        deadline = time.monotonic() + wait
+        while self.running and time.monotonic() < deadline:
+            time.sleep(0.05)
+        self.queue.close()
+        self.engine.dispose()
+        log.info("worker %s stopped", self.id)

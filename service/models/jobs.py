@@ -1,0 +1,156 @@
+"""The jobs resource: what a client submits (one model per kind), what it reads back."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from service.models.common import Budget, ProblemDoc, Resolution, Strict
+from service.models.problem_detail import FieldError
+from solver.results import PointCheckResult, VerifyResult
+
+JobState = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+JobKind = Literal["verify", "check", "map", "orient", "synthesize"]
+
+
+# --- options per kind -------------------------------------------------------------------------
+class VerifyOptions(Resolution, Budget):
+    """Options of ``solver.verify``; the server bounds eps from below and the budgets from above."""
+
+
+class MapOptions(Resolution, Budget):
+    """Options of ``solver.map_workspace``."""
+
+
+class OrientOptions(Budget):
+    """Options of ``solver.total_orientation``."""
+
+    eps_position: float | None = Field(None, gt=0)
+    eps_orientation: float | None = Field(None, gt=0)
+
+
+class CheckOptions(Strict):
+    """The pose of a point-test job."""
+
+    pose: list[float] = Field(min_length=1, max_length=6)
+
+
+class SynthesizeOptions(Budget):
+    """Options of the synthesis loop."""
+
+    max_iterations: int | None = Field(None, ge=1)
+    seed: int | None = None
+
+
+# --- create: one model per kind, told apart by ``kind`` ----------------------------------------
+class VerifyJobCreate(Strict):
+    kind: Literal["verify"]
+    problem: ProblemDoc
+    options: VerifyOptions = Field(default_factory=VerifyOptions)
+
+
+class CheckJobCreate(Strict):
+    kind: Literal["check"]
+    problem: ProblemDoc
+    options: CheckOptions
+
+
+class MapJobCreate(Strict):
+    kind: Literal["map"]
+    problem: ProblemDoc
+    options: MapOptions = Field(default_factory=MapOptions)
+
+
+class OrientJobCreate(Strict):
+    kind: Literal["orient"]
+    problem: ProblemDoc
+    options: OrientOptions = Field(default_factory=OrientOptions)
+
+
+class SynthesizeJobCreate(Strict):
+    kind: Literal["synthesize"]
+    spec: dict[str, Any] = Field(description="a synthesis specification")
+    options: SynthesizeOptions = Field(default_factory=SynthesizeOptions)
+
+
+JobCreate = Annotated[
+    Union[VerifyJobCreate, CheckJobCreate, MapJobCreate, OrientJobCreate, SynthesizeJobCreate],
+    Field(discriminator="kind"),
+]
+
+
+# --- read -------------------------------------------------------------------------------------
+class JobProgress(BaseModel):
+    """The last progress report of the run (fields depend on the kind; verify's are listed)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    boxes: int | None = None
+    inside: int | None = None
+    outside: int | None = None
+    undecided: int | None = None
+    pending: int | None = None
+    volume_decided: float | None = Field(None, description="fraction of the search volume decided, in [0, 1]")
+    seconds: float | None = None
+    updated_at: datetime | None = None
+
+
+class JobError(BaseModel):
+    type: str = Field(description="e.g. worker_lost, unavailable, or the exception's class")
+    message: str
+    errors: list[FieldError] = Field(default_factory=list)
+
+
+class JobLinks(BaseModel):
+    self: str
+    result: str
+    cancel: str
+
+
+class JobPublic(BaseModel):
+    id: str
+    kind: JobKind
+    state: JobState
+    created_at: datetime
+    updated_at: datetime
+    started_at: datetime | None = Field(None, description="start of the current (last) attempt")
+    finished_at: datetime | None = None
+    progress: JobProgress | None = None
+    cancel_requested: bool
+    attempts: int = Field(description="runs started so far")
+    max_attempts: int
+    error: JobError | None = None
+    result_available: bool
+    links: JobLinks
+
+
+class JobsPage(BaseModel):
+    items: list[JobPublic]
+    limit: int
+    next: str | None = Field(None, description="URL of the next (older) page; absent on the last")
+
+
+# --- results: one envelope per kind -----------------------------------------------------------
+class _ResultBase(BaseModel):
+    id: str
+    state: JobState = Field(description="succeeded, or cancelled with a partial result")
+
+
+class VerifyJobResult(_ResultBase):
+    kind: Literal["verify"]
+    result: VerifyResult
+
+
+class CheckJobResult(_ResultBase):
+    kind: Literal["check"]
+    result: PointCheckResult
+
+
+class OtherJobResult(_ResultBase):
+    kind: Literal["map", "orient", "synthesize"]
+    result: dict[str, Any]
+
+
+JobResult = Annotated[Union[VerifyJobResult, CheckJobResult, OtherJobResult], Field(discriminator="kind")]

@@ -1,0 +1,79 @@
+"""The one settings object of the service, read from ``WFW_*`` environment variables.
+
+Every process of a deployment (the API and each worker) must see the same ``WFW_DATA_DIR`` (or the
+same ``WFW_DATABASE_URL`` and ``WFW_REDIS_URL``): they meet only through the database and the queue.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+from pathlib import Path
+from typing import Annotated, Any
+
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+
+def _default_data_dir() -> Path:
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "wfw"
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="WFW_", extra="ignore", frozen=True)
+
+    # --- where things are kept ------------------------------------------------------------------
+    data_dir: Path = Field(default_factory=_default_data_dir, description="SQLite files live here")
+    database_url: str | None = Field(None, description="SQLAlchemy URL; default SQLite in data_dir")
+    redis_url: str | None = Field(None, description="Huey on Redis; default Huey on SQLite in data_dir")
+    queue_name: str = "wfw"
+
+    # --- security -------------------------------------------------------------------------------
+    api_key: SecretStr | None = Field(None, description="when set, required as X-API-Key on /v1")
+    cors_origins: Annotated[list[str], NoDecode] = Field(
+        default_factory=list, description="comma-separated origins; empty: CORS off"
+    )
+
+    # --- limits per request and per job ---------------------------------------------------------
+    max_request_bytes: int = Field(2_000_000, ge=1024)
+    min_eps: float = Field(1e-4, gt=0, description="lower bound on eps, eps_position, eps_orientation")
+    max_boxes: int = Field(20_000_000, ge=1, description="upper bound (and default) of max_boxes")
+    max_time_limit: float = Field(3600.0, gt=0, description="upper bound (and default) of time_limit, s")
+    max_threads: int = Field(default_factory=lambda: os.cpu_count() or 1, ge=1)
+    max_active_jobs: int = Field(10_000, ge=1, description="queued + running jobs before 429")
+
+    # --- workers: leases, retries, polling -----------------------------------------------------
+    max_attempts: int = Field(2, ge=1, description="runs of a job whose worker was lost, in all")
+    heartbeat_seconds: float = Field(2.0, gt=0)
+    lease_seconds: float = Field(30.0, gt=0, description="a running job without heartbeat this long is lost")
+    sweep_seconds: float = Field(5.0, gt=0, description="how often a worker looks for lost jobs")
+    cancel_poll_seconds: float = Field(0.25, gt=0)
+    progress_seconds: float = Field(0.5, ge=0, description="least time between stored progress reports")
+    poll_max_delay: float = Field(0.5, gt=0, description="longest wait of an idle worker between polls")
+
+    runner_plugins: Annotated[list[str], NoDecode] = Field(
+        default_factory=list, description="comma-separated modules that register extra job runners"
+    )
+
+    @field_validator("cors_origins", "runner_plugins", mode="before")
+    @classmethod
+    def _comma_list(cls, v: Any) -> Any:
+        if isinstance(v, str):
+            return [s.strip() for s in v.split(",") if s.strip()]
+        return v
+
+    # --- derived --------------------------------------------------------------------------------
+    @property
+    def resolved_database_url(self) -> str:
+        return self.database_url or f"sqlite:///{self.data_dir / 'jobs.sqlite3'}"
+
+    @property
+    def queue_path(self) -> Path:
+        return self.data_dir / "queue.sqlite3"
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The settings of this process (read once from the environment)."""
+    return Settings()

@@ -1,0 +1,1 @@
+"""Temporary placeholder (the solver package API is written elsewhere and replaces this)."""

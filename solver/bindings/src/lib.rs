@@ -1,0 +1,130 @@
+//! The only PyO3 code: converts plain Python values (the dict of `Problem.core_args()`) to the
+//! core's types, runs the core with the GIL released, and returns plain dicts and lists. The
+//! Python package `solver` wraps these into pydantic results; users never import `solver._core`.
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use wfw_core::robot::{Kind, PoseBox, Problem, Requirements, Robot};
+
+fn item<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
+    match d.get_item(key)? {
+        Some(v) => v
+            .extract::<T>()
+            .map_err(|e| PyValueError::new_err(format!("core argument {key}: {}", Into::<PyErr>::into(e)))),
+        None => Err(PyValueError::new_err(format!("core argument {key} is missing"))),
+    }
+}
+
+fn problem_from(d: &Bound<'_, PyDict>) -> PyResult<Problem> {
+    let kind: String = item(d, "kind")?;
+    let kind = Kind::parse(&kind).ok_or_else(|| PyValueError::new_err(format!("unknown robot kind {kind}")))?;
+    let anchors: Vec<[f64; 3]> = item(d, "anchors")?;
+    let attachments: Vec<[f64; 3]> = item(d, "attachments")?;
+    let robot = Robot {
+        kind,
+        anchors,
+        attachments,
+        tol_anchor: item(d, "tol_anchor")?,
+        tol_attach: item(d, "tol_attach")?,
+    };
+    let req = Requirements {
+        tau_min: item(d, "tau_min")?,
+        tau_max: item(d, "tau_max")?,
+        f_min: item(d, "f_min")?,
+        f_max: item(d, "f_max")?,
+    };
+    let ws_min: Vec<f64> = item(d, "ws_min")?;
+    let ws_max: Vec<f64> = item(d, "ws_max")?;
+    let m = robot.m();
+    let n = kind.n();
+    if m > wfw_core::robot::MAXM || m < n || robot.attachments.len() != m || req.tau_min.len() != m {
+        return Err(PyValueError::new_err(format!(
+            "core supports n <= m <= {} cables with matching attachments and tensions",
+            wfw_core::robot::MAXM
+        )));
+    }
+    if ws_min.len() != n || ws_max.len() != n || req.f_min.len() != n || req.f_max.len() != n {
+        return Err(PyValueError::new_err("core arguments have wrong lengths"));
+    }
+    Ok(Problem { robot, req, workspace: PoseBox::new(&ws_min, &ws_max) })
+}
+
+/// Interval wrench matrix over a pose box: (lower, upper, rho_min, rho_max), n x m lists.
+#[pyfunction]
+#[pyo3(signature = (problem, box_min, box_max, denominators=true))]
+fn wrench_matrix(
+    py: Python<'_>,
+    problem: &Bound<'_, PyDict>,
+    box_min: Vec<f64>,
+    box_max: Vec<f64>,
+    denominators: bool,
+) -> PyResult<Py<PyDict>> {
+    let p = problem_from(problem)?;
+    let n = p.robot.n();
+    if box_min.len() != n || box_max.len() != n {
+        return Err(PyValueError::new_err(format!("box must have {n} coordinates")));
+    }
+    let b = PoseBox::new(&box_min, &box_max);
+    let mats = py.detach(|| wfw_core::wrench::box_matrices(&p.robot, &b));
+    let mat = if denominators { mats.unit } else { mats.star };
+    let m = p.robot.m();
+    let lower: Vec<Vec<f64>> = (0..n).map(|r| (0..m).map(|j| mat.w[r][j].lo).collect()).collect();
+    let upper: Vec<Vec<f64>> = (0..n).map(|r| (0..m).map(|j| mat.w[r][j].hi).collect()).collect();
+    let out = PyDict::new(py);
+    out.set_item("lower", lower)?;
+    out.set_item("upper", upper)?;
+    out.set_item("length_min", (0..m).map(|j| mat.rho[j].lo).collect::<Vec<_>>())?;
+    out.set_item("length_max", (0..m).map(|j| mat.rho[j].hi).collect::<Vec<_>>())?;
+    Ok(out.unbind())
+}
+
+/// Float wrench matrix W(x) and cable lengths at one pose (nominal geometry).
+#[pyfunction]
+fn point_matrix(py: Python<'_>, problem: &Bound<'_, PyDict>, pose: Vec<f64>) -> PyResult<Py<PyDict>> {
+    let p = problem_from(problem)?;
+    let n = p.robot.n();
+    if pose.len() != n {
+        return Err(PyValueError::new_err(format!("pose must have {n} coordinates")));
+    }
+    let (w, rho) = wfw_core::wrench::point_matrix(&p.robot, &pose);
+    let m = p.robot.m();
+    let out = PyDict::new(py);
+    out.set_item("w", (0..n).map(|r| w[r][..m].to_vec()).collect::<Vec<_>>())?;
+    out.set_item("lengths", rho[..m].to_vec())?;
+    Ok(out.unbind())
+}
+
+/// The exact point test at one pose: {feasible, lengths, vertices: [{wrench, feasible, tensions}]}.
+#[pyfunction]
+fn point_check(py: Python<'_>, problem: &Bound<'_, PyDict>, pose: Vec<f64>) -> PyResult<Py<PyDict>> {
+    let p = problem_from(problem)?;
+    let n = p.robot.n();
+    if pose.len() != n {
+        return Err(PyValueError::new_err(format!("pose must have {n} coordinates")));
+    }
+    let r = py.detach(|| wfw_core::point::point_check(&p.robot, &p.req, &pose, false));
+    let out = PyDict::new(py);
+    out.set_item("feasible", r.feasible)?;
+    out.set_item("lengths", r.lengths)?;
+    let verts = PyList::empty(py);
+    for v in r.vertices {
+        let d = PyDict::new(py);
+        d.set_item("wrench", v.wrench)?;
+        d.set_item("feasible", v.feasible)?;
+        d.set_item("tensions", v.tensions)?;
+        verts.append(d)?;
+    }
+    out.set_item("vertices", verts)?;
+    Ok(out.unbind())
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(wrench_matrix, m)?)?;
+    m.add_function(wrap_pyfunction!(point_matrix, m)?)?;
+    m.add_function(wrap_pyfunction!(point_check, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,184 @@
+//! One box, one three-valued answer: inside, outside or undecided, with hints for its children.
+//!
+//! Order of work, cheapest and most likely first:
+//! 1. the parent's outside proof g, re-checked on this box's matrices (O(nm));
+//! 2. the inside test (one-shot certificate, then Rohn's 2^n certified vertex systems);
+//! 3. the exact point test at the box midpoint: if the midpoint is feasible the box cannot be
+//!    outside, so nothing more is tried; if it is not, its Farkas multipliers and then the
+//!    Oettli-Prager LP are tried as outside proofs. In `hunt` mode (verification), a box whose
+//!    midpoint fails also tries to prove small boxes around the midpoint outside: one such proof
+//!    settles a verification as `false`.
+//!
+//! Every verdict rests on an interval certificate (`certify`, `outside::proves_outside`); the float
+//! point test only decides which certificate to look for.
+
+use crate::certify::Basis;
+use crate::inside::{inside, InsideOptions};
+use crate::lp::{Lp, LpStatus};
+use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
+use crate::point::gray;
+use crate::robot::{PoseBox, Problem, MAXN};
+use crate::tensions::TensionBox;
+use crate::wrench::{box_matrices, point_matrix, BoxMatrices};
+
+/// What a parent hands its children.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Hint {
+    pub basis: Option<Basis>,
+    pub vertex: Option<usize>,
+    pub g: Option<[f64; MAXN]>,
+    /// Last bisected coordinate (for round-robin).
+    pub last_dim: Option<usize>,
+    pub depth: u32,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Class {
+    Inside,
+    /// Proven outside by direction g (vertex `vertex` of [f] cannot be produced).
+    Outside { g: [f64; MAXN], vertex: usize },
+    Undecided,
+}
+
+/// A proven-outside box found around a failing point (verification's witness).
+#[derive(Clone, Copy, Debug)]
+pub struct Witness {
+    pub bx: PoseBox,
+    pub pose: [f64; MAXN],
+    pub vertex: usize,
+    pub g: [f64; MAXN],
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct BoxOutcome {
+    pub class: Class,
+    pub hint: Hint,
+    pub lps: usize,
+    pub witness: Option<Witness>,
+}
+
+pub struct TestOptions {
+    pub one_shot: bool,
+    pub flip_for_testing: bool,
+    /// Look for a small outside box around a failing midpoint.
+    pub hunt: bool,
+}
+
+/// Try the outside proof g on both forms of the matrix.
+fn proves(g: &[f64; MAXN], mats: &BoxMatrices, p: &Problem) -> bool {
+    let tb_star = TensionBox::star_outside(&p.req, &mats.star);
+    proves_outside(g, &mats.star, &tb_star, &p.req) || proves_outside(g, &mats.unit, &TensionBox::plain(&p.req), &p.req)
+}
+
+/// Outside proof for a box from candidate directions and, failing those, the Oettli-Prager LP.
+fn prove_outside(mats: &BoxMatrices, p: &Problem, candidates: &[[f64; MAXN]], vertex: usize, lps: &mut usize) -> Option<[f64; MAXN]> {
+    for g in candidates {
+        if proves(g, mats, p) {
+            return Some(*g);
+        }
+    }
+    let tb = TensionBox::star_outside(&p.req, &mats.star);
+    let (g, k) = op_lp_proof(&mats.star, &tb, &p.req, vertex);
+    *lps += k;
+    if g.is_some() {
+        return g;
+    }
+    None
+}
+
+/// The point test at x for the vertices of [f], hinted vertex first; on the first failure, the
+/// vertex and the Farkas candidates of its LP.
+pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, lps: &mut usize) -> Option<(usize, [[f64; MAXN]; 2])> {
+    let n = p.robot.n();
+    let m = p.robot.m();
+    let (mut w, _) = point_matrix(&p.robot, x);
+    let mut scale = [1.0; MAXN];
+    for r in 0..n {
+        let mx = (0..m).fold(0.0f64, |a, j| a.max(w[r][j].abs()));
+        scale[r] = if mx > 0.0 { 1.0 / mx } else { 1.0 };
+        for j in 0..m {
+            w[r][j] *= scale[r];
+        }
+    }
+    let mut lp = crate::point::equality_lp(&w, n, m, &p.req);
+    let count = p.req.vertex_count();
+    let first = first.filter(|&v| v < count);
+    let order = first.into_iter().chain((0..count).map(gray).filter(|&y| Some(y) != first));
+    let mut f = [0.0; MAXN];
+    for y in order {
+        if p.req.vertex_is_duplicate(y) {
+            continue;
+        }
+        p.req.wrench_vertex(y, &mut f);
+        for r in 0..n {
+            lp.rl[r] = f[r] * scale[r];
+            lp.ru[r] = f[r] * scale[r];
+        }
+        *lps += 1;
+        match lp.solve() {
+            LpStatus::Optimal => {}
+            LpStatus::Infeasible => return Some((y, point_candidates(&lp.y, &scale, n))),
+            // Undetermined at this point: not a failure we can build on.
+            _ => {}
+        }
+    }
+    None
+}
+
+/// Classify one box.
+pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> BoxOutcome {
+    let mut lps = 0usize;
+    let mats = box_matrices(&p.robot, bx);
+    let mut child = Hint { depth: hint.depth + 1, last_dim: hint.last_dim, ..Hint::default() };
+    if let Some(g) = hint.g {
+        if proves(&g, &mats, p) {
+            return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None };
+        }
+    }
+    let iopt = InsideOptions { one_shot: opt.one_shot, flip_for_testing: opt.flip_for_testing };
+    let ins = match TensionBox::star_inside(&p.req, &mats.star) {
+        Some(tb) => inside(&mats.star, &p.req, &tb, hint.basis, hint.vertex, &iopt),
+        None => inside(&mats.unit, &p.req, &TensionBox::plain(&p.req), hint.basis, hint.vertex, &iopt),
+    };
+    lps += ins.lps;
+    child.basis = ins.basis;
+    child.vertex = ins.failed_vertex;
+    if ins.proven {
+        return BoxOutcome { class: Class::Inside, hint: child, lps, witness: None };
+    }
+    let mid = bx.mid();
+    let n = p.robot.n();
+    let Some((v, cands)) = first_failure(p, &mid[..n], ins.failed_vertex.or(hint.vertex), &mut lps) else {
+        return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None };
+    };
+    child.vertex = Some(v);
+    child.g = Some(cands[0]);
+    if let Some(g) = prove_outside(&mats, p, &cands, v, &mut lps) {
+        return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None };
+    }
+    let mut witness = None;
+    if opt.hunt {
+        witness = hunt(p, bx, &mid, v, &cands, &mut lps);
+    }
+    BoxOutcome { class: Class::Undecided, hint: child, lps, witness }
+}
+
+/// Small boxes around a failing point, shrinking by 8 each time: the first one proven outside.
+pub fn hunt(p: &Problem, bx: &PoseBox, x: &[f64; MAXN], v: usize, cands: &[[f64; MAXN]], lps: &mut usize) -> Option<Witness> {
+    let n = bx.n;
+    let mut h = [0.0; MAXN];
+    for k in 0..n {
+        h[k] = bx.width(k) / 16.0;
+    }
+    for _ in 0..7 {
+        let small = bx.around(&x[..n], &h[..n]);
+        let mats = box_matrices(&p.robot, &small);
+        if let Some(g) = prove_outside(&mats, p, cands, v, lps) {
+            return Some(Witness { bx: small, pose: *x, vertex: vertex_for(&g, &p.req), g });
+        }
+        for hk in h.iter_mut().take(n) {
+            *hk /= 8.0;
+        }
+    }
+    None
+}

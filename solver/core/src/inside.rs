@@ -1,0 +1,120 @@
+//! The inside test: a box of poses is fully inside the WFW if [W] tau = [f] is strongly feasible
+//! (the paper's Section IV), proven either in one shot (one interval solve for the whole box) or
+//! by Rohn's theorem: all 2^n vertex systems W_y tau = f_y feasible, each one certified.
+//!
+//! Rohn's convention (the paper's (18) and (20); Fiedler et al. 2006, ch. 2): when y_i = +1, row i
+//! of W_y is at the *lower* bounds of [W] and f_y,i at the *upper* bound of [f]. Here vertex bit i
+//! set means y_i = +1. The mirrored convention is unsound; `flip_for_testing` exists only so that
+//! the soundness tests can show that they catch it.
+
+use crate::certify::{certify_basis, one_shot, roomiest_basis, Basis};
+use crate::interval::I;
+use crate::lp::{Lp, LpStatus};
+use crate::point::gray;
+use crate::robot::{Requirements, MAXM, MAXN};
+use crate::tensions::TensionBox;
+use crate::wrench::IMat;
+
+/// Relative shrink of the tension bounds in the float LP, so that its solution has room for the
+/// interval certificate.
+const LP_SHRINK: f64 = 1e-7;
+
+#[derive(Clone, Copy, Debug, Default)]
+pub struct InsideOutcome {
+    pub proven: bool,
+    pub by_one_shot: bool,
+    /// The vertex whose system could not be certified (tried first in the children).
+    pub failed_vertex: Option<usize>,
+    pub basis: Option<Basis>,
+    pub lps: usize,
+}
+
+pub fn wrench_box(req: &Requirements) -> [I; MAXN] {
+    let mut f = [I::ZERO; MAXN];
+    for i in 0..req.f_min.len() {
+        f[i] = I::new(req.f_min[i], req.f_max[i]);
+    }
+    f
+}
+
+/// Vertex matrix W_y and vertex wrench f_y of Rohn's theorem.
+pub fn vertex_system(a: &IMat, req: &Requirements, y: usize, flip: bool, w: &mut [[f64; MAXM]; MAXN], f: &mut [f64; MAXN]) {
+    for i in 0..a.n {
+        let plus = ((y >> i) & 1 == 1) != flip;
+        f[i] = if (y >> i) & 1 == 1 { req.f_max[i] } else { req.f_min[i] };
+        for j in 0..a.m {
+            w[i][j] = if plus { a.w[i][j].lo } else { a.w[i][j].hi };
+        }
+    }
+}
+
+pub struct InsideOptions {
+    pub one_shot: bool,
+    pub flip_for_testing: bool,
+}
+
+/// The inside test on one interval matrix with its (inner) tension box.
+pub fn inside(a: &IMat, req: &Requirements, tb: &TensionBox, hint_basis: Option<Basis>, hint_vertex: Option<usize>, opt: &InsideOptions) -> InsideOutcome {
+    let n = a.n;
+    let m = a.m;
+    let f = wrench_box(req);
+    let mut out = InsideOutcome::default();
+    if opt.one_shot {
+        let os = one_shot(a, &f, tb, hint_basis);
+        out.basis = os.basis;
+        if os.proven {
+            out.proven = true;
+            out.by_one_shot = true;
+            return out;
+        }
+    }
+    // Shrunk bounds for the LP.
+    let mut lp = Lp::new(n, m);
+    for j in 0..m {
+        let w = tb.hi[j] - tb.lo[j];
+        lp.xl[j] = tb.lo[j] + LP_SHRINK * w;
+        lp.xu[j] = tb.hi[j] - LP_SHRINK * w;
+    }
+    let mut wy = [[0.0; MAXM]; MAXN];
+    let mut fy = [0.0; MAXN];
+    let count = 1usize << n;
+    let first = hint_vertex.filter(|&v| v < count);
+    let order = first.into_iter().chain((0..count).map(gray).filter(|&y| Some(y) != first));
+    for y in order {
+        vertex_system(a, req, y, opt.flip_for_testing, &mut wy, &mut fy);
+        // Row scaling for the LP's tolerances (the certificate uses the unscaled system).
+        for r in 0..n {
+            let mx = (0..m).fold(0.0f64, |acc, j| acc.max(wy[r][j].abs()));
+            let s = if mx > 0.0 { 1.0 / mx } else { 1.0 };
+            for j in 0..m {
+                lp.set(r, j, wy[r][j] * s);
+            }
+            lp.rl[r] = fy[r] * s;
+            lp.ru[r] = fy[r] * s;
+        }
+        out.lps += 1;
+        let ok = lp.solve() == LpStatus::Optimal && certify_vertex(&wy, &fy, n, m, lp.x(), tb);
+        if !ok {
+            out.failed_vertex = Some(y);
+            return out;
+        }
+    }
+    out.proven = true;
+    out
+}
+
+/// Certify one real vertex system from the LP's tensions.
+fn certify_vertex(wy: &[[f64; MAXM]; MAXN], fy: &[f64; MAXN], n: usize, m: usize, x: &[f64], tb: &TensionBox) -> bool {
+    let Some(basis) = roomiest_basis(wy, n, m, x, tb) else { return false };
+    let mut a = IMat::zeros(n, m);
+    let mut f = [I::ZERO; MAXN];
+    for r in 0..n {
+        f[r] = I::point(fy[r]);
+        for j in 0..m {
+            a.w[r][j] = I::point(wy[r][j]);
+        }
+    }
+    let mut tau = [0.0; MAXM];
+    tau[..m].copy_from_slice(&x[..m]);
+    certify_basis(&a, &f, tb, &tau, basis)
+}

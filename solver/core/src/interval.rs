@@ -1,0 +1,419 @@
+//! Interval arithmetic with outward rounding.
+//!
+//! Every operation computes its result in round-to-nearest and then moves the lower bound one
+//! floating-point step down and the upper bound one step up (`next_down` / `next_up`). IEEE 754
+//! guarantees that +, -, *, / and sqrt are correctly rounded, so the exact result lies within half
+//! an ulp of the computed one and the widened interval encloses it. Exact cases (a zero operand,
+//! an operation on equal thin bounds that is exact) are widened too: that costs one ulp and keeps
+//! the code free of special cases.
+//!
+//! `sin` and `cos` do not rely on the platform's libm (which documents no error bound): they are
+//! evaluated by a Taylor polynomial in interval arithmetic on an argument reduced with an enclosure
+//! of pi/2, plus an enclosure of the Lagrange remainder. See [`sin`] for the error bound.
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+#[inline(always)]
+fn dn(x: f64) -> f64 {
+    x.next_down()
+}
+#[inline(always)]
+fn up(x: f64) -> f64 {
+    x.next_up()
+}
+
+/// A closed interval [lo, hi] of reals, lo <= hi. NaN never appears in a valid interval.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct I {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl I {
+    #[inline(always)]
+    pub const fn new(lo: f64, hi: f64) -> I {
+        I { lo, hi }
+    }
+    /// The thin interval [x, x] (exact: x is a float).
+    #[inline(always)]
+    pub const fn point(x: f64) -> I {
+        I { lo: x, hi: x }
+    }
+    /// x +- r, rounded outward.
+    #[inline(always)]
+    pub fn around(x: f64, r: f64) -> I {
+        I { lo: dn(x - r), hi: up(x + r) }
+    }
+    pub const ZERO: I = I { lo: 0.0, hi: 0.0 };
+    pub const ONE: I = I { lo: 1.0, hi: 1.0 };
+    /// The whole real line is never needed; [-1, 1] is the range of sin and cos.
+    pub const UNIT: I = I { lo: -1.0, hi: 1.0 };
+
+    #[inline(always)]
+    pub fn width(self) -> f64 {
+        self.hi - self.lo
+    }
+    /// A float inside the interval near its midpoint.
+    #[inline(always)]
+    pub fn mid(self) -> f64 {
+        let m = 0.5 * (self.lo + self.hi);
+        m.clamp(self.lo, self.hi)
+    }
+    /// Half-width rounded up, so that [mid - rad, mid + rad] contains the interval.
+    #[inline(always)]
+    pub fn rad(self) -> f64 {
+        let m = self.mid();
+        up((self.hi - m).max(m - self.lo))
+    }
+    /// Magnitude max |x| over the interval.
+    #[inline(always)]
+    pub fn mag(self) -> f64 {
+        self.lo.abs().max(self.hi.abs())
+    }
+    /// Mignitude min |x| over the interval.
+    #[inline(always)]
+    pub fn mig(self) -> f64 {
+        if self.lo > 0.0 {
+            self.lo
+        } else if self.hi < 0.0 {
+            -self.hi
+        } else {
+            0.0
+        }
+    }
+    #[inline(always)]
+    pub fn contains(self, x: f64) -> bool {
+        self.lo <= x && x <= self.hi
+    }
+    #[inline(always)]
+    pub fn contains_zero(self) -> bool {
+        self.lo <= 0.0 && 0.0 <= self.hi
+    }
+    /// True when self lies within other.
+    #[inline(always)]
+    pub fn subset(self, other: I) -> bool {
+        other.lo <= self.lo && self.hi <= other.hi
+    }
+    #[inline(always)]
+    pub fn hull(self, o: I) -> I {
+        I { lo: self.lo.min(o.lo), hi: self.hi.max(o.hi) }
+    }
+    /// Intersection; None when empty.
+    #[inline(always)]
+    pub fn intersect(self, o: I) -> Option<I> {
+        let lo = self.lo.max(o.lo);
+        let hi = self.hi.min(o.hi);
+        if lo <= hi {
+            Some(I { lo, hi })
+        } else {
+            None
+        }
+    }
+    /// Intersection for two enclosures of the same quantity: never empty in exact arithmetic, so
+    /// an empty result can only come from a bug; keep the first enclosure then.
+    #[inline(always)]
+    pub fn meet(self, o: I) -> I {
+        self.intersect(o).unwrap_or(self)
+    }
+    /// x * x, the exact range (not x * y with y = x).
+    #[inline]
+    pub fn sqr(self) -> I {
+        let a = self.mig();
+        let b = self.mag();
+        let lo = if a == 0.0 { 0.0 } else { dn(a * a).max(0.0) };
+        I { lo, hi: up(b * b) }
+    }
+    /// Square root of the nonnegative part (a negative lower bound is clipped to 0: callers only
+    /// take roots of sums of squares).
+    #[inline]
+    pub fn sqrt(self) -> I {
+        let lo = if self.lo <= 0.0 { 0.0 } else { dn(self.lo.sqrt()).max(0.0) };
+        I { lo, hi: up(self.hi.max(0.0).sqrt()) }
+    }
+    /// 1 / x for an interval that does not contain zero; None otherwise.
+    #[inline]
+    pub fn recip(self) -> Option<I> {
+        if self.contains_zero() {
+            None
+        } else {
+            Some(I { lo: dn(1.0 / self.hi), hi: up(1.0 / self.lo) })
+        }
+    }
+    /// Product with a float scalar.
+    #[inline(always)]
+    pub fn scale(self, s: f64) -> I {
+        let a = self.lo * s;
+        let b = self.hi * s;
+        if s >= 0.0 {
+            I { lo: dn(a), hi: up(b) }
+        } else {
+            I { lo: dn(b), hi: up(a) }
+        }
+    }
+}
+
+impl Add for I {
+    type Output = I;
+    #[inline(always)]
+    fn add(self, o: I) -> I {
+        I { lo: dn(self.lo + o.lo), hi: up(self.hi + o.hi) }
+    }
+}
+impl Sub for I {
+    type Output = I;
+    #[inline(always)]
+    fn sub(self, o: I) -> I {
+        I { lo: dn(self.lo - o.hi), hi: up(self.hi - o.lo) }
+    }
+}
+impl Neg for I {
+    type Output = I;
+    #[inline(always)]
+    fn neg(self) -> I {
+        I { lo: -self.hi, hi: -self.lo }
+    }
+}
+impl Mul for I {
+    type Output = I;
+    #[inline(always)]
+    fn mul(self, o: I) -> I {
+        let p1 = self.lo * o.lo;
+        let p2 = self.lo * o.hi;
+        let p3 = self.hi * o.lo;
+        let p4 = self.hi * o.hi;
+        I { lo: dn(p1.min(p2).min(p3.min(p4))), hi: up(p1.max(p2).max(p3.max(p4))) }
+    }
+}
+impl Div for I {
+    type Output = I;
+    /// Division by an interval containing zero is a caller bug; it yields the unbounded interval
+    /// so that nothing downstream can be certified from it.
+    #[inline]
+    fn div(self, o: I) -> I {
+        if o.contains_zero() {
+            return I { lo: f64::NEG_INFINITY, hi: f64::INFINITY };
+        }
+        let p1 = self.lo / o.lo;
+        let p2 = self.lo / o.hi;
+        let p3 = self.hi / o.lo;
+        let p4 = self.hi / o.hi;
+        I { lo: dn(p1.min(p2).min(p3.min(p4))), hi: up(p1.max(p2).max(p3.max(p4))) }
+    }
+}
+
+/// Enclosure of pi/2: the two floats adjacent to it.
+pub const HALF_PI: I = I { lo: 1.5707963267948966, hi: 1.5707963267948968 };
+
+/// 1/k! for k = 0..=25 as enclosures, built once by exact-integer division.
+fn inv_factorials() -> &'static [I; 26] {
+    use std::sync::OnceLock;
+    static TABLE: OnceLock<[I; 26]> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut t = [I::ONE; 26];
+        for k in 1..26 {
+            // (1/(k-1)!) / k, k exact.
+            t[k] = t[k - 1] / I::point(k as f64);
+        }
+        t
+    })
+}
+
+/// sin and cos of a thin-ish interval r with |r| <= 0.8 (after reduction), by Taylor series.
+///
+/// Error bound: the polynomials stop at degree 23 (sin) and 22 (cos); by Lagrange the remainder is
+/// at most |r|^25 / 25! and |r|^24 / 24! respectively, below 3.8e-28 for |r| <= 0.8. That bound is
+/// added as an interval, and the polynomial is evaluated in outward-rounded interval arithmetic,
+/// so the result encloses the true value for every real in r.
+fn sin_cos_small(r: I) -> (I, I) {
+    let f = inv_factorials();
+    let x2 = r * r;
+    // Horner in x^2: sin = x * sum_{k=0}^{11} (-1)^k x^{2k} / (2k+1)!
+    let mut s = I::ZERO;
+    let mut c = I::ZERO;
+    for k in (0..12).rev() {
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        s = s * x2 + f[2 * k + 1].scale(sign);
+        c = c * x2 + f[2 * k].scale(sign);
+    }
+    let s = s * r;
+    let m = r.mag();
+    let rs = up(up(m.powi(25)) * f[25].hi);
+    let rc = up(up(m.powi(24)) * f[24].hi);
+    let s = I { lo: dn(s.lo - rs), hi: up(s.hi + rs) };
+    let c = I { lo: dn(c.lo - rc), hi: up(c.hi + rc) };
+    (s, c)
+}
+
+/// Enclosures of sin(x) and cos(x) for a float x with |x| < 1e6 (beyond that: [-1, 1]).
+fn sin_cos_point(x: f64) -> (I, I) {
+    if !x.is_finite() || x.abs() > 1e6 {
+        return (I::UNIT, I::UNIT);
+    }
+    let k = (x / HALF_PI.mid()).round();
+    // r = x - k pi/2 in interval arithmetic (k exact integer, so k * HALF_PI is an enclosure).
+    let r = I::point(x) - HALF_PI.scale(k);
+    let (s, c) = sin_cos_small(r);
+    let q = (k as i64).rem_euclid(4);
+    let (s, c) = match q {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    };
+    (clip_unit(s), clip_unit(c))
+}
+
+#[inline]
+fn clip_unit(x: I) -> I {
+    I { lo: x.lo.max(-1.0), hi: x.hi.min(1.0) }
+}
+
+/// True when [a, b] may contain a point offset + 2 pi k for an integer k (decided conservatively:
+/// "may" includes the cases rounding cannot exclude).
+fn may_contain_periodic(a: f64, b: f64, offset: I) -> bool {
+    let two_pi = HALF_PI.scale(4.0);
+    // k in [(a - offset) / 2pi, (b - offset) / 2pi], bounds enclosed outward.
+    let klo = (I::point(a) - offset) / two_pi;
+    let khi = (I::point(b) - offset) / two_pi;
+    let first = klo.lo.ceil();
+    first <= khi.hi
+}
+
+/// The range of sin over [x], enclosing every interior extremum.
+pub fn sin(x: I) -> I {
+    if x.width() >= 6.3 || !x.lo.is_finite() || !x.hi.is_finite() {
+        return I::UNIT;
+    }
+    let (sa, _) = sin_cos_point(x.lo);
+    let (sb, _) = sin_cos_point(x.hi);
+    let mut r = sa.hull(sb);
+    if may_contain_periodic(x.lo, x.hi, HALF_PI) {
+        r.hi = 1.0;
+    }
+    if may_contain_periodic(x.lo, x.hi, -HALF_PI) {
+        r.lo = -1.0;
+    }
+    r
+}
+
+/// The range of cos over [x], enclosing every interior extremum.
+pub fn cos(x: I) -> I {
+    if x.width() >= 6.3 || !x.lo.is_finite() || !x.hi.is_finite() {
+        return I::UNIT;
+    }
+    let (_, ca) = sin_cos_point(x.lo);
+    let (_, cb) = sin_cos_point(x.hi);
+    let mut r = ca.hull(cb);
+    if may_contain_periodic(x.lo, x.hi, I::ZERO) {
+        r.hi = 1.0;
+    }
+    if may_contain_periodic(x.lo, x.hi, HALF_PI.scale(2.0)) {
+        r.lo = -1.0;
+    }
+    r
+}
+
+/// sin and cos together (one reduction when the interval is thin).
+pub fn sin_cos(x: I) -> (I, I) {
+    if x.lo == x.hi {
+        let (s, c) = sin_cos_point(x.lo);
+        return (s, c);
+    }
+    (sin(x), cos(x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(x: I, k: usize, n: usize) -> f64 {
+        x.lo + (x.hi - x.lo) * (k as f64) / (n as f64)
+    }
+
+    #[test]
+    fn arithmetic_encloses_float_results() {
+        let a = I::new(-1.5, 2.25);
+        let b = I::new(0.3, 0.7);
+        for i in 0..=20 {
+            for j in 0..=20 {
+                let x = sample(a, i, 20);
+                let y = sample(b, j, 20);
+                assert!((a + b).contains(x + y));
+                assert!((a - b).contains(x - y));
+                assert!((a * b).contains(x * y));
+                assert!((a / b).contains(x / y));
+                assert!(a.sqr().contains(x * x));
+            }
+        }
+    }
+
+    #[test]
+    fn rounding_is_outward() {
+        let a = I::point(0.1) + I::point(0.2);
+        assert!(a.lo < a.hi);
+        assert!(a.lo <= 0.30000000000000004 && a.hi >= 0.3);
+        let third = I::ONE / I::point(3.0);
+        assert!(third.lo < 1.0 / 3.0 || third.hi > 1.0 / 3.0);
+        assert!(third.lo * 3.0 <= 1.0 && third.hi * 3.0 >= 1.0);
+    }
+
+    #[test]
+    fn sqr_of_interval_straddling_zero_starts_at_zero() {
+        let a = I::new(-2.0, 1.0).sqr();
+        assert_eq!(a.lo, 0.0);
+        assert!(a.hi >= 4.0);
+    }
+
+    #[test]
+    fn sin_cos_of_points_are_tight_and_enclose_libm() {
+        let mut x = -20.0;
+        while x < 20.0 {
+            let (s, c) = sin_cos(I::point(x));
+            assert!(s.contains(x.sin()) || (s.lo - x.sin()).abs() < 1e-15, "sin {x}");
+            assert!(c.contains(x.cos()) || (c.lo - x.cos()).abs() < 1e-15, "cos {x}");
+            assert!(s.width() < 5e-14 && c.width() < 5e-14, "tight at {x}");
+            x += 0.0137;
+        }
+    }
+
+    #[test]
+    fn sin_cos_known_values() {
+        let (s, c) = sin_cos(I::point(0.0));
+        assert!(s.contains(0.0) && c.contains(1.0));
+        // sin(pi/6) = 1/2 where pi/6 is not a float: the enclosure of sin at the float nearest
+        // pi/6 must be within an ulp or two of 0.5.
+        let (s, _) = sin_cos(I::point(std::f64::consts::FRAC_PI_6));
+        assert!((s.mid() - 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn interval_sin_cos_include_interior_extrema() {
+        let s = sin(I::new(1.0, 2.0));
+        assert_eq!(s.hi, 1.0);
+        assert!(s.lo <= 1.0f64.sin());
+        let c = cos(I::new(-0.1, 0.2));
+        assert_eq!(c.hi, 1.0);
+        let c = cos(I::new(3.0, 3.3));
+        assert_eq!(c.lo, -1.0);
+        let s = sin(I::new(-7.0, -4.0));
+        // -3pi/2 = -4.712 is in the interval: sin = 1 there.
+        assert_eq!(s.hi, 1.0);
+        // An interval without extrema stays narrow.
+        let s = sin(I::new(0.1, 0.2));
+        assert!(s.hi < 0.2 && s.lo > 0.09);
+    }
+
+    #[test]
+    fn interval_sin_cos_enclose_samples() {
+        let boxes = [I::new(-0.7, 0.4), I::new(2.0, 5.0), I::new(-3.3, -3.1), I::new(10.0, 10.5)];
+        for b in boxes {
+            let s = sin(b);
+            let c = cos(b);
+            for k in 0..=200 {
+                let x = sample(b, k, 200);
+                assert!(s.lo <= x.sin() + 1e-16 && x.sin() - 1e-16 <= s.hi);
+                assert!(c.lo <= x.cos() + 1e-16 && x.cos() - 1e-16 <= c.hi);
+            }
+        }
+    }
+}

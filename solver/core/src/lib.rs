@@ -1,0 +1,21 @@
+//! wfw-core: guaranteed wrench-feasible workspace verification for cable-driven parallel robots.
+//!
+//! Pure Rust, no Python: interval arithmetic with outward rounding (`interval`), interval wrench
+//! matrices (`wrench`), tiny LPs (`lp`) and their interval certificates (`certify`, `outside`),
+//! the inside and outside box tests (`inside`, `outside`, `boxtest`) and the paver (`paver`).
+
+pub mod boxtest;
+pub mod certify;
+pub mod inside;
+pub mod interval;
+pub mod linalg;
+pub mod lp;
+pub mod outside;
+pub mod paver;
+pub mod point;
+pub mod robot;
+pub mod tensions;
+pub mod wrench;
+
+#[cfg(test)]
+mod examples;

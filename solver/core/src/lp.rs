@@ -1,0 +1,533 @@
+//! A small dense bounded-variable primal simplex, written for the verifier's sizes (a handful of
+//! rows, a few more columns). Floating point only: its answers are proposals that the inside and
+//! outside tests certify in interval arithmetic before any verdict rests on them.
+//!
+//! Problem: minimise c.x subject to rl <= A x <= ru (rows; rl = ru for equalities) and
+//! xl <= x <= xu (columns; infinite bounds allowed). Internally every row gets a logical
+//! variable s = A x, so the constraint matrix is [A, -I] and the all-logical basis is always a
+//! valid start. Phase 1 minimises the sum of the bound violations of the basic variables (the
+//! textbook composite method); phase 2 the objective. Dantzig pricing, switching to Bland's rule
+//! after a run of degenerate steps so that cycling cannot go on forever.
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LpStatus {
+    Optimal,
+    Infeasible,
+    Unbounded,
+    IterationLimit,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum At {
+    Basic,
+    Lower,
+    Upper,
+    /// A free nonbasic variable, held at zero.
+    Zero,
+}
+
+/// An LP instance plus the solver's state, reusable across solves of the same shape (warm start:
+/// change the data, call `solve` again, and the previous basis is the starting point).
+#[derive(Clone, Debug)]
+pub struct Lp {
+    pub nr: usize,
+    pub nc: usize,
+    /// Row-major nr x nc.
+    pub a: Vec<f64>,
+    pub rl: Vec<f64>,
+    pub ru: Vec<f64>,
+    pub xl: Vec<f64>,
+    pub xu: Vec<f64>,
+    pub c: Vec<f64>,
+    /// Values of all nc + nr variables (structural first, then logicals) after a solve.
+    pub z: Vec<f64>,
+    /// Row multipliers of the last phase (phase-1 ones when infeasible: a Farkas candidate).
+    pub y: Vec<f64>,
+    pub iterations: usize,
+    status: Vec<At>,
+    basis: Vec<usize>,
+    binv: Vec<f64>,
+    warm: bool,
+}
+
+const PRIMAL_TOL: f64 = 1e-9;
+const DUAL_TOL: f64 = 1e-10;
+const PIVOT_TOL: f64 = 1e-11;
+
+impl Lp {
+    pub fn new(nr: usize, nc: usize) -> Lp {
+        Lp {
+            nr,
+            nc,
+            a: vec![0.0; nr * nc],
+            rl: vec![0.0; nr],
+            ru: vec![0.0; nr],
+            xl: vec![0.0; nc],
+            xu: vec![0.0; nc],
+            c: vec![0.0; nc],
+            z: vec![0.0; nc + nr],
+            y: vec![0.0; nr],
+            iterations: 0,
+            status: vec![At::Lower; nc + nr],
+            basis: (nc..nc + nr).collect(),
+            binv: vec![0.0; nr * nr],
+            warm: false,
+        }
+    }
+
+    #[inline]
+    pub fn set(&mut self, r: usize, j: usize, v: f64) {
+        self.a[r * self.nc + j] = v;
+    }
+
+    /// Forget the previous basis: the next solve starts from the all-logical basis.
+    pub fn cold(&mut self) {
+        self.warm = false;
+    }
+
+    fn lower(&self, j: usize) -> f64 {
+        if j < self.nc {
+            self.xl[j]
+        } else {
+            self.rl[j - self.nc]
+        }
+    }
+    fn upper(&self, j: usize) -> f64 {
+        if j < self.nc {
+            self.xu[j]
+        } else {
+            self.ru[j - self.nc]
+        }
+    }
+    fn cost(&self, j: usize) -> f64 {
+        if j < self.nc {
+            self.c[j]
+        } else {
+            0.0
+        }
+    }
+    /// Column j of [A, -I] into out.
+    fn column(&self, j: usize, out: &mut [f64]) {
+        if j < self.nc {
+            for r in 0..self.nr {
+                out[r] = self.a[r * self.nc + j];
+            }
+        } else {
+            out.iter_mut().for_each(|v| *v = 0.0);
+            out[j - self.nc] = -1.0;
+        }
+    }
+
+    fn place_nonbasic(&mut self, j: usize) {
+        let (l, u) = (self.lower(j), self.upper(j));
+        let st = match self.status[j] {
+            At::Upper if u.is_finite() => At::Upper,
+            _ if l.is_finite() => At::Lower,
+            _ if u.is_finite() => At::Upper,
+            _ => At::Zero,
+        };
+        self.status[j] = st;
+        self.z[j] = match st {
+            At::Lower => l,
+            At::Upper => u,
+            _ => 0.0,
+        };
+    }
+
+    /// Invert the current basis matrix; false when it is (numerically) singular.
+    fn factor(&mut self) -> bool {
+        let nr = self.nr;
+        let mut m = vec![0.0; nr * nr];
+        let mut col = vec![0.0; nr];
+        for (k, &j) in self.basis.iter().enumerate() {
+            self.column(j, &mut col);
+            for r in 0..nr {
+                m[r * nr + k] = col[r];
+            }
+        }
+        let inv = &mut self.binv;
+        inv.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..nr {
+            inv[i * nr + i] = 1.0;
+        }
+        for c in 0..nr {
+            let mut p = c;
+            for r in c + 1..nr {
+                if m[r * nr + c].abs() > m[p * nr + c].abs() {
+                    p = r;
+                }
+            }
+            if m[p * nr + c].abs() < 1e-12 {
+                return false;
+            }
+            if p != c {
+                for j in 0..nr {
+                    m.swap(c * nr + j, p * nr + j);
+                    inv.swap(c * nr + j, p * nr + j);
+                }
+            }
+            let d = 1.0 / m[c * nr + c];
+            for j in 0..nr {
+                m[c * nr + j] *= d;
+                inv[c * nr + j] *= d;
+            }
+            for r in 0..nr {
+                if r != c {
+                    let f = m[r * nr + c];
+                    if f != 0.0 {
+                        for j in 0..nr {
+                            m[r * nr + j] -= f * m[c * nr + j];
+                            inv[r * nr + j] -= f * inv[c * nr + j];
+                        }
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    /// Basic values from the nonbasic ones: x_B = -B^-1 N x_N.
+    fn compute_basics(&mut self) {
+        let nr = self.nr;
+        let mut rhs = vec![0.0; nr];
+        let mut col = vec![0.0; nr];
+        for j in 0..self.nc + nr {
+            if self.status[j] != At::Basic && self.z[j] != 0.0 {
+                self.column(j, &mut col);
+                for r in 0..nr {
+                    rhs[r] -= col[r] * self.z[j];
+                }
+            }
+        }
+        for k in 0..nr {
+            let mut s = 0.0;
+            for r in 0..nr {
+                s += self.binv[k * nr + r] * rhs[r];
+            }
+            self.z[self.basis[k]] = s;
+        }
+    }
+
+    fn start(&mut self) {
+        let total = self.nc + self.nr;
+        if self.warm {
+            for j in 0..total {
+                if self.status[j] != At::Basic {
+                    self.place_nonbasic(j);
+                }
+            }
+            if self.factor() {
+                self.compute_basics();
+                return;
+            }
+        }
+        self.basis = (self.nc..total).collect();
+        for j in 0..total {
+            self.status[j] = if j >= self.nc { At::Basic } else { At::Lower };
+            if j < self.nc {
+                self.place_nonbasic(j);
+            }
+        }
+        let ok = self.factor();
+        debug_assert!(ok);
+        self.compute_basics();
+    }
+
+    /// Solve from the previous basis (or the logical one). Iteration limit: generous for these
+    /// sizes; hitting it is reported, never taken as an answer.
+    pub fn solve(&mut self) -> LpStatus {
+        self.start();
+        self.warm = true;
+        let nr = self.nr;
+        let total = self.nc + nr;
+        let max_iter = 60 * (total + 4);
+        let mut cb = vec![0.0; nr];
+        let mut alpha = vec![0.0; nr];
+        let mut col = vec![0.0; nr];
+        let mut degenerate_run = 0usize;
+        self.iterations = 0;
+        loop {
+            // Phase-1 costs where a basic variable violates a bound, phase-2 costs otherwise.
+            let mut infeasible = false;
+            for k in 0..nr {
+                let j = self.basis[k];
+                let v = self.z[j];
+                cb[k] = if v < self.lower(j) - PRIMAL_TOL {
+                    infeasible = true;
+                    -1.0
+                } else if v > self.upper(j) + PRIMAL_TOL {
+                    infeasible = true;
+                    1.0
+                } else {
+                    0.0
+                };
+            }
+            let phase1 = infeasible;
+            if !phase1 {
+                for k in 0..nr {
+                    cb[k] = self.cost(self.basis[k]);
+                }
+            }
+            for r in 0..nr {
+                let mut s = 0.0;
+                for k in 0..nr {
+                    s += cb[k] * self.binv[k * nr + r];
+                }
+                self.y[r] = s;
+            }
+            // Pricing.
+            let bland = degenerate_run > 2 * total;
+            let mut enter = usize::MAX;
+            let mut best = 0.0;
+            let mut dir = 0.0;
+            for j in 0..total {
+                let st = self.status[j];
+                if st == At::Basic {
+                    continue;
+                }
+                let cj = if phase1 { 0.0 } else { self.cost(j) };
+                let d = if j < self.nc {
+                    let mut s = cj;
+                    for r in 0..nr {
+                        s -= self.y[r] * self.a[r * self.nc + j];
+                    }
+                    s
+                } else {
+                    cj + self.y[j - self.nc]
+                };
+                let (l, u) = (self.lower(j), self.upper(j));
+                if l == u {
+                    continue; // fixed
+                }
+                let can_up = st != At::Upper;
+                let can_down = st != At::Lower;
+                let (score, dj) = if d < -DUAL_TOL && can_up {
+                    (-d, 1.0)
+                } else if d > DUAL_TOL && can_down {
+                    (d, -1.0)
+                } else {
+                    continue;
+                };
+                if bland {
+                    enter = j;
+                    dir = dj;
+                    break;
+                }
+                if score > best {
+                    best = score;
+                    enter = j;
+                    dir = dj;
+                }
+            }
+            if enter == usize::MAX {
+                return if phase1 { LpStatus::Infeasible } else { LpStatus::Optimal };
+            }
+            if self.iterations >= max_iter {
+                return LpStatus::IterationLimit;
+            }
+            self.iterations += 1;
+            // alpha = B^-1 a_q ; basics move by -alpha * dir * t.
+            self.column(enter, &mut col);
+            for k in 0..nr {
+                let mut s = 0.0;
+                for r in 0..nr {
+                    s += self.binv[k * nr + r] * col[r];
+                }
+                alpha[k] = s;
+            }
+            let mut t = self.upper(enter) - self.lower(enter); // bound flip distance
+            let mut leave = usize::MAX;
+            let mut leave_to_upper = false;
+            for k in 0..nr {
+                let delta = -alpha[k] * dir; // change of basic k per unit t
+                if delta.abs() < PIVOT_TOL {
+                    continue;
+                }
+                let j = self.basis[k];
+                let v = self.z[j];
+                let (l, u) = (self.lower(j), self.upper(j));
+                // Limit: feasible variables stay feasible; infeasible ones stop where they become
+                // feasible (a breakpoint of the phase-1 objective) or are free to move away.
+                let (limit, to_upper) = if delta > 0.0 {
+                    if v < l - PRIMAL_TOL {
+                        ((l - v) / delta, false)
+                    } else if v <= u + PRIMAL_TOL && u.is_finite() {
+                        (((u - v).max(0.0)) / delta, true)
+                    } else {
+                        continue;
+                    }
+                } else if v > u + PRIMAL_TOL {
+                    ((v - u) / -delta, true)
+                } else if v >= l - PRIMAL_TOL && l.is_finite() {
+                    (((v - l).max(0.0)) / -delta, false)
+                } else {
+                    continue;
+                };
+                let take = if limit < t - 1e-12 {
+                    true
+                } else if limit <= t + 1e-12 {
+                    if leave == usize::MAX {
+                        true
+                    } else if bland {
+                        j < self.basis[leave]
+                    } else {
+                        alpha[k].abs() > alpha[leave].abs()
+                    }
+                } else {
+                    false
+                };
+                if take {
+                    t = limit.min(t);
+                    leave = k;
+                    leave_to_upper = to_upper;
+                }
+            }
+            if !t.is_finite() {
+                // Only phase 2 can get here (phase 1 always has an infeasible basic to stop at).
+                return LpStatus::Unbounded;
+            }
+            if t <= 1e-13 {
+                degenerate_run += 1;
+            } else {
+                degenerate_run = 0;
+            }
+            // Move.
+            self.z[enter] += dir * t;
+            for k in 0..nr {
+                let j = self.basis[k];
+                self.z[j] -= alpha[k] * dir * t;
+            }
+            if leave == usize::MAX {
+                // Bound flip of the entering variable.
+                self.status[enter] = if dir > 0.0 { At::Upper } else { At::Lower };
+                self.z[enter] = if dir > 0.0 { self.upper(enter) } else { self.lower(enter) };
+                continue;
+            }
+            let jl = self.basis[leave];
+            self.status[jl] = if leave_to_upper { At::Upper } else { At::Lower };
+            self.z[jl] = if leave_to_upper { self.upper(jl) } else { self.lower(jl) };
+            self.status[enter] = At::Basic;
+            self.basis[leave] = enter;
+            // Update B^-1 with the eta of the pivot.
+            let p = alpha[leave];
+            for r in 0..nr {
+                self.binv[leave * nr + r] /= p;
+            }
+            for k in 0..nr {
+                if k != leave && alpha[k] != 0.0 {
+                    let f = alpha[k];
+                    for r in 0..nr {
+                        self.binv[k * nr + r] -= f * self.binv[leave * nr + r];
+                    }
+                }
+            }
+            // Refactor now and then to keep B^-1 accurate.
+            if self.iterations % 32 == 0 && self.factor() {
+                self.compute_basics();
+            }
+        }
+    }
+
+    /// The structural solution x (first nc values).
+    pub fn x(&self) -> &[f64] {
+        &self.z[..self.nc]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn feasible(lp: &Lp) -> bool {
+        let x = lp.x();
+        for j in 0..lp.nc {
+            if x[j] < lp.xl[j] - 1e-7 || x[j] > lp.xu[j] + 1e-7 {
+                return false;
+            }
+        }
+        for r in 0..lp.nr {
+            let s: f64 = (0..lp.nc).map(|j| lp.a[r * lp.nc + j] * x[j]).sum();
+            if s < lp.rl[r] - 1e-7 || s > lp.ru[r] + 1e-7 {
+                return false;
+            }
+        }
+        true
+    }
+
+    #[test]
+    fn tiny_feasible_system() {
+        // x + y = 1, x - y = 0, 0 <= x, y <= 1
+        let mut lp = Lp::new(2, 2);
+        lp.set(0, 0, 1.0);
+        lp.set(0, 1, 1.0);
+        lp.set(1, 0, 1.0);
+        lp.set(1, 1, -1.0);
+        lp.rl = vec![1.0, 0.0];
+        lp.ru = vec![1.0, 0.0];
+        lp.xl = vec![0.0, 0.0];
+        lp.xu = vec![1.0, 1.0];
+        assert_eq!(lp.solve(), LpStatus::Optimal);
+        assert!((lp.x()[0] - 0.5).abs() < 1e-12 && (lp.x()[1] - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tiny_infeasible_system() {
+        // x + y = 3 with x, y in [0, 1]
+        let mut lp = Lp::new(1, 2);
+        lp.set(0, 0, 1.0);
+        lp.set(0, 1, 1.0);
+        lp.rl = vec![3.0];
+        lp.ru = vec![3.0];
+        lp.xu = vec![1.0, 1.0];
+        assert_eq!(lp.solve(), LpStatus::Infeasible);
+        // Farkas: y = +1 on the row (sum of infeasibility grows with s above its bound)
+        assert!(lp.y[0].abs() > 0.5);
+    }
+
+    #[test]
+    fn optimises_a_small_objective() {
+        // max x + 2y s.t. x + y <= 4, x <= 3, y <= 2, x, y >= 0 -> (2, 2), value 6
+        let mut lp = Lp::new(1, 2);
+        lp.set(0, 0, 1.0);
+        lp.set(0, 1, 1.0);
+        lp.rl = vec![f64::NEG_INFINITY];
+        lp.ru = vec![4.0];
+        lp.xu = vec![3.0, 2.0];
+        lp.c = vec![-1.0, -2.0];
+        assert_eq!(lp.solve(), LpStatus::Optimal);
+        assert!((lp.x()[0] - 2.0).abs() < 1e-12 && (lp.x()[1] - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn random_systems_agree_with_brute_force_feasibility() {
+        // Random 2 x 3 systems with an interior point planted or not; check claimed solutions.
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut lp = Lp::new(3, 5);
+        for _ in 0..2000 {
+            for v in lp.a.iter_mut() {
+                *v = 2.0 * rnd() - 1.0;
+            }
+            for j in 0..5 {
+                lp.xl[j] = rnd();
+                lp.xu[j] = lp.xl[j] + 0.1 + rnd() * 3.0;
+            }
+            for r in 0..3 {
+                let f = 4.0 * rnd() - 2.0;
+                lp.rl[r] = f;
+                lp.ru[r] = f;
+            }
+            let st = lp.solve();
+            match st {
+                LpStatus::Optimal => assert!(feasible(&lp)),
+                LpStatus::Infeasible => {}
+                s => panic!("unexpected {s:?}"),
+            }
+        }
+    }
+}

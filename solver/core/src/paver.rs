@@ -1,0 +1,299 @@
+//! The branch-and-prune driver (the paper's Fig. 4 and Fig. 5), on all cores.
+//!
+//! Boxes wait on a stack (depth first: a verification meets its first failure early and memory
+//! stays small). Each round pops a batch of a fixed size, tests its boxes in parallel (rayon) and
+//! then, sequentially and in batch order, records the outcomes and pushes the children. The batch
+//! size does not depend on the number of threads, so neither does any result.
+//! Between rounds the driver checks the budget, the time limit and the caller's stop request, and
+//! reports progress.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::boxtest::{first_failure, hunt, test_box, BoxOutcome, Class, Hint, TestOptions, Witness};
+use crate::robot::{PoseBox, Problem, MAXN};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bisection {
+    /// The paper's rule: coordinates in turn.
+    RoundRobin,
+    /// The coordinate with the largest width relative to its resolution.
+    LargestScaled,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Fig. 5: is the whole start set inside? Stops at the first box proven outside.
+    Verify,
+    /// Fig. 4: classify the whole start set into inside, outside and undecided boxes.
+    Map,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    Complete,
+    TimeLimit,
+    BoxLimit,
+    Cancelled,
+}
+
+#[derive(Clone, Debug)]
+pub struct Config {
+    pub eps: [f64; MAXN],
+    pub max_boxes: Option<u64>,
+    pub time_limit: Option<f64>,
+    pub threads: usize,
+    pub bisection: Bisection,
+    pub mode: Mode,
+    pub one_shot: bool,
+    pub flip_for_testing: bool,
+    /// Verification only: point-test the corners and the centre of each start box first.
+    pub check_corners: bool,
+    pub batch: usize,
+    /// Seconds between progress reports.
+    pub report_every: f64,
+}
+
+impl Config {
+    pub fn new(eps: [f64; MAXN], mode: Mode) -> Config {
+        Config {
+            eps,
+            max_boxes: None,
+            time_limit: None,
+            threads: 0,
+            bisection: Bisection::LargestScaled,
+            mode,
+            one_shot: true,
+            flip_for_testing: false,
+            check_corners: true,
+            batch: 128,
+            report_every: 0.1,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Progress {
+    pub boxes: u64,
+    pub inside: u64,
+    pub outside: u64,
+    pub undecided: u64,
+    pub pending: u64,
+    pub volume_decided: f64,
+    pub seconds: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct PaveResult {
+    pub status: Status,
+    /// Boxes proven inside (Map mode only; Verify keeps counts and volumes).
+    pub inside: Vec<PoseBox>,
+    pub outside: Vec<PoseBox>,
+    /// Boxes left undecided at the resolution, then any still pending when the run stopped.
+    pub undecided: Vec<PoseBox>,
+    pub witness: Option<Witness>,
+    pub boxes: u64,
+    pub lps: u64,
+    pub bisections: u64,
+    pub n_inside: u64,
+    pub n_outside: u64,
+    pub seconds: f64,
+    pub threads: usize,
+    pub volume_inside: f64,
+    pub volume_outside: f64,
+    pub volume_undecided: f64,
+    pub volume_total: f64,
+}
+
+/// Which coordinate to cut, or None when every width is within its resolution.
+pub fn choose_dim(b: &PoseBox, eps: &[f64; MAXN], rule: Bisection, last: Option<usize>) -> Option<usize> {
+    let n = b.n;
+    let splittable = |k: usize| b.width(k) > eps[k];
+    match rule {
+        Bisection::RoundRobin => {
+            let start = last.map_or(0, |l| l + 1);
+            (0..n).map(|i| (start + i) % n).find(|&k| splittable(k))
+        }
+        Bisection::LargestScaled => {
+            let mut best = None;
+            let mut score = 0.0;
+            for k in 0..n {
+                if splittable(k) {
+                    let s = b.width(k) / eps[k];
+                    if s > score {
+                        score = s;
+                        best = Some(k);
+                    }
+                }
+            }
+            best
+        }
+    }
+}
+
+/// Witness search at the corners and centre of a start box (the paper's Section VII remark).
+fn corner_witness(p: &Problem, b: &PoseBox, lps: &mut usize) -> Option<Witness> {
+    let n = b.n;
+    let free: Vec<usize> = (0..n).filter(|&k| b.width(k) > 0.0).collect();
+    let mut points = vec![b.mid()];
+    for c in 0..(1usize << free.len()) {
+        let mut x = b.lo;
+        for (bit, &k) in free.iter().enumerate() {
+            if (c >> bit) & 1 == 1 {
+                x[k] = b.hi[k];
+            }
+        }
+        points.push(x);
+    }
+    for x in points {
+        if let Some((v, cands)) = first_failure(p, &x[..n], None, lps) {
+            if let Some(w) = hunt(p, b, &x, v, &cands, lps) {
+                return Some(w);
+            }
+        }
+    }
+    None
+}
+
+pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn FnMut(&Progress) -> bool) -> PaveResult {
+    let t0 = Instant::now();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build().expect("thread pool");
+    let threads = pool.current_num_threads();
+    let volume_total: f64 = start.iter().map(|b| b.volume()).sum();
+    let mut res = PaveResult {
+        status: Status::Complete,
+        inside: vec![],
+        outside: vec![],
+        undecided: vec![],
+        witness: None,
+        boxes: 0,
+        lps: 0,
+        bisections: 0,
+        n_inside: 0,
+        n_outside: 0,
+        seconds: 0.0,
+        threads,
+        volume_inside: 0.0,
+        volume_outside: 0.0,
+        volume_undecided: 0.0,
+        volume_total,
+    };
+    let verify = cfg.mode == Mode::Verify;
+    if verify && cfg.check_corners {
+        let found = pool.install(|| {
+            start
+                .par_iter()
+                .map(|b| {
+                    let mut lps = 0;
+                    (corner_witness(p, b, &mut lps), lps)
+                })
+                .collect::<Vec<_>>()
+        });
+        for (w, lps) in found {
+            res.lps += lps as u64;
+            if res.witness.is_none() {
+                res.witness = w;
+            }
+        }
+        if res.witness.is_some() {
+            res.seconds = t0.elapsed().as_secs_f64();
+            return res;
+        }
+    }
+    let opt = TestOptions { one_shot: cfg.one_shot, flip_for_testing: cfg.flip_for_testing, hunt: verify };
+    let mut stack: Vec<(PoseBox, Hint)> = start.into_iter().rev().map(|b| (b, Hint::default())).collect();
+    let mut last_report = 0.0f64;
+    let report = |res: &PaveResult, pending: &[(PoseBox, Hint)], secs: f64| Progress {
+        boxes: res.boxes,
+        inside: res.n_inside,
+        outside: res.n_outside,
+        undecided: res.undecided.len() as u64,
+        pending: pending.len() as u64,
+        volume_decided: if volume_total > 0.0 { ((res.volume_inside + res.volume_outside) / volume_total).min(1.0) } else { 0.0 },
+        seconds: secs,
+    };
+    while !stack.is_empty() {
+        let secs = t0.elapsed().as_secs_f64();
+        if cfg.time_limit.is_some_and(|t| secs >= t) {
+            res.status = Status::TimeLimit;
+            break;
+        }
+        let mut take = cfg.batch.min(stack.len());
+        if let Some(maxb) = cfg.max_boxes {
+            if res.boxes >= maxb {
+                res.status = Status::BoxLimit;
+                break;
+            }
+            take = take.min((maxb - res.boxes) as usize);
+        }
+        if secs - last_report >= cfg.report_every {
+            last_report = secs;
+            if progress(&report(&res, &stack, secs)) {
+                res.status = Status::Cancelled;
+                break;
+            }
+        }
+        let batch: Vec<(PoseBox, Hint)> = stack.split_off(stack.len() - take);
+        let outcomes: Vec<BoxOutcome> = pool.install(|| batch.par_iter().map(|(b, h)| test_box(p, b, h, &opt)).collect());
+        let mut children: Vec<(PoseBox, Hint)> = Vec::new();
+        for ((b, h), o) in batch.iter().zip(outcomes) {
+            res.boxes += 1;
+            res.lps += o.lps as u64;
+            match o.class {
+                Class::Inside => {
+                    res.n_inside += 1;
+                    res.volume_inside += b.volume();
+                    if !verify {
+                        res.inside.push(*b);
+                    }
+                }
+                Class::Outside { g, vertex } => {
+                    res.n_outside += 1;
+                    res.volume_outside += b.volume();
+                    res.outside.push(*b);
+                    if verify && res.witness.is_none() {
+                        res.witness = Some(Witness { bx: *b, pose: b.mid(), vertex, g });
+                    }
+                }
+                Class::Undecided => {
+                    if verify && res.witness.is_none() {
+                        if let Some(w) = o.witness {
+                            res.witness = Some(w);
+                        }
+                    }
+                    match choose_dim(b, &cfg.eps, cfg.bisection, h.last_dim) {
+                        None => {
+                            res.volume_undecided += b.volume();
+                            res.undecided.push(*b);
+                        }
+                        Some(k) => {
+                            res.bisections += 1;
+                            let t = 0.5 * (b.lo[k] + b.hi[k]);
+                            let (l, r) = b.split(k, t);
+                            let mut hint = o.hint;
+                            hint.last_dim = Some(k);
+                            // The right half goes below the left one: left is processed first.
+                            children.push((r, hint));
+                            children.push((l, hint));
+                        }
+                    }
+                }
+            }
+        }
+        if verify && res.witness.is_some() {
+            break;
+        }
+        stack.extend(children);
+    }
+    if res.witness.is_none() {
+        for (b, _) in stack.into_iter().rev() {
+            res.volume_undecided += b.volume();
+            res.undecided.push(b);
+        }
+    }
+    res.seconds = t0.elapsed().as_secs_f64();
+    let secs = res.seconds;
+    progress(&report(&res, &[], secs));
+    res
+}

@@ -1,0 +1,166 @@
+//! The robot, the requirements and pose boxes, as plain arrays (validated in Python already).
+
+/// Largest pose dimension (spatial robots).
+pub const MAXN: usize = 6;
+/// Largest number of cables the fixed-size hot paths support.
+pub const MAXM: usize = 16;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Point2,
+    Point3,
+    Planar,
+    Spatial,
+}
+
+impl Kind {
+    pub fn parse(s: &str) -> Option<Kind> {
+        match s {
+            "point2" => Some(Kind::Point2),
+            "point3" => Some(Kind::Point3),
+            "planar" => Some(Kind::Planar),
+            "spatial" => Some(Kind::Spatial),
+            _ => None,
+        }
+    }
+    /// Pose dimension n = number of wrench components.
+    pub fn n(self) -> usize {
+        match self {
+            Kind::Point2 => 2,
+            Kind::Point3 | Kind::Planar => 3,
+            Kind::Spatial => 6,
+        }
+    }
+    /// Number of position coordinates.
+    pub fn npos(self) -> usize {
+        match self {
+            Kind::Point2 | Kind::Planar => 2,
+            Kind::Point3 | Kind::Spatial => 3,
+        }
+    }
+    /// True for pose coordinates that are angles (their resolution is eps_orientation).
+    pub fn is_angle(self, k: usize) -> bool {
+        k >= self.npos() && k < self.n()
+    }
+}
+
+/// A robot: anchors a_i (base frame) and attachments b_i (platform frame), each padded to 3
+/// coordinates, with half-width tolerances on every coordinate.
+#[derive(Clone, Debug)]
+pub struct Robot {
+    pub kind: Kind,
+    pub anchors: Vec<[f64; 3]>,
+    pub attachments: Vec<[f64; 3]>,
+    pub tol_anchor: f64,
+    pub tol_attach: f64,
+}
+
+impl Robot {
+    pub fn m(&self) -> usize {
+        self.anchors.len()
+    }
+    pub fn n(&self) -> usize {
+        self.kind.n()
+    }
+}
+
+/// What the robot must do: tension limits per cable and the required wrench box.
+#[derive(Clone, Debug)]
+pub struct Requirements {
+    pub tau_min: Vec<f64>,
+    pub tau_max: Vec<f64>,
+    pub f_min: Vec<f64>,
+    pub f_max: Vec<f64>,
+}
+
+impl Requirements {
+    /// Vertex `y` of the wrench box: bit i set means component i at its maximum.
+    pub fn wrench_vertex(&self, y: usize, out: &mut [f64]) {
+        for i in 0..self.f_min.len() {
+            out[i] = if (y >> i) & 1 == 1 { self.f_max[i] } else { self.f_min[i] };
+        }
+    }
+    /// Number of distinct vertices to test: components with min == max contribute one.
+    pub fn vertex_count(&self) -> usize {
+        1 << self.f_min.len()
+    }
+    /// True when vertex y duplicates a lower-numbered vertex (a degenerate component set to max).
+    pub fn vertex_is_duplicate(&self, y: usize) -> bool {
+        (0..self.f_min.len()).any(|i| (y >> i) & 1 == 1 && self.f_min[i] == self.f_max[i])
+    }
+}
+
+/// A box of poses, n coordinates used.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseBox {
+    pub n: usize,
+    pub lo: [f64; MAXN],
+    pub hi: [f64; MAXN],
+}
+
+impl PoseBox {
+    pub fn new(lo: &[f64], hi: &[f64]) -> PoseBox {
+        let n = lo.len();
+        let mut b = PoseBox { n, lo: [0.0; MAXN], hi: [0.0; MAXN] };
+        b.lo[..n].copy_from_slice(lo);
+        b.hi[..n].copy_from_slice(hi);
+        b
+    }
+    pub fn point(x: &[f64]) -> PoseBox {
+        PoseBox::new(x, x)
+    }
+    pub fn width(&self, k: usize) -> f64 {
+        self.hi[k] - self.lo[k]
+    }
+    pub fn mid(&self) -> [f64; MAXN] {
+        let mut m = [0.0; MAXN];
+        for k in 0..self.n {
+            m[k] = (0.5 * (self.lo[k] + self.hi[k])).clamp(self.lo[k], self.hi[k]);
+        }
+        m
+    }
+    /// Volume counting only dimensions of positive width (a zero-width orientation is a slice).
+    pub fn volume(&self) -> f64 {
+        let mut v = 1.0;
+        for k in 0..self.n {
+            let w = self.width(k);
+            if w > 0.0 {
+                v *= w;
+            }
+        }
+        v
+    }
+    /// The two halves when cutting coordinate k at t (lo < t < hi).
+    pub fn split(&self, k: usize, t: f64) -> (PoseBox, PoseBox) {
+        let mut a = *self;
+        let mut b = *self;
+        a.hi[k] = t;
+        b.lo[k] = t;
+        (a, b)
+    }
+    /// Corner c: bit k set means coordinate k at its maximum.
+    pub fn corner(&self, c: usize) -> [f64; MAXN] {
+        let mut x = [0.0; MAXN];
+        for k in 0..self.n {
+            x[k] = if (c >> k) & 1 == 1 { self.hi[k] } else { self.lo[k] };
+        }
+        x
+    }
+    /// A small box of half-width h_k around x, clipped to self.
+    pub fn around(&self, x: &[f64], h: &[f64]) -> PoseBox {
+        let mut b = *self;
+        for k in 0..self.n {
+            b.lo[k] = (x[k] - h[k]).max(self.lo[k]);
+            b.hi[k] = (x[k] + h[k]).min(self.hi[k]);
+        }
+        b
+    }
+}
+
+/// The whole problem handed to the core.
+#[derive(Clone, Debug)]
+pub struct Problem {
+    pub robot: Robot,
+    pub req: Requirements,
+    pub workspace: PoseBox,
+}

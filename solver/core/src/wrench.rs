@@ -1,0 +1,260 @@
+//! Wrench matrices: the float W(x) at one pose, and interval enclosures [W] and [W*] over a pose
+//! box and the robot's tolerance box, with the cable-length ranges.
+//!
+//! Conventions (DESIGN.md section 2): l_i = a_i - p - R b_i, rho_i = |l_i|, d_i = l_i / rho_i,
+//! column i of W is [d_i ; (R b_i) x d_i]; W* = W diag(rho) has columns [l_i ; (R b_i) x l_i], and
+//! (R b) x (a - p - R b) = (R b) x (a - p) leaves one occurrence of p per moment entry.
+
+use crate::interval::{sin_cos, I};
+use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
+
+/// An n x m interval matrix with the cable-length ranges of the same box.
+#[derive(Clone, Copy, Debug)]
+pub struct IMat {
+    pub n: usize,
+    pub m: usize,
+    pub w: [[I; MAXM]; MAXN],
+    pub rho: [I; MAXM],
+}
+
+impl IMat {
+    pub fn zeros(n: usize, m: usize) -> IMat {
+        IMat { n, m, w: [[I::ZERO; MAXM]; MAXN], rho: [I::ZERO; MAXM] }
+    }
+}
+
+/// Both enclosures over one box: [W*] (no denominators) and [W] (unit cable directions).
+#[derive(Clone, Copy, Debug)]
+pub struct BoxMatrices {
+    pub star: IMat,
+    pub unit: IMat,
+}
+
+type V3 = [I; 3];
+
+#[inline]
+fn cross(a: &V3, b: &V3) -> V3 {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// Rotation of the 2-vector (vx, vy) by an angle interval t with enclosures c = cos t, s = sin t.
+/// Two enclosures intersected: the natural one, and the mean-value form about the midpoint angle
+/// (x'(t) = x'(tm) - (t - tm) y'(t)), which is O(w^2) tight for thin angles.
+#[inline]
+fn rotate2(vx: I, vy: I, t: I, c: I, s: I) -> (I, I) {
+    let nx = c * vx - s * vy;
+    let ny = s * vx + c * vy;
+    if t.lo == t.hi {
+        return (nx, ny);
+    }
+    let tm = t.mid();
+    let (sm, cm) = sin_cos(I::point(tm));
+    let dt = t - I::point(tm);
+    let mx = (cm * vx - sm * vy) - dt * ny;
+    let my = (sm * vx + cm * vy) + dt * nx;
+    (nx.meet(mx), ny.meet(my))
+}
+
+/// Enclosure of R b over the box's orientation range, b with its tolerance.
+fn rotated_attachment(kind: Kind, bx: &V3, pose: &PoseBox, trig: &[(I, I); 3]) -> V3 {
+    match kind {
+        Kind::Point2 | Kind::Point3 => [I::ZERO; 3],
+        Kind::Planar => {
+            let t = I::new(pose.lo[2], pose.hi[2]);
+            let (s, c) = trig[0];
+            let (x, y) = rotate2(bx[0], bx[1], t, c, s);
+            [x, y, I::ZERO]
+        }
+        Kind::Spatial => {
+            // R = Rx(phi) Ry(theta) Rz(psi): apply Rz, then Ry, then Rx.
+            let tphi = I::new(pose.lo[3], pose.hi[3]);
+            let tth = I::new(pose.lo[4], pose.hi[4]);
+            let tpsi = I::new(pose.lo[5], pose.hi[5]);
+            let (s1, c1) = trig[0];
+            let (s2, c2) = trig[1];
+            let (s3, c3) = trig[2];
+            let (vx, vy) = rotate2(bx[0], bx[1], tpsi, c3, s3);
+            let vz = bx[2];
+            // Ry: x' = c x + s z, z' = -s x + c z, i.e. a rotation of (z, x) by theta.
+            let (wz, wx) = rotate2(vz, vx, tth, c2, s2);
+            let wy = vy;
+            // Rx: rotation of (y, z) by phi.
+            let (uy, uz) = rotate2(wy, wz, tphi, c1, s1);
+            [wx, uy, uz]
+        }
+    }
+}
+
+fn trig_of(kind: Kind, pose: &PoseBox) -> [(I, I); 3] {
+    let mut t = [(I::ZERO, I::ONE); 3];
+    let first = match kind {
+        Kind::Planar => 2,
+        Kind::Spatial => 3,
+        _ => return t,
+    };
+    for (j, k) in (first..kind.n()).enumerate() {
+        t[j] = sin_cos(I::new(pose.lo[k], pose.hi[k]));
+    }
+    t
+}
+
+/// Exact range of l_k / |l| over the box l in L (one component against the others): the function
+/// x / sqrt(x^2 + s) increases with x and, for fixed sign of x, is monotone in s >= 0.
+fn unit_component(x: I, others: I) -> I {
+    let eval = |x: f64, s: f64| -> I {
+        if x == 0.0 {
+            return I::ZERO;
+        }
+        let xi = I::point(x);
+        let den = (xi.sqr() + I::point(s)).sqrt();
+        xi / den
+    };
+    let lo = eval(x.lo, if x.lo >= 0.0 { others.hi } else { others.lo }).lo;
+    let hi = eval(x.hi, if x.hi > 0.0 { others.lo } else { others.hi }).hi;
+    I::new(lo.max(-1.0), hi.min(1.0))
+}
+
+/// [W*] and [W] for a pose box and the robot's tolerance box.
+pub fn box_matrices(robot: &Robot, pose: &PoseBox) -> BoxMatrices {
+    let kind = robot.kind;
+    let n = kind.n();
+    let m = robot.m();
+    let np = kind.npos();
+    let mut star = IMat::zeros(n, m);
+    let mut unit = IMat::zeros(n, m);
+    let trig = trig_of(kind, pose);
+    let mut p: V3 = [I::ZERO; 3];
+    for k in 0..np {
+        p[k] = I::new(pose.lo[k], pose.hi[k]);
+    }
+    let ta = robot.tol_anchor;
+    let tb = robot.tol_attach;
+    for i in 0..m {
+        let a = robot.anchors[i];
+        let b = robot.attachments[i];
+        let mut ai: V3 = [I::ZERO; 3];
+        let mut bi: V3 = [I::ZERO; 3];
+        for k in 0..np {
+            ai[k] = I::around(a[k], ta);
+            bi[k] = I::around(b[k], tb);
+        }
+        let rb = rotated_attachment(kind, &bi, pose, &trig);
+        let mut q: V3 = [I::ZERO; 3];
+        let mut l: V3 = [I::ZERO; 3];
+        for k in 0..np {
+            q[k] = ai[k] - p[k];
+            l[k] = q[k] - rb[k];
+        }
+        let sq: [I; 3] = [l[0].sqr(), l[1].sqr(), l[2].sqr()];
+        let rho = (sq[0] + sq[1] + sq[2]).sqrt();
+        star.rho[i] = rho;
+        unit.rho[i] = rho;
+        let mut d: V3 = [I::ZERO; 3];
+        for k in 0..np {
+            let others = (0..np).filter(|&j| j != k).fold(I::ZERO, |acc, j| acc + sq[j]);
+            d[k] = unit_component(l[k], others);
+            // Second enclosure l_k / rho where it is defined.
+            if rho.lo > 0.0 {
+                d[k] = d[k].meet(l[k] / rho);
+            }
+            star.w[k][i] = l[k];
+            unit.w[k][i] = d[k];
+        }
+        match kind {
+            Kind::Point2 | Kind::Point3 => {}
+            Kind::Planar => {
+                // (Rb) x (a - p), two algebraic forms intersected.
+                let m1 = rb[0] * q[1] - rb[1] * q[0];
+                let (s, c) = trig[0];
+                let k1 = bi[0] * q[1] - bi[1] * q[0];
+                let k2 = bi[0] * q[0] + bi[1] * q[1];
+                let m2 = c * k1 - s * k2;
+                let ms = m1.meet(m2);
+                star.w[2][i] = ms;
+                let mu = rb[0] * d[1] - rb[1] * d[0];
+                unit.w[2][i] = if rho.lo > 0.0 { mu.meet(ms / rho) } else { mu };
+            }
+            Kind::Spatial => {
+                let ms = cross(&rb, &q);
+                let mu = cross(&rb, &d);
+                for k in 0..3 {
+                    star.w[3 + k][i] = ms[k];
+                    unit.w[3 + k][i] = if rho.lo > 0.0 { mu[k].meet(ms[k] / rho) } else { mu[k] };
+                }
+            }
+        }
+    }
+    BoxMatrices { star, unit }
+}
+
+/// The float wrench matrix W(x) (n x m, row-major in `w[row][col]`) and the cable lengths at one
+/// pose for the nominal geometry. Used by the point test, which is a float computation.
+pub fn point_matrix(robot: &Robot, x: &[f64]) -> ([[f64; MAXM]; MAXN], [f64; MAXM]) {
+    let kind = robot.kind;
+    let m = robot.m();
+    let np = kind.npos();
+    let mut w = [[0.0; MAXM]; MAXN];
+    let mut rho = [0.0; MAXM];
+    let r = rotation(kind, x);
+    for i in 0..m {
+        let a = robot.anchors[i];
+        let b = robot.attachments[i];
+        let mut rb = [0.0; 3];
+        if matches!(kind, Kind::Planar | Kind::Spatial) {
+            for row in 0..3 {
+                rb[row] = r[row][0] * b[0] + r[row][1] * b[1] + r[row][2] * b[2];
+            }
+        }
+        let mut l = [0.0; 3];
+        for k in 0..np {
+            l[k] = a[k] - x[k] - rb[k];
+        }
+        let len = (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt();
+        rho[i] = len;
+        let inv = if len > 0.0 { 1.0 / len } else { 0.0 };
+        let d = [l[0] * inv, l[1] * inv, l[2] * inv];
+        for k in 0..np {
+            w[k][i] = d[k];
+        }
+        match kind {
+            Kind::Planar => w[2][i] = rb[0] * d[1] - rb[1] * d[0],
+            Kind::Spatial => {
+                w[3][i] = rb[1] * d[2] - rb[2] * d[1];
+                w[4][i] = rb[2] * d[0] - rb[0] * d[2];
+                w[5][i] = rb[0] * d[1] - rb[1] * d[0];
+            }
+            _ => {}
+        }
+    }
+    (w, rho)
+}
+
+/// Rotation matrix of the pose (identity for point kinds; planar: about z by phi).
+pub fn rotation(kind: Kind, x: &[f64]) -> [[f64; 3]; 3] {
+    match kind {
+        Kind::Point2 | Kind::Point3 => [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        Kind::Planar => {
+            let (s, c) = x[2].sin_cos();
+            [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+        }
+        Kind::Spatial => {
+            let (s1, c1) = x[3].sin_cos();
+            let (s2, c2) = x[4].sin_cos();
+            let (s3, c3) = x[5].sin_cos();
+            let rx = [[1.0, 0.0, 0.0], [0.0, c1, -s1], [0.0, s1, c1]];
+            let ry = [[c2, 0.0, s2], [0.0, 1.0, 0.0], [-s2, 0.0, c2]];
+            let rz = [[c3, -s3, 0.0], [s3, c3, 0.0], [0.0, 0.0, 1.0]];
+            matmul3(&matmul3(&rx, &ry), &rz)
+        }
+    }
+}
+
+fn matmul3(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut c = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            c[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+        }
+    }
+    c
+}

@@ -1,0 +1,448 @@
+"""The problem file of ``DESIGN.md`` section 2 as pydantic models, validated once, at the edge.
+
+A problem is a robot (kind, anchors, attachments, tolerances), the allowed tensions, the required
+wrench box and the workspace (pose box). Everything the solver relies on is checked here (shapes
+per kind, bounds in order, finite numbers, no unknown keys), so that nothing below re-validates;
+every failure becomes one :class:`~solver.errors.ProblemError` naming the field, e.g.
+``robot.anchors[2]: expected 2 coordinates for kind planar, got 3``.
+
+Files are YAML or JSON with the same keys. Saving keeps exactly what was given (a scalar tension
+stays scalar, an omitted optional field stays omitted), so ``load`` then ``save`` round-trips.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Annotated, Any, Literal, NamedTuple, Union
+
+import yaml
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    model_validator,
+)
+
+from solver.errors import ProblemError
+
+Kind = Literal["point2", "point3", "planar", "spatial"]
+
+
+class KindInfo(NamedTuple):
+    """What a robot kind implies (``DESIGN.md`` section 2)."""
+
+    space_dim: int  # coordinates of an anchor (and of an attachment)
+    n: int  # pose dimension = number of wrench components
+    has_attachments: bool
+    pose_names: tuple[str, ...]
+    orientation_indices: tuple[int, ...]
+
+
+KINDS: dict[str, KindInfo] = {
+    "point2": KindInfo(2, 2, False, ("x", "y"), ()),
+    "point3": KindInfo(3, 3, False, ("x", "y", "z"), ()),
+    "planar": KindInfo(2, 3, True, ("x", "y", "phi"), (2,)),
+    "spatial": KindInfo(3, 6, True, ("x", "y", "z", "phi", "theta", "psi"), (3, 4, 5)),
+}
+
+
+class _Invalid(ValueError):
+    """Raised by our model validators with locs relative to the model; unwrapped by :func:`_errors`."""
+
+    def __init__(self, errors: list[tuple[str, str]]):
+        super().__init__("; ".join(f"{loc}: {msg}" for loc, msg in errors))
+        self.errors = errors
+
+
+def _check(errors: list[tuple[str, str]]) -> None:
+    if errors:
+        raise _Invalid(errors)
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+def _not_bool(v: Any) -> Any:
+    if isinstance(v, bool):  # YAML reads yes/no/on/off as booleans; pydantic would take them as 1.0/0.0
+        raise ValueError(f"expected a number, got {v!r}")
+    return v
+
+
+# A number: an int, a float or a numeric string (PyYAML reads 1e-3 as the string "1e-3"), finite.
+Num = Annotated[float, BeforeValidator(_not_bool)]
+
+
+def _scalar_or_list(v: Any) -> str:
+    return "list" if isinstance(v, (list, tuple)) else "scalar"
+
+
+# One number for every cable or one per cable. The discriminator keeps pydantic from reporting the
+# failure of both union branches; its tag is dropped from error locations (see _loc).
+ScalarOrList = Annotated[
+    Union[Annotated[Num, Tag("scalar")], Annotated[list[Num], Tag("list")]],
+    Discriminator(_scalar_or_list),
+]
+_UNION_TAGS = ("scalar", "list")
+
+
+class Tolerance(_Model):
+    """Half-widths of the uncertainty on every anchor and attachment coordinate (m)."""
+
+    anchors: Num = Field(0.0, ge=0)
+    attachments: Num = Field(0.0, ge=0)
+
+
+class Robot(_Model):
+    """Anchors a_i (base frame) and attachments b_i (platform frame) of the m cables."""
+
+    kind: Kind
+    anchors: list[list[Num]]
+    attachments: list[list[Num]] | None = None
+    tolerance: Tolerance = Field(default_factory=Tolerance)
+
+    @property
+    def info(self) -> KindInfo:
+        return KINDS[self.kind]
+
+    @property
+    def m(self) -> int:
+        return len(self.anchors)
+
+    @model_validator(mode="after")
+    def _shapes(self) -> Robot:
+        info, errs = self.info, []
+        for i, a in enumerate(self.anchors):
+            if len(a) != info.space_dim:
+                errs.append((f"anchors[{i}]", _coords_msg(info.space_dim, self.kind, len(a))))
+        if info.has_attachments:
+            if self.attachments is None:
+                errs.append(("attachments", f"required for kind {self.kind} (one per anchor)"))
+            elif len(self.attachments) != self.m:
+                errs.append(
+                    ("attachments", f"expected {self.m} attachments (one per anchor), got {len(self.attachments)}")
+                )
+            for i, b in enumerate(self.attachments or []):
+                if len(b) != info.space_dim:
+                    errs.append((f"attachments[{i}]", _coords_msg(info.space_dim, self.kind, len(b))))
+        elif self.attachments is not None:
+            errs.append(("attachments", f"not allowed for kind {self.kind}: its cables meet at the point P"))
+        if self.m < info.n:
+            errs.append(
+                (
+                    "anchors",
+                    f"fewer cables than wrench components: {self.m} cables, kind {self.kind} "
+                    f"needs at least {info.n}",
+                )
+            )
+        _check(errs)
+        return self
+
+
+def _coords_msg(d: int, kind: str, got: int) -> str:
+    return f"expected {d} coordinates for kind {kind}, got {got}"
+
+
+class Tensions(_Model):
+    """Allowed cable tensions [min, max] (N): one pair for all cables, or per-cable lists."""
+
+    min: ScalarOrList
+    max: ScalarOrList
+
+    @model_validator(mode="after")
+    def _order(self) -> Tensions:
+        errs = []
+        lo, hi = self.min, self.max
+        for i, v in enumerate(lo if isinstance(lo, list) else [lo]):
+            if v < 0:
+                errs.append((_at("min", i, lo), f"must be >= 0 (cables can only pull), got {v:g}"))
+        if isinstance(lo, list) and isinstance(hi, list) and len(lo) != len(hi):
+            errs.append(("max", f"expected {len(lo)} values like min, got {len(hi)}"))
+        else:
+            k = len(lo) if isinstance(lo, list) else len(hi) if isinstance(hi, list) else 1
+            for i in range(k):
+                a = lo[i] if isinstance(lo, list) else lo
+                b = hi[i] if isinstance(hi, list) else hi
+                if not a < b:
+                    loc = _at("max", i, hi) if isinstance(hi, list) and not isinstance(lo, list) else _at("min", i, lo)
+                    errs.append((loc, f"min must be less than max, got min {a:g} >= max {b:g}"))
+        _check(errs)
+        return self
+
+    def expand(self, m: int) -> tuple[list[float], list[float]]:
+        """(tau_min, tau_max) as lists of length m."""
+        return _expand(self.min, m), _expand(self.max, m)
+
+
+def _at(name: str, i: int, value: Any) -> str:
+    return f"{name}[{i}]" if isinstance(value, list) else name
+
+
+def _expand(v: float | list[float], m: int) -> list[float]:
+    return [float(x) for x in v] if isinstance(v, list) else [float(v)] * m
+
+
+class BoxSpec(_Model):
+    """A box given by ``min`` and ``max`` vectors (the wrench box, the workspace); min == max allowed."""
+
+    min: list[Num]
+    max: list[Num]
+
+    @model_validator(mode="after")
+    def _order(self) -> BoxSpec:
+        if len(self.min) != len(self.max):
+            _check([("max", f"expected {len(self.min)} values like min, got {len(self.max)}")])
+        _check(
+            [
+                (f"min[{i}]", f"min must not exceed max, got min {a:g} > max {b:g}")
+                for i, (a, b) in enumerate(zip(self.min, self.max))
+                if a > b
+            ]
+        )
+        return self
+
+
+class Problem(_Model):
+    """A complete verification problem: a robot, its tensions, the required wrenches, the workspace."""
+
+    name: str | None = None
+    robot: Robot
+    tensions: Tensions
+    wrenches: BoxSpec
+    workspace: BoxSpec
+
+    @model_validator(mode="after")
+    def _dimensions(self) -> Problem:
+        n, m, kind, errs = self.n, self.m, self.kind, []
+        for key in ("min", "max"):
+            v = getattr(self.tensions, key)
+            if isinstance(v, list) and len(v) != m:
+                errs.append((f"tensions.{key}", f"expected {m} values (one per cable), got {len(v)}"))
+        for field, what in (("wrenches", "wrench components"), ("workspace", "pose coordinates")):
+            box = getattr(self, field)
+            if len(box.min) != n:
+                names = ", ".join(self.pose_names) if field == "workspace" else f"n = {n}"
+                errs.append((f"{field}.min", f"expected {n} {what} ({names}) for kind {kind}, got {len(box.min)}"))
+                errs.append((f"{field}.max", f"expected {n} {what} ({names}) for kind {kind}, got {len(box.max)}"))
+        _check(errs)
+        return self
+
+    # --- what the kind implies -------------------------------------------------------------
+    @property
+    def kind(self) -> str:
+        return self.robot.kind
+
+    @property
+    def n(self) -> int:
+        """Pose dimension, equal to the number of wrench components."""
+        return self.robot.info.n
+
+    @property
+    def m(self) -> int:
+        """Number of cables."""
+        return self.robot.m
+
+    @property
+    def space_dim(self) -> int:
+        """2 for planar robots, 3 for spatial ones."""
+        return self.robot.info.space_dim
+
+    @property
+    def pose_names(self) -> tuple[str, ...]:
+        return self.robot.info.pose_names
+
+    @property
+    def orientation_indices(self) -> tuple[int, ...]:
+        """Indices of the angles in the pose vector (planar: (2,), spatial: (3, 4, 5))."""
+        return self.robot.info.orientation_indices
+
+    @property
+    def tau_min(self) -> list[float]:
+        return self.tensions.expand(self.m)[0]
+
+    @property
+    def tau_max(self) -> list[float]:
+        return self.tensions.expand(self.m)[1]
+
+    def core_args(self) -> dict[str, Any]:
+        """Plain arrays for the Rust core: coordinates padded to 3 (z = 0), zero attachments for points."""
+        pad = [0.0] * (3 - self.space_dim)
+        anchors = [[float(x) for x in a] + pad for a in self.robot.anchors]
+        if self.robot.attachments is None:
+            attachments = [[0.0, 0.0, 0.0] for _ in anchors]
+        else:
+            attachments = [[float(x) for x in b] + pad for b in self.robot.attachments]
+        return {
+            "kind": self.kind,
+            "anchors": anchors,
+            "attachments": attachments,
+            "tol_anchor": float(self.robot.tolerance.anchors),
+            "tol_attach": float(self.robot.tolerance.attachments),
+            "tau_min": self.tau_min,
+            "tau_max": self.tau_max,
+            "f_min": [float(x) for x in self.wrenches.min],
+            "f_max": [float(x) for x in self.wrenches.max],
+            "ws_min": [float(x) for x in self.workspace.min],
+            "ws_max": [float(x) for x in self.workspace.max],
+        }
+
+    def with_workspace(self, min: Sequence[float], max: Sequence[float]) -> Problem:  # noqa: A002
+        """A validated copy with another workspace box (e.g. a sub-box of this one)."""
+        d = self.to_dict()
+        d["workspace"] = {"min": [float(x) for x in min], "max": [float(x) for x in max]}
+        return Problem.from_dict(d)
+
+    # --- reading and writing ---------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: Any, path: str | None = None) -> Problem:
+        """Validate plain data (as parsed from YAML or JSON); raise ProblemError naming each field."""
+        if not isinstance(data, Mapping):
+            got = "nothing (empty document)" if data is None else type(data).__name__
+            raise ProblemError.single(
+                f"expected a mapping with keys robot, tensions, wrenches, workspace at the top level, got {got}",
+                path=path,
+            )
+        try:
+            return cls.model_validate(dict(data))
+        except ValidationError as exc:
+            raise ProblemError(_errors(exc), path) from None
+
+    @classmethod
+    def loads(cls, text: str, fmt: Literal["yaml", "json"] = "yaml", path: str | None = None) -> Problem:
+        """Parse YAML or JSON text and validate it."""
+        return cls.from_dict(_parse(text, fmt, path), path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Problem:
+        """Read a .yaml/.yml/.json file (any other extension is read as YAML, of which JSON is a subset)."""
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise ProblemError.single(f"cannot read file: {reason}", path=str(path)) from None
+        return cls.loads(text, _format_of(path), str(path))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The data as given: fields left at their defaults and never set stay out."""
+        return self.model_dump(exclude_unset=True)
+
+    def dumps(self, fmt: Literal["yaml", "json"] = "yaml", header: str | None = None) -> str:
+        """YAML (with an optional ``# header`` comment) or JSON text of :meth:`to_dict`."""
+        data = self.to_dict()
+        if fmt == "json":
+            return json.dumps(data, indent=2, allow_nan=False) + "\n"
+        body = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
+        comment = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines()) if header else ""
+        return comment + body
+
+    def save(self, path: str | Path, header: str | None = None) -> None:
+        """Write to ``path``, JSON if it ends in .json, YAML otherwise; ``header`` is a YAML comment."""
+        Path(path).write_text(self.dumps(_format_of(path), header), encoding="utf-8")
+
+
+def _format_of(path: str | Path) -> Literal["yaml", "json"]:
+    return "json" if Path(path).suffix.lower() == ".json" else "yaml"
+
+
+# --- parsing: malformed text and duplicate keys become ProblemErrors with line and column ---------
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that rejects duplicate keys (PyYAML silently keeps the last one)."""
+
+
+def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen: set = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if not isinstance(key, (str, int, float, bool)):
+            continue  # unhashable keys are reported by construct_mapping itself
+        if key in seen:
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _json_pairs(pairs: list[tuple[str, Any]]) -> dict:
+    out: dict = {}
+    for k, v in pairs:
+        if k in out:
+            raise ValueError(f"duplicate key {k!r}")
+        out[k] = v
+    return out
+
+
+def _parse(text: str, fmt: str, path: str | None) -> Any:
+    if fmt == "json":
+        try:
+            return json.loads(text, object_pairs_hook=_json_pairs)
+        except json.JSONDecodeError as exc:
+            msg = f"malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
+        except ValueError as exc:
+            msg = f"malformed JSON: {exc}"
+        raise ProblemError.single(msg, path=path)
+    if fmt != "yaml":
+        raise ValueError(f"fmt must be 'yaml' or 'json', got {fmt!r}")
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        what = exc.problem or exc.context or "syntax error"
+        raise ProblemError.single(f"malformed YAML{where}: {what}", path=path) from None
+    except yaml.YAMLError as exc:
+        raise ProblemError.single(f"malformed YAML: {exc}", path=path) from None
+
+
+# --- pydantic errors -> {"loc", "msg"} ------------------------------------------------------------
+def _loc(parts: Sequence[Any]) -> str:
+    out = ""
+    for i, p in enumerate(parts):
+        if isinstance(p, int):
+            out += f"[{p}]"
+        elif p in _UNION_TAGS and i > 0 and parts[i - 1] in ("min", "max") and parts[0] == "tensions":
+            continue
+        else:
+            out += f".{p}" if out else str(p)
+    return out
+
+
+def _allowed_keys(parts: Sequence[Any]) -> list[str]:
+    model: Any = Problem
+    for p in parts:
+        field = model.model_fields.get(p) if isinstance(p, str) else None
+        ann = getattr(field, "annotation", None)
+        if not (isinstance(ann, type) and issubclass(ann, BaseModel)):
+            return []
+        model = ann
+    return list(model.model_fields)
+
+
+def _errors(exc: ValidationError) -> list[dict[str, str]]:
+    out = []
+    for e in exc.errors(include_url=False):
+        parts, kind = e["loc"], e["type"]
+        inner = (e.get("ctx") or {}).get("error")
+        if isinstance(inner, _Invalid):
+            prefix = _loc(parts)
+            for loc, msg in inner.errors:
+                out.append({"loc": f"{prefix}.{loc}" if prefix else loc, "msg": msg})
+            continue
+        msg = e["msg"]
+        if kind == "extra_forbidden":
+            allowed = _allowed_keys(parts[:-1])
+            msg = "unknown key" + (f" (allowed: {', '.join(allowed)})" if allowed else "")
+        elif kind == "missing":
+            msg = "required key missing"
+        elif kind == "finite_number":
+            msg = f"must be a finite number, got {e.get('input')!r}"
+        out.append({"loc": _loc(parts), "msg": msg})
+    return out
+

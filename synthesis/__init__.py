@@ -1,0 +1,1 @@
+"""Dimensional synthesis: designs proposed by an NLP and judged by the guaranteed verifier."""
