@@ -48,3 +48,19 @@ class ProblemError(WfwError, ValueError):
             for e in self.errors
         ]
         return "\n".join(lines) if lines else f"{prefix}invalid problem"
+
+
+class OptionError(WfwError, ValueError):
+    """A run option (resolution, budget, pose, box, resume file) is invalid.
+
+    ``field`` names the option (``eps_position``, ``max_boxes``, ``pose``...), so the command line
+    and the REST service can point at it.
+    """
+
+    def __init__(self, field: str, msg: str):
+        self.field = field
+        self.msg = msg
+        super().__init__(field, msg)
+
+    def __str__(self) -> str:
+        return f"{self.field}: {self.msg}"

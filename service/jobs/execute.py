@@ -80,6 +80,8 @@ def _error(exc: BaseException) -> dict[str, Any]:
     out: dict[str, Any] = {"type": type(exc).__name__, "message": message[:4000]}
     if isinstance(errors, list) and all(isinstance(e, dict) for e in errors):
         out["errors"] = [{"loc": str(e.get("loc", "")), "msg": str(e.get("msg", ""))} for e in errors][:100]
+    elif isinstance(getattr(exc, "field", None), str):  # solver.errors.OptionError
+        out["errors"] = [{"loc": f"options.{exc.field}", "msg": str(getattr(exc, "msg", message))}]
     return out
 
 

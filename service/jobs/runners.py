@@ -7,7 +7,8 @@ a worker: it calls the function with the stored document and options, the ``prog
 
 A kind whose function is not importable (not written yet, or not in this build) is *unavailable*:
 the API answers 422 with the reason instead of queuing a job that can only fail. Plugins named in
-``WFW_RUNNER_PLUGINS`` may :func:`register` more runners or replace one (the tests do).
+``WFW_RUNNER_PLUGINS`` (modules with a ``register_runners()`` function calling :func:`register`)
+may add runners or replace one (the tests do).
 """
 
 from __future__ import annotations
@@ -135,8 +136,9 @@ def get(kind: str) -> Runner | None:
 
 
 def load_plugins(modules: list[str]) -> None:
+    """Import each module and call its ``register_runners()``."""
     for name in modules:
-        importlib.import_module(name)
+        importlib.import_module(name).register_runners()
 
 
 for _runner in (

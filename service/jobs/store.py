@@ -82,7 +82,7 @@ class JobStore:
         except IntegrityError:
             if idempotency_key is None:
                 raise
-            existing = self._by_key(idempotency_key)
+            existing = self.get_by_key(idempotency_key)
             if existing is None:  # pragma: no cover - the unique row vanished: nothing deletes jobs
                 raise
             if existing.fingerprint != fingerprint:
@@ -90,7 +90,7 @@ class JobStore:
             return existing, False
         return row, True
 
-    def _by_key(self, key: str) -> JobRow | None:
+    def get_by_key(self, key: str) -> JobRow | None:
         with self._session() as s:
             return s.scalars(select(JobRow).where(JobRow.idempotency_key == key)).one_or_none()
 

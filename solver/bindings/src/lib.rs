@@ -6,6 +6,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use wfw_core::paver::{Bisection, Config, Mode, Progress, Status};
 use wfw_core::robot::{Kind, PoseBox, Problem, Requirements, Robot};
 
 fn item<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
@@ -120,11 +121,146 @@ fn point_check(py: Python<'_>, problem: &Bound<'_, PyDict>, pose: Vec<f64>) -> P
     Ok(out.unbind())
 }
 
+fn boxes_from(list: Option<Vec<(Vec<f64>, Vec<f64>)>>, n: usize) -> PyResult<Option<Vec<PoseBox>>> {
+    let Some(list) = list else { return Ok(None) };
+    let mut out = Vec::with_capacity(list.len());
+    for (lo, hi) in list {
+        if lo.len() != n || hi.len() != n {
+            return Err(PyValueError::new_err(format!("every start box must have {n} coordinates")));
+        }
+        out.push(PoseBox::new(&lo, &hi));
+    }
+    Ok(Some(out))
+}
+
+fn box_pairs(boxes: &[PoseBox]) -> Vec<(Vec<f64>, Vec<f64>)> {
+    boxes.iter().map(|b| (b.lo[..b.n].to_vec(), b.hi[..b.n].to_vec())).collect()
+}
+
+/// Branch and prune over the workspace (or the given start boxes). `mode` is "verify" or "map".
+/// `progress(dict) -> bool` is called between batches with the GIL held; True stops the run.
+#[pyfunction]
+#[pyo3(signature = (problem, eps, mode="verify", start=None, max_boxes=None, time_limit=None, threads=0,
+                    bisection="largest", one_shot=true, check_corners=true, progress=None,
+                    flip_rohn_for_testing=false))]
+#[allow(clippy::too_many_arguments)]
+fn pave(
+    py: Python<'_>,
+    problem: &Bound<'_, PyDict>,
+    eps: Vec<f64>,
+    mode: &str,
+    start: Option<Vec<(Vec<f64>, Vec<f64>)>>,
+    max_boxes: Option<u64>,
+    time_limit: Option<f64>,
+    threads: usize,
+    bisection: &str,
+    one_shot: bool,
+    check_corners: bool,
+    progress: Option<Py<PyAny>>,
+    flip_rohn_for_testing: bool,
+) -> PyResult<Py<PyDict>> {
+    let p = problem_from(problem)?;
+    let n = p.robot.n();
+    if eps.len() != n || eps.iter().any(|e| !(*e > 0.0)) {
+        return Err(PyValueError::new_err(format!("eps must be {n} positive numbers")));
+    }
+    let mode = match mode {
+        "verify" => Mode::Verify,
+        "map" => Mode::Map,
+        _ => return Err(PyValueError::new_err(format!("unknown mode {mode}"))),
+    };
+    let mut e = [0.0; wfw_core::robot::MAXN];
+    e[..n].copy_from_slice(&eps);
+    let mut cfg = Config::new(e, mode);
+    cfg.max_boxes = max_boxes;
+    cfg.time_limit = time_limit;
+    cfg.threads = threads;
+    cfg.one_shot = one_shot;
+    cfg.check_corners = check_corners;
+    cfg.flip_for_testing = flip_rohn_for_testing;
+    cfg.bisection = match bisection {
+        "largest" => Bisection::LargestScaled,
+        "round-robin" => Bisection::RoundRobin,
+        _ => return Err(PyValueError::new_err(format!("unknown bisection rule {bisection}"))),
+    };
+    let start = boxes_from(start, n)?.unwrap_or_else(|| vec![p.workspace]);
+    let mut callback_error: Option<PyErr> = None;
+    let r = py.detach(|| {
+        let mut cb = |pr: &Progress| -> bool {
+            let Some(f) = progress.as_ref() else { return false };
+            Python::attach(|py| {
+                let d = PyDict::new(py);
+                let fill = || -> PyResult<bool> {
+                    d.set_item("boxes", pr.boxes)?;
+                    d.set_item("inside", pr.inside)?;
+                    d.set_item("outside", pr.outside)?;
+                    d.set_item("undecided", pr.undecided)?;
+                    d.set_item("pending", pr.pending)?;
+                    d.set_item("volume_decided", pr.volume_decided)?;
+                    d.set_item("seconds", pr.seconds)?;
+                    let out = f.call1(py, (d.clone(),))?;
+                    out.is_truthy(py)
+                };
+                match fill() {
+                    Ok(stop) => stop,
+                    Err(err) => {
+                        callback_error = Some(err);
+                        true
+                    }
+                }
+            })
+        };
+        wfw_core::paver::pave(&p, start, &cfg, &mut cb)
+    });
+    if let Some(err) = callback_error {
+        return Err(err);
+    }
+    let out = PyDict::new(py);
+    out.set_item(
+        "status",
+        match r.status {
+            Status::Complete => "complete",
+            Status::TimeLimit => "time_limit",
+            Status::BoxLimit => "box_limit",
+            Status::Cancelled => "cancelled",
+        },
+    )?;
+    out.set_item("inside", box_pairs(&r.inside))?;
+    out.set_item("outside", box_pairs(&r.outside))?;
+    out.set_item("undecided", box_pairs(&r.undecided))?;
+    if let Some(w) = r.witness {
+        let d = PyDict::new(py);
+        d.set_item("min", w.bx.lo[..n].to_vec())?;
+        d.set_item("max", w.bx.hi[..n].to_vec())?;
+        d.set_item("pose", w.pose[..n].to_vec())?;
+        let mut f = vec![0.0; n];
+        p.req.wrench_vertex(w.vertex, &mut f);
+        d.set_item("wrench", f)?;
+        d.set_item("direction", w.g[..n].to_vec())?;
+        out.set_item("witness", d)?;
+    } else {
+        out.set_item("witness", py.None())?;
+    }
+    out.set_item("boxes", r.boxes)?;
+    out.set_item("lps", r.lps)?;
+    out.set_item("bisections", r.bisections)?;
+    out.set_item("n_inside", r.n_inside)?;
+    out.set_item("n_outside", r.n_outside)?;
+    out.set_item("seconds", r.seconds)?;
+    out.set_item("threads", r.threads)?;
+    out.set_item("volume_inside", r.volume_inside)?;
+    out.set_item("volume_outside", r.volume_outside)?;
+    out.set_item("volume_undecided", r.volume_undecided)?;
+    out.set_item("volume_total", r.volume_total)?;
+    Ok(out.unbind())
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(wrench_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(point_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(point_check, m)?)?;
+    m.add_function(wrap_pyfunction!(pave, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -14,7 +14,7 @@
 
 use crate::certify::Basis;
 use crate::inside::{inside, InsideOptions};
-use crate::lp::{Lp, LpStatus};
+use crate::lp::LpStatus;
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::gray;
 use crate::robot::{PoseBox, Problem, MAXN};

@@ -1,0 +1,195 @@
+"""The jobs resource: submit (202 + Location), list, read, fetch the result, cancel.
+
+The web process only validates, stores, enqueues and answers; workers compute.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import uuid
+from typing import Annotated, Any
+from urllib.parse import urlencode
+
+from fastapi import APIRouter, Body, Header, Path, Query, Response
+
+from service.api.deps import QueueDep, SettingsDep, StoreDep
+from service.api.errors import ApiError, problem_responses
+from service.api.limits import apply_limits
+from service.jobs import runners
+from service.jobs.db import JobRow
+from service.jobs.store import FINAL_STATES, IdempotencyConflict
+from service.models.jobs import JobCreate, JobKind, JobLinks, JobPublic, JobResult, JobsPage, JobState
+
+log = logging.getLogger("wfw.api")
+
+router = APIRouter(prefix="/jobs", tags=["jobs"])
+
+JobId = Annotated[uuid.UUID, Path(description="the job's id")]
+
+
+def to_public(row: JobRow) -> JobPublic:
+    base = f"/v1/jobs/{row.id}"
+    return JobPublic(
+        id=row.id,
+        kind=row.kind,  # type: ignore[arg-type]
+        state=row.state,  # type: ignore[arg-type]
+        created_at=row.created_at,
+        updated_at=row.updated_at,
+        started_at=row.started_at,
+        finished_at=row.finished_at,
+        progress=row.progress,  # type: ignore[arg-type]
+        cancel_requested=row.cancel_requested,
+        attempts=row.attempts,
+        max_attempts=row.max_attempts,
+        error=row.error,  # type: ignore[arg-type]
+        result_available=row.has_result,
+        links=JobLinks(self=base, result=f"{base}/result", cancel=f"{base}/cancel"),
+    )
+
+
+def _get(store: StoreDep, job_id: uuid.UUID) -> JobRow:
+    row = store.get(str(job_id))
+    if row is None:
+        raise ApiError(404, "not-found", f"no job {job_id}", [{"loc": "path.job_id", "msg": "no such job"}])
+    return row
+
+
+def _fingerprint(kind: str, doc: Any, options: Any) -> str:
+    text = json.dumps({"kind": kind, "input": doc, "options": options}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+_LOCATION = {"Location": {"description": "the job's URL", "schema": {"type": "string"}}}
+
+
+@router.post(
+    "",
+    status_code=202,
+    summary="Submit a job",
+    response_model=JobPublic,
+    responses={
+        202: {"description": "queued (or, with a known Idempotency-Key, the job it made)", "headers": _LOCATION},
+        **problem_responses(400, 401, 413, 422, 429),
+    },
+)
+def create_job(
+    body: Annotated[JobCreate, Body()],
+    response: Response,
+    store: StoreDep,
+    queue: QueueDep,
+    settings: SettingsDep,
+    idempotency_key: Annotated[
+        str | None,
+        Header(min_length=1, max_length=255, description="retries with the same key return the same job"),
+    ] = None,
+) -> JobPublic:
+    runner = runners.get(body.kind)
+    reason = f"no runner for kind {body.kind!r}" if runner is None else runner.unavailable_reason()
+    if reason is not None or runner is None:
+        raise ApiError(422, "unavailable", reason or "", [{"loc": "kind", "msg": reason or ""}])
+    options = apply_limits(body.options, settings)
+    raw = body.spec if body.kind == "synthesize" else body.problem  # type: ignore[union-attr]
+    try:
+        doc = runner.prepare(raw)
+    except runners.InputError as exc:
+        raise ApiError(422, "invalid", "invalid " + ("spec" if body.kind == "synthesize" else "problem"), exc.errors)
+    fingerprint = _fingerprint(body.kind, raw, body.options.model_dump(mode="json"))
+    created = False
+    existing = store.get_by_key(idempotency_key) if idempotency_key else None
+    if existing is None:
+        if store.count_active() >= settings.max_active_jobs:
+            raise ApiError(
+                429, "too-many-jobs", f"{settings.max_active_jobs} jobs are queued or running; retry later",
+                headers={"Retry-After": "30"},
+            )
+        try:
+            row, created = store.create(
+                body.kind,
+                {"input": doc, "options": options},
+                fingerprint=fingerprint,
+                max_attempts=settings.max_attempts,
+                idempotency_key=idempotency_key,
+            )
+        except IdempotencyConflict as exc:
+            existing = store.get(exc.job_id)
+    if existing is not None:
+        if existing.fingerprint != fingerprint:
+            raise ApiError(
+                422, "idempotency-conflict",
+                f"Idempotency-Key already used for job {existing.id} with a different request",
+                [{"loc": "header.Idempotency-Key", "msg": "used before with a different request"}],
+            )
+        row = existing
+    if created:
+        try:
+            queue.enqueue(row.id)
+        except Exception:  # noqa: BLE001 - the job is stored; a worker's sweeper enqueues it again
+            log.exception("job %s stored but not enqueued; the sweeper will enqueue it", row.id)
+    else:
+        response.headers["Idempotent-Replayed"] = "true"
+    response.headers["Location"] = f"/v1/jobs/{row.id}"
+    return to_public(row)
+
+
+@router.get("", summary="List jobs, newest first", response_model=JobsPage, responses=problem_responses(401, 422))
+def list_jobs(
+    store: StoreDep,
+    state: Annotated[list[JobState] | None, Query(description="only jobs in these states")] = None,
+    kind: Annotated[list[JobKind] | None, Query(description="only jobs of these kinds")] = None,
+    limit: Annotated[int, Query(ge=1, le=200)] = 50,
+    cursor: Annotated[str | None, Query(pattern=r"^[0-9]{1,18}$", description="from the previous page's next")] = None,
+) -> JobsPage:
+    rows = store.list_jobs(
+        states=state or (), kinds=kind or (), limit=limit + 1, before_seq=int(cursor) if cursor else None
+    )
+    more = len(rows) > limit
+    rows = rows[:limit]
+    nxt = None
+    if more and rows:
+        params: list[tuple[str, str | int]] = [("limit", limit), ("cursor", str(rows[-1].seq))]
+        params += [("state", s) for s in state or ()] + [("kind", k) for k in kind or ()]
+        nxt = f"/v1/jobs?{urlencode(params)}"
+    return JobsPage(items=[to_public(r) for r in rows], limit=limit, next=nxt)
+
+
+@router.get("/{job_id}", summary="A job: state, progress, timestamps, error", response_model=JobPublic,
+            responses=problem_responses(401, 404, 422))
+def get_job(job_id: JobId, store: StoreDep) -> JobPublic:
+    return to_public(_get(store, job_id))
+
+
+@router.get(
+    "/{job_id}/result",
+    summary="The result of a finished job (409 until then)",
+    response_model=JobResult,
+    responses=problem_responses(401, 404, 409, 422),
+)
+def get_result(job_id: JobId, store: StoreDep) -> dict[str, Any]:
+    row = _get(store, job_id)
+    result = store.get_result(row.id) if row.has_result else None
+    if result is None:
+        if row.state in ("queued", "running"):
+            detail = f"job is {row.state}; its result is available once it has finished"
+        elif row.state == "failed":
+            detail = f"job failed: {(row.error or {}).get('message', 'no reason recorded')}"
+        else:
+            detail = f"job {row.state} without a result"
+        raise ApiError(409, "no-result", detail)
+    return {"id": row.id, "kind": row.kind, "state": row.state, "result": result}
+
+
+@router.post(
+    "/{job_id}/cancel",
+    status_code=202,
+    summary="Cancel: at once when queued, at the run's next check when running",
+    response_model=JobPublic,
+    responses=problem_responses(401, 404, 409, 422),
+)
+def cancel_job(job_id: JobId, store: StoreDep) -> JobPublic:
+    row = _get(store, job_id)
+    if row.state in FINAL_STATES and row.state != "cancelled":
+        raise ApiError(409, "finished", f"job already {row.state}")
+    row = store.request_cancel(row.id) or row
+    return to_public(row)

@@ -1,0 +1,103 @@
+"""The FastAPI application: ``create_app(settings)`` wires routers, errors, limits and CORS.
+
+Run it with ``wfw serve`` (API plus a local worker), or any ASGI server:
+``uvicorn --factory service.app:create_app``. Building the app touches no database; its lifespan
+opens the store and the queue.
+"""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from importlib import metadata
+from typing import Any
+
+from fastapi import APIRouter, Depends, FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.openapi.utils import get_openapi
+
+from service.api import errors
+from service.api.body_limit import BodyLimit
+from service.api.deps import Services, require_api_key
+from service.api.routes import check, health, jobs
+from service.jobs import runners
+from service.jobs.db import init_db, make_engine
+from service.jobs.queue import JobQueue, make_huey
+from service.jobs.store import JobStore
+from service.models.problem_detail import FieldError, ProblemDetail
+from service.settings import Settings, get_settings
+
+API_VERSION = "1"
+
+DESCRIPTION = """Guaranteed wrench-feasible workspace verification for cable-driven parallel robots.
+
+Jobs (`/v1/jobs`) are queued, kept in a database and run by workers; they report progress, can be
+cancelled and keep their results. `/v1/check` is a synchronous exact point test. Errors are
+`application/problem+json` documents naming the field at fault. When the server sets `WFW_API_KEY`,
+every `/v1` route needs it in the `X-API-Key` header.
+"""
+
+
+def _version() -> str:
+    try:
+        return metadata.version("wfw")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
+@asynccontextmanager
+async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
+    settings: Settings = app.state.settings
+    runners.load_plugins(settings.runner_plugins)
+    engine = make_engine(settings.resolved_database_url)
+    init_db(engine)
+    queue = JobQueue(make_huey(settings))
+    app.state.services = Services(store=JobStore(engine), queue=queue)
+    try:
+        yield
+    finally:
+        queue.close()
+        engine.dispose()
+
+
+def _openapi(app: FastAPI) -> dict[str, Any]:
+    if app.openapi_schema is None:
+        schema = get_openapi(
+            title=app.title, version=API_VERSION, description=app.description, routes=app.routes
+        )
+        defs = schema.setdefault("components", {}).setdefault("schemas", {})
+        problem = ProblemDetail.model_json_schema(ref_template="#/components/schemas/{model}")
+        problem.pop("$defs", None)
+        defs["ProblemDetail"] = problem
+        defs["FieldError"] = FieldError.model_json_schema()
+        app.openapi_schema = schema
+    return app.openapi_schema
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+    app = FastAPI(
+        title="wfw",
+        version=API_VERSION,
+        description=DESCRIPTION,
+        lifespan=_lifespan,
+        redoc_url=None,
+    )
+    app.state.settings = settings
+    errors.install(app)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_request_bytes)
+    if settings.cors_origins:  # off by default; outermost, so that error answers carry its headers
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST"],
+            allow_headers=["Content-Type", "X-API-Key", "Idempotency-Key"],
+            expose_headers=["Location"],
+        )
+    app.include_router(health.router)
+    v1 = APIRouter(prefix="/v1", dependencies=[Depends(require_api_key)])
+    v1.include_router(jobs.router)
+    v1.include_router(check.router)
+    app.include_router(v1)
+    app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
+    return app

@@ -1,0 +1,217 @@
+"""The solver's public functions: thin wrappers that hand plain arrays to the Rust core and wrap
+its answers into the pydantic models of :mod:`solver.results`."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+from solver import _core
+from solver.errors import OptionError
+from solver.problem import Problem
+from solver.results import (
+    Box,
+    PointCheckResult,
+    Progress,
+    Stats,
+    VerifyResult,
+    VertexCheck,
+    Witness,
+    WrenchMatrixResult,
+)
+
+ProgressCallback = Callable[[Progress], Any]
+CancelCheck = Callable[[], bool]
+Bisection = Literal["largest", "round-robin"]
+
+#: Default resolutions: fine enough for the paper's examples.
+DEFAULT_EPS_POSITION = 0.01
+DEFAULT_EPS_ORIENTATION = 0.01
+
+
+def _pose(problem: Problem, pose: Sequence[float], what: str = "pose") -> list[float]:
+    values = [float(v) for v in pose]
+    if len(values) != problem.n:
+        raise OptionError(what, f"expected {problem.n} coordinates {problem.pose_names}, got {len(values)}")
+    if not all(math.isfinite(v) for v in values):
+        raise OptionError(what, "coordinates must be finite numbers")
+    return values
+
+
+def point_check(problem: Problem, pose: Sequence[float]) -> PointCheckResult:
+    """The exact point test at one pose (nominal geometry): for each vertex of the wrench box,
+    whether tensions within their limits produce it, with such tensions."""
+    x = _pose(problem, pose)
+    r = _core.point_check(problem.core_args(), x)
+    return PointCheckResult(
+        pose=x,
+        feasible=r["feasible"],
+        vertices=[VertexCheck(**v) for v in r["vertices"]],
+        cable_lengths=r["lengths"],
+    )
+
+
+def interval_wrench_matrix(
+    problem: Problem, box: Box | dict | None = None, denominators: bool = True
+) -> WrenchMatrixResult:
+    """Enclosure of W(x, u) (or of W*(x, u) = W diag(rho) when ``denominators`` is False) for every
+    pose x in ``box`` (default: the workspace) and every geometry u within tolerance."""
+    b = _as_box(problem, box) if box is not None else Box(min=problem.workspace.min, max=problem.workspace.max)
+    r = _core.wrench_matrix(problem.core_args(), b.min, b.max, denominators)
+    return WrenchMatrixResult(denominators=denominators, **r)
+
+
+def _as_box(problem: Problem, box: Box | dict | Sequence) -> Box:
+    if isinstance(box, Box):
+        b = box
+    elif isinstance(box, dict):
+        b = Box(**box)
+    else:
+        lo, hi = box
+        b = Box(min=list(lo), max=list(hi))
+    lo = _pose(problem, b.min, "box.min")
+    hi = _pose(problem, b.max, "box.max")
+    if any(a > c for a, c in zip(lo, hi)):
+        raise OptionError("box", "min must not exceed max")
+    return Box(min=lo, max=hi)
+
+
+def resolution(
+    problem: Problem, eps: float | None, eps_position: float | None, eps_orientation: float | None
+) -> tuple[list[float], float, float]:
+    """Per-coordinate resolution vector from one eps or separate position/orientation values."""
+    ep = eps_position if eps_position is not None else (eps if eps is not None else DEFAULT_EPS_POSITION)
+    eo = eps_orientation if eps_orientation is not None else (eps if eps is not None else DEFAULT_EPS_ORIENTATION)
+    for name, v in (("eps_position", ep), ("eps_orientation", eo)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise OptionError(name, f"must be a positive number, got {v!r}")
+    angles = set(problem.orientation_indices)
+    return [float(eo if k in angles else ep) for k in range(problem.n)], float(ep), float(eo)
+
+
+def _callback(progress: ProgressCallback | None, cancel: CancelCheck | Any | None) -> Callable[[dict], bool] | None:
+    if progress is None and cancel is None:
+        return None
+    if cancel is not None and not callable(cancel) and hasattr(cancel, "is_set"):
+        cancel = cancel.is_set  # a threading.Event
+
+    def report(d: dict) -> bool:
+        if progress is not None:
+            progress(Progress(**d))
+        return bool(cancel()) if cancel is not None else False
+
+    return report
+
+
+def _stats(r: dict, undecided: int) -> Stats:
+    return Stats(
+        boxes=r["boxes"],
+        lps=r["lps"],
+        seconds=r["seconds"],
+        threads=r["threads"],
+        status=r["status"],
+        inside=r["n_inside"],
+        outside=r["n_outside"],
+        undecided=undecided,
+        bisections=r["bisections"],
+    )
+
+
+def _boxes(pairs: list) -> list[Box]:
+    return [Box(min=lo, max=hi) for lo, hi in pairs]
+
+
+def verify(
+    problem: Problem,
+    *,
+    eps: float | None = None,
+    eps_position: float | None = None,
+    eps_orientation: float | None = None,
+    max_boxes: int | None = None,
+    time_limit: float | None = None,
+    threads: int | None = None,
+    resume: VerifyResult | dict | str | Path | None = None,
+    progress: ProgressCallback | None = None,
+    cancel: CancelCheck | None = None,
+    bisection: Bisection = "largest",
+) -> VerifyResult:
+    """Is the problem's workspace fully inside the wrench-feasible workspace, for every geometry
+    within tolerance? (The paper's Fig. 5, with a proof.)
+
+    ``true``: every pose is wrench-feasible (proven). ``false``: a box of poses is proven outside;
+    the witness names it, one pose in it and the wrench vertex that cannot be produced.
+    ``unknown``: neither at this resolution or budget; the undecided boxes are returned, and
+    passing the result back as ``resume`` continues from them (e.g. with a finer eps).
+    """
+    eps_vec, ep, eo = resolution(problem, eps, eps_position, eps_orientation)
+    start = None
+    if resume is not None:
+        previous = load_result(resume)
+        if previous.verdict != "unknown":
+            return previous
+        start = [(_pose(problem, b.min, "resume box"), _pose(problem, b.max, "resume box")) for b in previous.undecided]
+    _check_budget(max_boxes, time_limit, threads)
+    r = _core.pave(
+        problem.core_args(),
+        eps_vec,
+        mode="verify",
+        start=start,
+        max_boxes=max_boxes,
+        time_limit=time_limit,
+        threads=threads or 0,
+        bisection=bisection,
+        progress=_callback(progress, cancel),
+    )
+    undecided = _boxes(r["undecided"])
+    witness = None
+    if r["witness"] is not None:
+        w = r["witness"]
+        confirm = point_check(problem, w["pose"])
+        witness = Witness(
+            box=Box(min=w["min"], max=w["max"]),
+            pose=w["pose"],
+            wrench=w["wrench"],
+            point_check_confirms=not confirm.feasible,
+        )
+        verdict = "false"
+        undecided = []
+    elif not undecided and r["status"] == "complete":
+        verdict = "true"
+    else:
+        verdict = "unknown"
+    return VerifyResult(
+        verdict=verdict,
+        witness=witness,
+        undecided=undecided,
+        stats=_stats(r, len(undecided)),
+        eps_position=ep,
+        eps_orientation=eo,
+    )
+
+
+def _check_budget(max_boxes: int | None, time_limit: float | None, threads: int | None) -> None:
+    if max_boxes is not None and (not isinstance(max_boxes, int) or max_boxes < 1):
+        raise OptionError("max_boxes", f"must be a positive integer, got {max_boxes!r}")
+    if time_limit is not None and not (math.isfinite(time_limit) and time_limit > 0):
+        raise OptionError("time_limit", f"must be a positive number of seconds, got {time_limit!r}")
+    if threads is not None and (not isinstance(threads, int) or threads < 0):
+        raise OptionError("threads", f"must be a nonnegative integer, got {threads!r}")
+
+
+def load_result(source: VerifyResult | dict | str | Path) -> VerifyResult:
+    """A verification result from a model, a dict, or a JSON file written by ``wfw verify --json``."""
+    if isinstance(source, VerifyResult):
+        return source
+    if isinstance(source, dict):
+        return VerifyResult.model_validate(source)
+    path = Path(source)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise OptionError("resume", f"{path}: cannot read the result: {e.strerror}") from None
+    try:
+        return VerifyResult.model_validate_json(text)
+    except ValueError as e:
+        raise OptionError("resume", f"{path}: not a verification result: {e}") from None
