@@ -13,7 +13,8 @@
 //! point test only decides which certificate to look for.
 
 use crate::certify::Basis;
-use crate::inside::{inside, InsideOptions};
+use crate::inside::{inside, inside_mean_value, InsideOptions, InsideOutcome};
+use crate::meanvalue::mean_value;
 use crate::lp::LpStatus;
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::gray;
@@ -25,6 +26,8 @@ use crate::wrench::{box_matrices, point_matrix, BoxMatrices};
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Hint {
     pub basis: Option<Basis>,
+    /// Basis of the mean-value certificate.
+    pub mv_basis: Option<Basis>,
     pub vertex: Option<usize>,
     pub g: Option<[f64; MAXN]>,
     /// Last bisected coordinate (for round-robin).
@@ -62,6 +65,9 @@ pub struct TestOptions {
     pub flip_for_testing: bool,
     /// Look for a small outside box around a failing midpoint.
     pub hunt: bool,
+    /// Inside tests to run: the mean-value certificate, then Rohn on the hull.
+    pub mean_value: bool,
+    pub hull_rohn: bool,
 }
 
 /// Try the outside proof g on both forms of the matrix.
@@ -136,12 +142,28 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         }
     }
     let iopt = InsideOptions { one_shot: opt.one_shot, flip_for_testing: opt.flip_for_testing };
+    let mut mv_basis = None;
     let ins = match TensionBox::star_inside(&p.req, &mats.star) {
-        Some(tb) => inside(&mats.star, &p.req, &tb, hint.basis, hint.vertex, &iopt),
+        Some(tb) => {
+            // Rohn on the hull first (cheap when it works, and strong on larger boxes), then the
+            // mean-value certificate, which wins on small boxes with large internal tensions.
+            let mut o = InsideOutcome::default();
+            if opt.hull_rohn {
+                o = inside(&mats.star, &p.req, &tb, hint.basis, hint.vertex, &iopt);
+            }
+            if !o.proven && opt.mean_value {
+                let mv = mean_value(&p.robot, bx, &mats.star);
+                let h = inside_mean_value(&mv, &p.req, &tb, hint.mv_basis, o.failed_vertex.or(hint.vertex));
+                mv_basis = h.basis;
+                o = InsideOutcome { lps: o.lps, failed_vertex: o.failed_vertex.or(h.failed_vertex), basis: o.basis, ..h };
+            }
+            o
+        }
         None => inside(&mats.unit, &p.req, &TensionBox::plain(&p.req), hint.basis, hint.vertex, &iopt),
     };
     lps += ins.lps;
     child.basis = ins.basis;
+    child.mv_basis = mv_basis;
     child.vertex = ins.failed_vertex;
     if ins.proven {
         return BoxOutcome { class: Class::Inside, hint: child, lps, witness: None };

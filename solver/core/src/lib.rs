@@ -10,6 +10,7 @@ pub mod inside;
 pub mod interval;
 pub mod linalg;
 pub mod lp;
+pub mod meanvalue;
 pub mod outside;
 pub mod paver;
 pub mod point;

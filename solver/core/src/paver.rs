@@ -47,6 +47,8 @@ pub struct Config {
     pub bisection: Bisection,
     pub mode: Mode,
     pub one_shot: bool,
+    pub mean_value: bool,
+    pub hull_rohn: bool,
     pub flip_for_testing: bool,
     /// Verification only: point-test the corners and the centre of each start box first.
     pub check_corners: bool,
@@ -65,6 +67,8 @@ impl Config {
             bisection: Bisection::LargestScaled,
             mode,
             one_shot: true,
+            mean_value: true,
+            hull_rohn: true,
             flip_for_testing: false,
             check_corners: true,
             batch: 128,
@@ -201,7 +205,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
             return res;
         }
     }
-    let opt = TestOptions { one_shot: cfg.one_shot, flip_for_testing: cfg.flip_for_testing, hunt: verify };
+    let opt = TestOptions { one_shot: cfg.one_shot, flip_for_testing: cfg.flip_for_testing, hunt: verify, mean_value: cfg.mean_value, hull_rohn: cfg.hull_rohn };
     let mut stack: Vec<(PoseBox, Hint)> = start.into_iter().rev().map(|b| (b, Hint::default())).collect();
     let mut last_report = 0.0f64;
     let report = |res: &PaveResult, pending: &[(PoseBox, Hint)], secs: f64| Progress {

@@ -56,7 +56,7 @@ fn rotate2(vx: I, vy: I, t: I, c: I, s: I) -> (I, I) {
 }
 
 /// Enclosure of R b over the box's orientation range, b with its tolerance.
-fn rotated_attachment(kind: Kind, bx: &V3, pose: &PoseBox, trig: &[(I, I); 3]) -> V3 {
+pub fn rotated_attachment(kind: Kind, bx: &V3, pose: &PoseBox, trig: &[(I, I); 3]) -> V3 {
     match kind {
         Kind::Point2 | Kind::Point3 => [I::ZERO; 3],
         Kind::Planar => {
@@ -85,7 +85,7 @@ fn rotated_attachment(kind: Kind, bx: &V3, pose: &PoseBox, trig: &[(I, I); 3]) -
     }
 }
 
-fn trig_of(kind: Kind, pose: &PoseBox) -> [(I, I); 3] {
+pub fn trig_of(kind: Kind, pose: &PoseBox) -> [(I, I); 3] {
     let mut t = [(I::ZERO, I::ONE); 3];
     let first = match kind {
         Kind::Planar => 2,

@@ -1,0 +1,381 @@
+//! A first-order (mean-value) form of W* over a pose box, and the parametric inside certificate
+//! built on it.
+//!
+//! Every entry of W*(x, u) is smooth in the pose x, so for each geometry u within tolerance
+//!     W*(x, u) = W*(x_c, u) + sum_k D_k(xi) (x_k - x_c,k),   D_k = dW*/dx_k,
+//! with xi in the box. [A0] = W*(x_c, [u]) and [D_k] = dW*/dx_k([x], [u]) enclose these. Unlike the
+//! interval hull [W*], the form keeps the fact that all entries move with the *same* dx, so an
+//! interval solve with it (Krawczyk's operator with the parameters kept apart: Rump 1994, Popova,
+//! Skalna 2018) loses O(w^2) instead of O(w).
+//!
+//! Derivatives (DESIGN.md conventions, l = a - p - Rb, M = (Rb) x (a - p)):
+//!   position:  dl/dp_k = -e_k,  dM/dp_k = -(Rb) x e_k;
+//!   angle j:   d(Rb)/dtheta_j = w_j x (Rb) with w_phi = e_x, w_theta = Rx e_y, w_psi = Rx Ry e_z
+//!              (planar: w = e_z), so dl/dtheta_j = -(w_j x Rb), dM/dtheta_j = (w_j x Rb) x (a - p).
+
+use crate::interval::{sin_cos, I};
+use crate::linalg::{invert, FMat};
+use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
+use crate::tensions::TensionBox;
+use crate::wrench::{box_matrices, rotated_attachment, trig_of, IMat};
+
+/// W*(x) in [A0] + sum_k [D_k] dx_k, dx_k in [-r_k, r_k], over the free coordinates of a box.
+pub struct MeanValue {
+    pub a0: IMat,
+    pub k: usize,
+    pub d: [IMat; MAXN],
+    pub r: [f64; MAXN],
+}
+
+type V3 = [I; 3];
+
+#[inline]
+fn cross(a: &V3, b: &V3) -> V3 {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// The mean-value form of W* over the box (rho in `a0` is the range over the whole box).
+pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> MeanValue {
+    let kind = robot.kind;
+    let n = kind.n();
+    let m = robot.m();
+    let np = kind.npos();
+    let centre = PoseBox::point(&bx.mid()[..n]);
+    let mut a0 = box_matrices(robot, &centre).star;
+    a0.rho = whole.rho;
+    let mut mv = MeanValue { a0, k: 0, d: [IMat::zeros(n, m); MAXN], r: [0.0; MAXN] };
+    // Which coordinates vary, and their half-widths (rounded up).
+    let mut coords = [0usize; MAXN];
+    let mid = bx.mid();
+    for c in 0..n {
+        if bx.width(c) > 0.0 {
+            coords[mv.k] = c;
+            mv.r[mv.k] = (bx.hi[c] - mid[c]).max(mid[c] - bx.lo[c]).next_up();
+            mv.k += 1;
+        }
+    }
+    if mv.k == 0 {
+        return mv;
+    }
+    let mut p: V3 = [I::ZERO; 3];
+    for c in 0..np {
+        p[c] = I::new(bx.lo[c], bx.hi[c]);
+    }
+    // Angular velocity axes over the box.
+    let mut omega: [V3; 3] = [[I::ZERO; 3]; 3];
+    match kind {
+        Kind::Planar => omega[0] = [I::ZERO, I::ZERO, I::ONE],
+        Kind::Spatial => {
+            let (s1, c1) = sin_cos(I::new(bx.lo[3], bx.hi[3]));
+            let (s2, c2) = sin_cos(I::new(bx.lo[4], bx.hi[4]));
+            omega[0] = [I::ONE, I::ZERO, I::ZERO];
+            omega[1] = [I::ZERO, c1, s1];
+            omega[2] = [s2, -(s1 * c2), c1 * c2];
+        }
+        _ => {}
+    }
+    let ta = robot.tol_anchor;
+    let trig = trig_of(kind, bx);
+    for i in 0..m {
+        let mut q: V3 = [I::ZERO; 3];
+        for c in 0..np {
+            q[c] = I::around(robot.anchors[i][c], ta) - p[c];
+        }
+        let mut bi: V3 = [I::ZERO; 3];
+        for c in 0..np {
+            bi[c] = I::around(robot.attachments[i][c], robot.tol_attach);
+        }
+        let rb = rotated_attachment(kind, &bi, bx, &trig);
+        for (slot, &c) in coords[..mv.k].iter().enumerate() {
+            let col = &mut mv.d[slot];
+            if c < np {
+                // dl/dp_c = -e_c
+                for row in 0..np {
+                    col.w[row][i] = if row == c { I::point(-1.0) } else { I::ZERO };
+                }
+                match kind {
+                    Kind::Planar => {
+                        // M = Rb_x q_y - Rb_y q_x
+                        col.w[2][i] = if c == 0 { rb[1] } else { -rb[0] };
+                    }
+                    Kind::Spatial => {
+                        let mut e: V3 = [I::ZERO; 3];
+                        e[c] = I::ONE;
+                        let t = cross(&rb, &e);
+                        for row in 0..3 {
+                            col.w[3 + row][i] = -t[row];
+                        }
+                    }
+                    _ => {}
+                }
+            } else {
+                let j = c - np;
+                let v = cross(&omega[j], &rb);
+                for row in 0..np {
+                    col.w[row][i] = -v[row];
+                }
+                match kind {
+                    Kind::Planar => col.w[2][i] = v[0] * q[1] - v[1] * q[0],
+                    Kind::Spatial => {
+                        let t = cross(&v, &q);
+                        for row in 0..3 {
+                            col.w[3 + row][i] = t[row];
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    mv
+}
+
+/// Preconditioned pieces for one basis, reusable across right-hand sides.
+pub struct Prepared {
+    pub basis_cols: [usize; MAXN],
+    pub is_basic: [bool; MAXM],
+    pub r: FMat,
+    /// ||C||_inf with C = (I - R [A0_B]) + sum_k R [D_k,B] [-r_k, r_k], and C itself.
+    pub q: f64,
+    pub c: [[I; MAXN]; MAXN],
+}
+
+pub fn prepare(mv: &MeanValue, basis: u32) -> Option<Prepared> {
+    let n = mv.a0.n;
+    let m = mv.a0.m;
+    let mut cols = [0usize; MAXN];
+    let mut is_basic = [false; MAXM];
+    let mut k = 0;
+    for j in 0..m {
+        if (basis >> j) & 1 == 1 {
+            if k == n {
+                return None;
+            }
+            cols[k] = j;
+            is_basic[j] = true;
+            k += 1;
+        }
+    }
+    if k != n {
+        return None;
+    }
+    let mut mid: FMat = [[0.0; MAXN]; MAXN];
+    for r in 0..n {
+        for c in 0..n {
+            mid[r][c] = mv.a0.w[r][cols[c]].mid();
+        }
+    }
+    let rinv = invert(&mid, n)?;
+    let mut c = [[I::ZERO; MAXN]; MAXN];
+    let mut q = 0.0f64;
+    for i in 0..n {
+        let mut rowsum = 0.0f64;
+        for jj in 0..n {
+            let j = cols[jj];
+            let mut s = if i == jj { I::ONE } else { I::ZERO };
+            for t in 0..n {
+                s = s - mv.a0.w[t][j].scale(rinv[i][t]);
+            }
+            for kk in 0..mv.k {
+                let mut g = I::ZERO;
+                for t in 0..n {
+                    g = g + mv.d[kk].w[t][j].scale(rinv[i][t]);
+                }
+                s = s + I::new(-g.mag(), g.mag()).scale(mv.r[kk]);
+            }
+            c[i][jj] = s;
+            rowsum = (rowsum + s.mag()).next_up();
+        }
+        q = q.max(rowsum);
+    }
+    if !(q < 1.0) {
+        return None;
+    }
+    Some(Prepared { basis_cols: cols, is_basic, r: rinv, q, c })
+}
+
+/// The weighted right inverse P = H A^T (A H A^T)^-1 of the centre matrix (H = squared tension
+/// half-ranges): tensions follow a change df of the wrench (or dA tau of the matrix) by P df,
+/// shared among all cables in proportion to their ranges.
+pub struct Policy {
+    pub p: [[f64; MAXN]; MAXM],
+}
+
+pub fn policy(mv: &MeanValue, tb: &TensionBox) -> Option<Policy> {
+    let n = mv.a0.n;
+    let m = mv.a0.m;
+    let mut g: FMat = [[0.0; MAXN]; MAXN];
+    let mut h = [0.0; MAXM];
+    for j in 0..m {
+        let r = 0.5 * (tb.hi[j] - tb.lo[j]);
+        h[j] = r * r;
+    }
+    for r in 0..n {
+        for s in 0..n {
+            g[r][s] = (0..m).map(|j| mv.a0.w[r][j].mid() * h[j] * mv.a0.w[s][j].mid()).sum();
+        }
+    }
+    let gi = invert(&g, n)?;
+    let mut p = [[0.0; MAXN]; MAXM];
+    for j in 0..m {
+        for c in 0..n {
+            p[j][c] = h[j] * (0..n).map(|r| mv.a0.w[r][j].mid() * gi[r][c]).sum::<f64>();
+        }
+    }
+    Some(Policy { p })
+}
+
+impl Policy {
+    /// Tensions for wrench f nearest (in the policy's norm) to the point at fraction `alpha` of
+    /// each tension range: c + P (f - A c). Low tension levels keep the pose sensitivity
+    /// (dW tau) small; the middle keeps the most room.
+    pub fn centred(&self, mv: &MeanValue, tb: &TensionBox, f: &[f64; MAXN], alpha: f64) -> [f64; MAXM] {
+        let n = mv.a0.n;
+        let m = mv.a0.m;
+        let mut c = [0.0; MAXM];
+        for j in 0..m {
+            c[j] = tb.lo[j] + alpha * (tb.hi[j] - tb.lo[j]);
+        }
+        let mut res = [0.0; MAXN];
+        for r in 0..n {
+            res[r] = f[r] - (0..m).map(|j| mv.a0.w[r][j].mid() * c[j]).sum::<f64>();
+        }
+        self.apply(m, n, &res, &mut c);
+        c
+    }
+    fn apply(&self, m: usize, n: usize, v: &[f64; MAXN], out: &mut [f64; MAXM]) {
+        for j in 0..m {
+            out[j] += (0..n).map(|c| self.p[j][c] * v[c]).sum::<f64>();
+        }
+    }
+}
+
+/// Prove that for every pose of the box, every geometry within tolerance and every f in
+/// f_c +- f_r, the affine tension policy
+///     tau(dx, df) = tau~ + sum_k dtau_k dx_k + sum_i dtau_i df_i   (first order, by `Policy`)
+/// plus a correction e of the basic tensions solving W_B(x) e = f - W(x) tau(dx, df) (enclosed
+/// with Krawczyk's operator, the parameters kept apart) stays within the tension box.
+pub fn certify(mv: &MeanValue, pr: &Prepared, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tb: &TensionBox, tau: &[f64; MAXM]) -> bool {
+    let n = mv.a0.n;
+    let m = mv.a0.m;
+    let kx = mv.k;
+    // Parameters: kx pose coordinates, then the wrench components with positive radius.
+    let mut rad = [0.0; 2 * MAXN];
+    let mut dtau = [[0.0; MAXM]; 2 * MAXN];
+    let mut fidx = [0usize; 2 * MAXN];
+    let mut np = 0;
+    for k in 0..kx {
+        // dtau_k = -P mid(D_k) tau~
+        let mut v = [0.0; MAXN];
+        for r in 0..n {
+            v[r] = -(0..m).map(|j| mv.d[k].w[r][j].mid() * tau[j]).sum::<f64>();
+        }
+        pol.apply(m, n, &v, &mut dtau[np]);
+        rad[np] = mv.r[k];
+        np += 1;
+    }
+    for i in 0..n {
+        if f_r[i] > 0.0 {
+            for j in 0..m {
+                dtau[np][j] = pol.p[j][i];
+            }
+            rad[np] = f_r[i];
+            fidx[np] = i;
+            np += 1;
+        }
+    }
+    // Tension ranges of the linear part, and the bound check for the non-basic ones.
+    let mut lin = [0.0f64; MAXM];
+    for j in 0..m {
+        let mut s = 0.0f64;
+        for q in 0..np {
+            s = (s + (dtau[q][j].abs() * rad[q]).next_up()).next_up();
+        }
+        lin[j] = s;
+        if !pr.is_basic[j] && !(tb.lo[j] <= (I::point(tau[j]) - I::point(s)).lo && (I::point(tau[j]) + I::point(s)).hi <= tb.hi[j]) {
+            return false;
+        }
+    }
+    // z = R (f_c - [A0] tau~) + sum_q |R g_q| rad_q + sum_{k, q} |R D_k dtau_q| rad_k rad_q
+    let mut z = [I::ZERO; MAXN];
+    let mut acc = [0.0f64; MAXN]; // magnitudes of the symmetric terms
+    let mut v = [I::ZERO; MAXN];
+    let rmul = |v: &[I; MAXN], out: &mut [I; MAXN]| {
+        for i in 0..n {
+            let mut s = I::ZERO;
+            for r in 0..n {
+                s = s + v[r].scale(pr.r[i][r]);
+            }
+            out[i] = s;
+        }
+    };
+    for r in 0..n {
+        let mut s = I::point(f_c[r]);
+        for j in 0..m {
+            s = s - mv.a0.w[r][j].scale(tau[j]);
+        }
+        v[r] = s;
+    }
+    rmul(&v, &mut z);
+    let mut rv = [I::ZERO; MAXN];
+    for q in 0..np {
+        // g_q = (e_i or -D_k tau~) - [A0] dtau_q
+        for r in 0..n {
+            let mut s = if q >= kx { if fidx[q] == r { I::ONE } else { I::ZERO } } else { I::ZERO };
+            if q < kx {
+                for j in 0..m {
+                    s = s - mv.d[q].w[r][j].scale(tau[j]);
+                }
+            }
+            for j in 0..m {
+                s = s - mv.a0.w[r][j].scale(dtau[q][j]);
+            }
+            v[r] = s;
+        }
+        rmul(&v, &mut rv);
+        for i in 0..n {
+            acc[i] = (acc[i] + (rv[i].mag() * rad[q]).next_up()).next_up();
+        }
+    }
+    for k in 0..kx {
+        for q in 0..np {
+            for r in 0..n {
+                let mut s = I::ZERO;
+                for j in 0..m {
+                    s = s + mv.d[k].w[r][j].scale(dtau[q][j]);
+                }
+                v[r] = s;
+            }
+            rmul(&v, &mut rv);
+            let rr = (rad[k] * rad[q]).next_up();
+            for i in 0..n {
+                acc[i] = (acc[i] + (rv[i].mag() * rr).next_up()).next_up();
+            }
+        }
+    }
+    for i in 0..n {
+        z[i] = z[i] + I::new(-acc[i], acc[i]);
+    }
+    let zn = (0..n).fold(0.0f64, |a, i| a.max(z[i].mag()));
+    let beta = (zn / (1.0 - pr.q).next_down()).next_up();
+    if !beta.is_finite() {
+        return false;
+    }
+    let mut e = [I::new(-beta, beta); MAXN];
+    for _ in 0..2 {
+        let mut ne = [I::ZERO; MAXN];
+        for i in 0..n {
+            let mut s = z[i];
+            for j in 0..n {
+                s = s + pr.c[i][j] * e[j];
+            }
+            ne[i] = s.meet(e[i]);
+        }
+        e = ne;
+    }
+    (0..n).all(|kk| {
+        let j = pr.basis_cols[kk];
+        let x = I::point(tau[j]) + I::new(-lin[j], lin[j]) + e[kk];
+        tb.lo[j] <= x.lo && x.hi <= tb.hi[j]
+    })
+}
