@@ -63,14 +63,19 @@ mod tests {
     }
 
     #[test]
-    fn cube8_small_workspace() {
-        for s in [0.2, 0.3, 0.4] {
-            let p = cube8(s, 0.0);
-            let cfg = Config::new(eps(&p, 0.05), Mode::Verify);
-            let r = pave(&p, vec![p.workspace], &cfg, &mut |_| false);
-            println!("cube8 s {s}: witness {:?} undecided {} boxes {} lps {} secs {:.4}", r.witness.is_some(), r.undecided.len(), r.boxes, r.lps, r.seconds);
+    fn cube8_large_workspace_has_a_proven_outside_corner_and_small_one_none() {
+        let p = cube8(0.4, 0.0);
+        let cfg = Config::new(eps(&p, 0.05), Mode::Verify);
+        let r = pave(&p, vec![p.workspace], &cfg, &mut |_| false);
+        let w = r.witness.expect("s = 0.4 has an infeasible corner pose");
+        for k in 0..6 {
+            assert!(p.workspace.lo[k] <= w.bx.lo[k] && w.bx.hi[k] <= p.workspace.hi[k]);
         }
+        let p = cube8(0.2, 0.0);
+        let mut cfg = Config::new(eps(&p, 0.05), Mode::Verify);
+        cfg.max_boxes = Some(1500);
+        let r = pave(&p, vec![p.workspace], &cfg, &mut |_| false);
+        assert!(r.witness.is_none(), "s = 0.2 is feasible at every sampled pose");
+        assert!(r.n_inside > 0);
     }
 }
-
-

@@ -379,3 +379,66 @@ pub fn certify(mv: &MeanValue, pr: &Prepared, pol: &Policy, f_c: &[f64; MAXN], f
         tb.lo[j] <= x.lo && x.hi <= tb.hi[j]
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::examples::{cube8, planar};
+    use crate::interval::I;
+
+    fn rnd(seed: &mut u64) -> f64 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// W*(x) - W*(x_c) must lie in sum_k [D_k] (x_k - x_c,k) for the actual dx: this checks the
+    /// derivative enclosures themselves, not only the box hull.
+    #[test]
+    fn mean_value_form_encloses_sampled_matrices() {
+        let mut seed = 99u64;
+        for p in [planar(0.2, -0.2, 0.0), planar(0.3, 0.1, 0.0), cube8(0.3, 0.0)] {
+            let n = p.robot.n();
+            let m = p.robot.m();
+            for _ in 0..200 {
+                let mut lo = [0.0; 6];
+                let mut hi = [0.0; 6];
+                for k in 0..n {
+                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    let w = 0.2 * rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    lo[k] = c - w;
+                    hi[k] = c + w;
+                }
+                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let xc = bx.mid();
+                let wc = box_matrices(&p.robot, &PoseBox::point(&xc[..n])).star;
+                for _ in 0..10 {
+                    let mut x = [0.0; 6];
+                    for k in 0..n {
+                        x[k] = lo[k] + rnd(&mut seed) * (hi[k] - lo[k]);
+                    }
+                    let wx = box_matrices(&p.robot, &PoseBox::point(&x[..n])).star;
+                    let mut coords = vec![];
+                    for k in 0..n {
+                        if bx.width(k) > 0.0 {
+                            coords.push(k);
+                        }
+                    }
+                    for r in 0..n {
+                        for j in 0..m {
+                            let mut s = wc.w[r][j];
+                            for (slot, &k) in coords.iter().enumerate() {
+                                s = s + mv.d[slot].w[r][j] * I::point(x[k] - xc[k]);
+                            }
+                            let v = wx.w[r][j];
+                            assert!(s.lo <= v.hi + 1e-12 && v.lo - 1e-12 <= s.hi, "entry {r},{j}: {v:?} not in {s:?}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
