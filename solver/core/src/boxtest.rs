@@ -26,8 +26,6 @@ use crate::wrench::{box_matrices, point_matrix, BoxMatrices};
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Hint {
     pub basis: Option<Basis>,
-    /// Basis of the mean-value certificate.
-    pub mv_basis: Option<Basis>,
     pub vertex: Option<usize>,
     pub g: Option<[f64; MAXN]>,
     /// Last bisected coordinate (for round-robin).
@@ -142,20 +140,24 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         }
     }
     let iopt = InsideOptions { one_shot: opt.one_shot, flip_for_testing: opt.flip_for_testing };
-    let mut mv_basis = None;
     let ins = match TensionBox::star_inside(&p.req, &mats.star) {
         Some(tb) => {
-            // Rohn on the hull first (cheap when it works, and strong on larger boxes), then the
-            // mean-value certificate, which wins on small boxes with large internal tensions.
+            // Rohn on the hull costs 2^n LPs and is strong on larger boxes; the mean-value
+            // certificate costs no LP and wins on small boxes with large internal tensions.
+            // Cheapest first: Rohn for n <= 3, the mean-value form for spatial robots.
+            let rohn = |vertex: Option<usize>| inside(&mats.star, &p.req, &tb, hint.basis, vertex, &iopt);
+            let meanv = |vertex: Option<usize>| inside_mean_value(&mean_value(&p.robot, bx, &mats.star), &p.req, &tb, vertex);
+            let (first, second): (Option<&dyn Fn(Option<usize>) -> InsideOutcome>, Option<&dyn Fn(Option<usize>) -> InsideOutcome>) =
+                if p.robot.n() <= 3 { (opt.hull_rohn.then_some(&rohn as _), opt.mean_value.then_some(&meanv as _)) } else { (opt.mean_value.then_some(&meanv as _), opt.hull_rohn.then_some(&rohn as _)) };
             let mut o = InsideOutcome::default();
-            if opt.hull_rohn {
-                o = inside(&mats.star, &p.req, &tb, hint.basis, hint.vertex, &iopt);
+            if let Some(t) = first {
+                o = t(hint.vertex);
             }
-            if !o.proven && opt.mean_value {
-                let mv = mean_value(&p.robot, bx, &mats.star);
-                let h = inside_mean_value(&mv, &p.req, &tb, hint.mv_basis, o.failed_vertex.or(hint.vertex));
-                mv_basis = h.basis;
-                o = InsideOutcome { lps: o.lps, failed_vertex: o.failed_vertex.or(h.failed_vertex), basis: o.basis, ..h };
+            if !o.proven {
+                if let Some(t) = second {
+                    let h = t(o.failed_vertex.or(hint.vertex));
+                    o = InsideOutcome { lps: o.lps + h.lps, failed_vertex: h.failed_vertex.or(o.failed_vertex), basis: h.basis.or(o.basis), ..h };
+                }
             }
             o
         }
@@ -163,7 +165,6 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     };
     lps += ins.lps;
     child.basis = ins.basis;
-    child.mv_basis = mv_basis;
     child.vertex = ins.failed_vertex;
     if ins.proven {
         return BoxOutcome { class: Class::Inside, hint: child, lps, witness: None };

@@ -8,7 +8,7 @@
 //! the soundness tests can show that they catch it.
 
 use crate::certify::{certify_basis, one_shot, roomiest_basis, Basis};
-use crate::meanvalue::{certify, policy, prepare, MeanValue};
+use crate::meanvalue::{certify, correction, policy, MeanValue};
 use crate::interval::I;
 use crate::lp::{Lp, LpStatus};
 use crate::point::gray;
@@ -124,37 +124,24 @@ fn certify_vertex(wy: &[[f64; MAXM]; MAXN], fy: &[f64; MAXN], n: usize, m: usize
 const ALPHAS: [f64; 3] = [0.5, 0.15, 0.04];
 
 /// The inside test with the mean-value form of W*: first all of [f] at once (an affine tension
-/// policy in the pose and the wrench), then vertex by vertex (each with tensions centred for that
-/// vertex, affine in the pose); every vertex producible at every pose proves the box inside, by
-/// convexity of the available wrench set.
-pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hint_basis: Option<Basis>, hint_vertex: Option<usize>) -> InsideOutcome {
+/// policy in the pose and the wrench), then vertex by vertex (tensions for that vertex, affine in
+/// the pose); every vertex producible at every pose proves the box inside, by convexity of the
+/// available wrench set.
+pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hint_vertex: Option<usize>) -> InsideOutcome {
     let n = mv.a0.n;
-    let m = mv.a0.m;
     let mut out = InsideOutcome::default();
     let Some(pol) = policy(mv, tb) else { return out };
-    let mut mid = [[0.0; MAXM]; MAXN];
-    for r in 0..n {
-        for j in 0..m {
-            mid[r][j] = mv.a0.w[r][j].mid();
-        }
-    }
+    let Some(cor) = correction(mv, &pol) else { return out };
     let mut fc = [0.0; MAXN];
     let mut fr = [0.0; MAXN];
     for i in 0..n {
         fc[i] = 0.5 * (req.f_min[i] + req.f_max[i]);
         fr[i] = (0.5 * (req.f_max[i] - req.f_min[i])).next_up();
     }
-    let tc = pol.centred(mv, tb, &fc, 0.5);
-    let basis = hint_basis.or_else(|| roomiest_basis(&mid, n, m, &tc, tb));
-    let Some(basis) = basis else { return out };
-    out.basis = Some(basis);
-    let Some(pr) = prepare(mv, basis) else { return out };
-    for alpha in ALPHAS {
-        if certify(mv, &pr, &pol, &fc, &fr, tb, &pol.centred(mv, tb, &fc, alpha)) {
-            out.proven = true;
-            out.by_one_shot = true;
-            return out;
-        }
+    if ALPHAS.iter().any(|&a| certify(mv, &cor, &pol, &fc, &fr, tb, &pol.centred(mv, tb, &fc, a))) {
+        out.proven = true;
+        out.by_one_shot = true;
+        return out;
     }
     let zero = [0.0; MAXN];
     let count = 1usize << n;
@@ -166,15 +153,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
             continue;
         }
         req.wrench_vertex(y, &mut fy);
-        let ok = ALPHAS.iter().any(|&alpha| {
-            let ty = pol.centred(mv, tb, &fy, alpha);
-            certify(mv, &pr, &pol, &fy, &zero, tb, &ty)
-                || roomiest_basis(&mid, n, m, &ty, tb)
-                    .filter(|&b| b != basis)
-                    .and_then(|b| prepare(mv, b))
-                    .is_some_and(|p2| certify(mv, &p2, &pol, &fy, &zero, tb, &ty))
-        });
-        if !ok {
+        if !ALPHAS.iter().any(|&a| certify(mv, &cor, &pol, &fy, &zero, tb, &pol.centred(mv, tb, &fy, a))) {
             out.failed_vertex = Some(y);
             return out;
         }

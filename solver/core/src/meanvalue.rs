@@ -130,70 +130,6 @@ pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> MeanValue {
     mv
 }
 
-/// Preconditioned pieces for one basis, reusable across right-hand sides.
-pub struct Prepared {
-    pub basis_cols: [usize; MAXN],
-    pub is_basic: [bool; MAXM],
-    pub r: FMat,
-    /// ||C||_inf with C = (I - R [A0_B]) + sum_k R [D_k,B] [-r_k, r_k], and C itself.
-    pub q: f64,
-    pub c: [[I; MAXN]; MAXN],
-}
-
-pub fn prepare(mv: &MeanValue, basis: u32) -> Option<Prepared> {
-    let n = mv.a0.n;
-    let m = mv.a0.m;
-    let mut cols = [0usize; MAXN];
-    let mut is_basic = [false; MAXM];
-    let mut k = 0;
-    for j in 0..m {
-        if (basis >> j) & 1 == 1 {
-            if k == n {
-                return None;
-            }
-            cols[k] = j;
-            is_basic[j] = true;
-            k += 1;
-        }
-    }
-    if k != n {
-        return None;
-    }
-    let mut mid: FMat = [[0.0; MAXN]; MAXN];
-    for r in 0..n {
-        for c in 0..n {
-            mid[r][c] = mv.a0.w[r][cols[c]].mid();
-        }
-    }
-    let rinv = invert(&mid, n)?;
-    let mut c = [[I::ZERO; MAXN]; MAXN];
-    let mut q = 0.0f64;
-    for i in 0..n {
-        let mut rowsum = 0.0f64;
-        for jj in 0..n {
-            let j = cols[jj];
-            let mut s = if i == jj { I::ONE } else { I::ZERO };
-            for t in 0..n {
-                s = s - mv.a0.w[t][j].scale(rinv[i][t]);
-            }
-            for kk in 0..mv.k {
-                let mut g = I::ZERO;
-                for t in 0..n {
-                    g = g + mv.d[kk].w[t][j].scale(rinv[i][t]);
-                }
-                s = s + I::new(-g.mag(), g.mag()).scale(mv.r[kk]);
-            }
-            c[i][jj] = s;
-            rowsum = (rowsum + s.mag()).next_up();
-        }
-        q = q.max(rowsum);
-    }
-    if !(q < 1.0) {
-        return None;
-    }
-    Some(Prepared { basis_cols: cols, is_basic, r: rinv, q, c })
-}
-
 /// The weighted right inverse P = H A^T (A H A^T)^-1 of the centre matrix (H = squared tension
 /// half-ranges): tensions follow a change df of the wrench (or dA tau of the matrix) by P df,
 /// shared among all cables in proportion to their ranges.
@@ -250,12 +186,53 @@ impl Policy {
     }
 }
 
+/// The correction operator of the policy over the box: C = I - W(x) P for every pose and
+/// geometry, enclosed as (I - [A0] P) - sum_k ([D_k] P) [-r_k, r_k], and q = ||C||_inf.
+pub struct Correction {
+    pub c: [[I; MAXN]; MAXN],
+    pub q: f64,
+}
+
+pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
+    let n = mv.a0.n;
+    let m = mv.a0.m;
+    let mut c = [[I::ZERO; MAXN]; MAXN];
+    let mut q = 0.0f64;
+    for i in 0..n {
+        let mut rowsum = 0.0f64;
+        for col in 0..n {
+            let mut s = if i == col { I::ONE } else { I::ZERO };
+            for j in 0..m {
+                s = s - mv.a0.w[i][j].scale(pol.p[j][col]);
+            }
+            for k in 0..mv.k {
+                let mut g = I::ZERO;
+                for j in 0..m {
+                    g = g + mv.d[k].w[i][j].scale(pol.p[j][col]);
+                }
+                let mg = (g.mag() * mv.r[k]).next_up();
+                s = s + I::new(-mg, mg);
+            }
+            c[i][col] = s;
+            rowsum = (rowsum + s.mag()).next_up();
+        }
+        q = q.max(rowsum);
+    }
+    if q < 1.0 {
+        Some(Correction { c, q })
+    } else {
+        None
+    }
+}
+
 /// Prove that for every pose of the box, every geometry within tolerance and every f in
-/// f_c +- f_r, the affine tension policy
-///     tau(dx, df) = tau~ + sum_k dtau_k dx_k + sum_i dtau_i df_i   (first order, by `Policy`)
-/// plus a correction e of the basic tensions solving W_B(x) e = f - W(x) tau(dx, df) (enclosed
-/// with Krawczyk's operator, the parameters kept apart) stays within the tension box.
-pub fn certify(mv: &MeanValue, pr: &Prepared, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tb: &TensionBox, tau: &[f64; MAXM]) -> bool {
+/// f_c +- f_r, the tensions
+///     tau = tau~ + sum_k dtau_k dx_k + sum_i dtau_i df_i + P e
+/// lie in the tension box, where the first terms are the policy's first-order response and the
+/// correction e solves (W(x) P) e = f - W(x) (tau~ + ...) exactly (so that W(x) tau = f). The
+/// residual is enclosed with the parameters kept apart, and e with Krawczyk's operator on the
+/// well-conditioned W(x) P ~ I.
+pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tb: &TensionBox, tau: &[f64; MAXM]) -> bool {
     let n = mv.a0.n;
     let m = mv.a0.m;
     let kx = mv.k;
@@ -284,7 +261,6 @@ pub fn certify(mv: &MeanValue, pr: &Prepared, pol: &Policy, f_c: &[f64; MAXN], f
             np += 1;
         }
     }
-    // Tension ranges of the linear part, and the bound check for the non-basic ones.
     let mut lin = [0.0f64; MAXM];
     for j in 0..m {
         let mut s = 0.0f64;
@@ -292,36 +268,20 @@ pub fn certify(mv: &MeanValue, pr: &Prepared, pol: &Policy, f_c: &[f64; MAXN], f
             s = (s + (dtau[q][j].abs() * rad[q]).next_up()).next_up();
         }
         lin[j] = s;
-        if !pr.is_basic[j] && !(tb.lo[j] <= (I::point(tau[j]) - I::point(s)).lo && (I::point(tau[j]) + I::point(s)).hi <= tb.hi[j]) {
-            return false;
-        }
     }
-    // z = R (f_c - [A0] tau~) + sum_q |R g_q| rad_q + sum_{k, q} |R D_k dtau_q| rad_k rad_q
+    // Residual r = f - W tau_policy: centre term, linear terms, products of two parameters.
     let mut z = [I::ZERO; MAXN];
-    let mut acc = [0.0f64; MAXN]; // magnitudes of the symmetric terms
-    let mut v = [I::ZERO; MAXN];
-    let rmul = |v: &[I; MAXN], out: &mut [I; MAXN]| {
-        for i in 0..n {
-            let mut s = I::ZERO;
-            for r in 0..n {
-                s = s + v[r].scale(pr.r[i][r]);
-            }
-            out[i] = s;
-        }
-    };
+    let mut acc = [0.0f64; MAXN];
     for r in 0..n {
         let mut s = I::point(f_c[r]);
         for j in 0..m {
             s = s - mv.a0.w[r][j].scale(tau[j]);
         }
-        v[r] = s;
+        z[r] = s;
     }
-    rmul(&v, &mut z);
-    let mut rv = [I::ZERO; MAXN];
     for q in 0..np {
-        // g_q = (e_i or -D_k tau~) - [A0] dtau_q
         for r in 0..n {
-            let mut s = if q >= kx { if fidx[q] == r { I::ONE } else { I::ZERO } } else { I::ZERO };
+            let mut s = if q >= kx && fidx[q] == r { I::ONE } else { I::ZERO };
             if q < kx {
                 for j in 0..m {
                     s = s - mv.d[q].w[r][j].scale(tau[j]);
@@ -330,34 +290,26 @@ pub fn certify(mv: &MeanValue, pr: &Prepared, pol: &Policy, f_c: &[f64; MAXN], f
             for j in 0..m {
                 s = s - mv.a0.w[r][j].scale(dtau[q][j]);
             }
-            v[r] = s;
-        }
-        rmul(&v, &mut rv);
-        for i in 0..n {
-            acc[i] = (acc[i] + (rv[i].mag() * rad[q]).next_up()).next_up();
+            acc[r] = (acc[r] + (s.mag() * rad[q]).next_up()).next_up();
         }
     }
     for k in 0..kx {
         for q in 0..np {
+            let rr = (rad[k] * rad[q]).next_up();
             for r in 0..n {
                 let mut s = I::ZERO;
                 for j in 0..m {
                     s = s + mv.d[k].w[r][j].scale(dtau[q][j]);
                 }
-                v[r] = s;
-            }
-            rmul(&v, &mut rv);
-            let rr = (rad[k] * rad[q]).next_up();
-            for i in 0..n {
-                acc[i] = (acc[i] + (rv[i].mag() * rr).next_up()).next_up();
+                acc[r] = (acc[r] + (s.mag() * rr).next_up()).next_up();
             }
         }
     }
-    for i in 0..n {
-        z[i] = z[i] + I::new(-acc[i], acc[i]);
+    for r in 0..n {
+        z[r] = z[r] + I::new(-acc[r], acc[r]);
     }
     let zn = (0..n).fold(0.0f64, |a, i| a.max(z[i].mag()));
-    let beta = (zn / (1.0 - pr.q).next_down()).next_up();
+    let beta = (zn / (1.0 - cor.q).next_down()).next_up();
     if !beta.is_finite() {
         return false;
     }
@@ -367,15 +319,17 @@ pub fn certify(mv: &MeanValue, pr: &Prepared, pol: &Policy, f_c: &[f64; MAXN], f
         for i in 0..n {
             let mut s = z[i];
             for j in 0..n {
-                s = s + pr.c[i][j] * e[j];
+                s = s + cor.c[i][j] * e[j];
             }
             ne[i] = s.meet(e[i]);
         }
         e = ne;
     }
-    (0..n).all(|kk| {
-        let j = pr.basis_cols[kk];
-        let x = I::point(tau[j]) + I::new(-lin[j], lin[j]) + e[kk];
+    (0..m).all(|j| {
+        let mut x = I::point(tau[j]) + I::new(-lin[j], lin[j]);
+        for c in 0..n {
+            x = x + e[c].scale(pol.p[j][c]);
+        }
         tb.lo[j] <= x.lo && x.hi <= tb.hi[j]
     })
 }
