@@ -18,7 +18,7 @@ from fastapi.openapi.utils import get_openapi
 
 from service.api import errors
 from service.api.body_limit import BodyLimit
-from service.api.deps import Services, require_api_key
+from service.api.deps import Services, reject_unknown_query, require_api_key
 from service.api.routes import check, health, jobs
 from service.jobs import runners
 from service.jobs.db import init_db, make_engine
@@ -62,9 +62,7 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
 
 def _openapi(app: FastAPI) -> dict[str, Any]:
     if app.openapi_schema is None:
-        schema = get_openapi(
-            title=app.title, version=API_VERSION, description=app.description, routes=app.routes
-        )
+        schema = get_openapi(title=app.title, version=API_VERSION, description=app.description, routes=app.routes)
         defs = schema.setdefault("components", {}).setdefault("schemas", {})
         problem = ProblemDetail.model_json_schema(ref_template="#/components/schemas/{model}")
         problem.pop("$defs", None)
@@ -82,6 +80,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description=DESCRIPTION,
         lifespan=_lifespan,
         redoc_url=None,
+        dependencies=[Depends(reject_unknown_query)],
     )
     app.state.settings = settings
     errors.install(app)

@@ -1,7 +1,7 @@
 """Write ``openapi/openapi.json`` from the app (sorted keys), or check that it is up to date.
 
-    python -m service.openapi_gen            # write
-    python -m service.openapi_gen --check    # exit 1 when the file differs from the app
+python -m service.openapi_gen            # write
+python -m service.openapi_gen --check    # exit 1 when the file differs from the app
 """
 
 from __future__ import annotations

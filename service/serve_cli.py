@@ -44,8 +44,11 @@ class LocalWorkers:
         self._watch = threading.Thread(target=self._watcher, name="local-workers", daemon=True)
 
     def _spawn(self) -> subprocess.Popen[bytes]:
+        # A session of its own: a terminal's Ctrl-C reaches only `wfw serve`, which then stops the
+        # workers with SIGTERM (they hand running jobs back at once instead of finishing them).
         cmd = [sys.executable, "-m", "service.serve_cli", "worker", "--log-level", self.log_level]
-        return subprocess.Popen(cmd, preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+        linux = sys.platform == "linux"
+        return subprocess.Popen(cmd, start_new_session=True, preexec_fn=_die_with_parent if linux else None)
 
     def start(self) -> None:
         self.procs = [self._spawn() for _ in range(self.count)]
@@ -77,8 +80,14 @@ class LocalWorkers:
 @click.command("serve")
 @click.option("--host", default="127.0.0.1", show_default=True, help="address to listen on (loopback by default)")
 @click.option("--port", default=8000, show_default=True, type=click.IntRange(0, 65535))
-@click.option("--workers", "workers", default=1, show_default=True, type=click.IntRange(0, 64),
-              help="local worker processes to start with the API (0: the API only)")
+@click.option(
+    "--workers",
+    "workers",
+    default=1,
+    show_default=True,
+    type=click.IntRange(0, 64),
+    help="local worker processes to start with the API (0: the API only)",
+)
 @click.option("--log-level", default="info", show_default=True, type=LOG_LEVELS)
 def serve(host: str, port: int, workers: int, log_level: str) -> None:
     """Run the REST API and local workers; jobs and queue in WFW_DATA_DIR unless URLs say otherwise."""
@@ -95,14 +104,20 @@ def serve(host: str, port: int, workers: int, log_level: str) -> None:
     local = LocalWorkers(workers, log_level)
     local.start()
     try:
-        uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level, timeout_graceful_shutdown=10)
+        uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level, timeout_graceful_shutdown=5)
     finally:
         local.stop()
 
 
 @click.command("worker")
-@click.option("--concurrency", "-c", default=1, show_default=True, type=click.IntRange(1, 64),
-              help="jobs this process runs at once (each solver run uses its own threads)")
+@click.option(
+    "--concurrency",
+    "-c",
+    default=1,
+    show_default=True,
+    type=click.IntRange(1, 64),
+    help="jobs this process runs at once (each solver run uses its own threads)",
+)
 @click.option("--log-level", default="info", show_default=True, type=LOG_LEVELS)
 def worker(concurrency: int, log_level: str) -> None:
     """Run a worker: take jobs from the queue, run them, store their results.

@@ -30,7 +30,9 @@ class BodyLimit:
             from service.api.errors import problem_response
 
             response = problem_response(
-                Request(scope), 413, "too-large",
+                Request(scope),
+                413,
+                "too-large",
                 f"the body is larger than this server accepts ({self.max_bytes} bytes)",
             )
             await response(scope, receive, send)

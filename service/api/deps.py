@@ -1,10 +1,14 @@
-"""Typed dependencies: the settings, the job store, the queue and the API key check."""
+"""Typed dependencies: the settings, the job store, the queue and the API key check.
+
+They are ``async`` because they do not block: FastAPI would run a plain ``def`` dependency in its
+thread pool, one hop per dependency and request.
+"""
 
 from __future__ import annotations
 
 import hmac
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, Request, Security
 from fastapi.security import APIKeyHeader
@@ -23,19 +27,19 @@ class Services:
     queue: JobQueue
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_services(request: Request) -> Services:
+async def get_services(request: Request) -> Services:
     return request.app.state.services
 
 
-def get_store(services: Annotated[Services, Depends(get_services)]) -> JobStore:
+async def get_store(services: Annotated[Services, Depends(get_services)]) -> JobStore:
     return services.store
 
 
-def get_queue(services: Annotated[Services, Depends(get_services)]) -> JobQueue:
+async def get_queue(services: Annotated[Services, Depends(get_services)]) -> JobQueue:
     return services.queue
 
 
@@ -48,7 +52,7 @@ _api_key_header = APIKeyHeader(
 )
 
 
-def require_api_key(settings: SettingsDep, key: Annotated[str | None, Security(_api_key_header)]) -> None:
+async def require_api_key(settings: SettingsDep, key: Annotated[str | None, Security(_api_key_header)]) -> None:
     if settings.api_key is None:
         return
     expected = settings.api_key.get_secret_value().encode()
@@ -59,4 +63,26 @@ def require_api_key(settings: SettingsDep, key: Annotated[str | None, Security(_
             "missing or wrong API key: send it in the X-API-Key header",
             [{"loc": "header.X-API-Key", "msg": "missing" if key is None else "wrong key"}],
             headers={"WWW-Authenticate": "ApiKey"},
+        )
+
+
+def _query_names(dependant: Any) -> set[str]:
+    names = {p.alias for p in dependant.query_params}
+    for sub in dependant.dependencies:
+        names |= _query_names(sub)
+    return names
+
+
+async def reject_unknown_query(request: Request) -> None:
+    """A query parameter the route does not declare is an error (a typo must not be ignored)."""
+    route = request.scope.get("route")
+    dependant = getattr(route, "dependant", None)
+    allowed = _query_names(dependant) if dependant is not None else set()
+    unknown = sorted(set(request.query_params) - allowed)
+    if unknown:
+        raise ApiError(
+            422,
+            "invalid",
+            f"unknown query parameter(s): {', '.join(unknown)}",
+            [{"loc": f"query.{name}", "msg": "unknown query parameter"} for name in unknown],
         )

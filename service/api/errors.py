@@ -9,6 +9,7 @@ here, in one place. Field locations read like ``options.eps``, ``problem.robot.a
 from __future__ import annotations
 
 import logging
+import re
 from collections.abc import Sequence
 from http import HTTPStatus
 from typing import Any
@@ -87,9 +88,12 @@ def _validation_errors(exc: RequestValidationError) -> tuple[int, str, str, list
             reason = (e.get("ctx") or {}).get("error", "invalid JSON")
             pos = e["loc"][1] if len(e.get("loc", ())) > 1 else None
             at = f" at character {pos}" if isinstance(pos, int) else ""
-            return 400, "malformed-json", f"the body is not valid JSON: {reason}{at}", [
-                FieldError(loc="body", msg=f"{reason}{at}", type=kind)
-            ]
+            return (
+                400,
+                "malformed-json",
+                f"the body is not valid JSON: {reason}{at}",
+                [FieldError(loc="body", msg=f"{reason}{at}", type=kind)],
+            )
         loc = format_loc(e.get("loc", ()))
         msg = str(e.get("msg", "invalid"))
         if kind in ("union_tag_invalid", "union_tag_not_found"):
@@ -99,6 +103,19 @@ def _validation_errors(exc: RequestValidationError) -> tuple[int, str, str, list
         errors.append(FieldError(loc=loc, msg=msg, type=kind or None))
     fields = ", ".join(sorted({f.loc for f in errors})) or "body"
     return 422, "invalid", f"invalid request: {fields}", errors
+
+
+def _allowed_methods(app: FastAPI, request: Request) -> list[str]:
+    """The methods the OpenAPI document lists for the request's path."""
+    methods: set[str] = set()
+    for template, operations in app.openapi().get("paths", {}).items():
+        pattern = "[^/]+".join(re.escape(part) for part in re.split(r"\{[^/}]+\}", template))
+        if re.fullmatch(pattern, request.url.path):
+            methods |= {m.upper() for m in operations if m.lower() in _HTTP_METHODS}
+    return sorted(methods)
+
+
+_HTTP_METHODS = {"get", "put", "post", "delete", "options", "head", "patch", "trace"}
 
 
 def install(app: FastAPI) -> None:
@@ -117,9 +134,12 @@ def install(app: FastAPI) -> None:
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         slug = {404: "not-found", 405: "method-not-allowed", 413: "too-large"}.get(exc.status_code)
         detail = exc.detail if isinstance(exc.detail, str) else None
+        headers = getattr(exc, "headers", None)
+        if exc.status_code == 405:  # Starlette names only the first route's method; name them all
+            headers = {**(headers or {}), "Allow": ", ".join(_allowed_methods(app, request))}
         if exc.status_code == 413:
             detail = f"the body is larger than this server accepts ({app.state.settings.max_request_bytes} bytes)"
-        return problem_response(request, exc.status_code, slug, detail, headers=getattr(exc, "headers", None))
+        return problem_response(request, exc.status_code, slug, detail, headers=headers)
 
     @app.exception_handler(Exception)
     async def _bug(request: Request, exc: Exception) -> JSONResponse:

@@ -4,6 +4,7 @@ store the outcome. Every write is fenced by ownership (see ``service.jobs.store`
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 import traceback
@@ -34,7 +35,7 @@ class RunningJob:
 
     # hooks, called by the solver between batches ------------------------------------------------
     def progress(self, report: Mapping[str, Any]) -> None:
-        data = {k: v for k, v in dict(report).items() if isinstance(v, (int, float, str, bool)) or v is None}
+        data = {k: v for k, v in dict(report).items() if _plain(v)}
         data["updated_at"] = utcnow().isoformat()
         self.last_progress = data
         now = time.monotonic()
@@ -72,6 +73,13 @@ class RunningJob:
     def __exit__(self, *exc: object) -> None:
         self._done.set()
         self._keeper.join(timeout=5)
+
+
+def _plain(v: Any) -> bool:
+    """A scalar that JSON can carry (no NaN or infinity; no lists: progress stays small)."""
+    if isinstance(v, float):
+        return math.isfinite(v)
+    return v is None or isinstance(v, (int, str, bool))
 
 
 def _error(exc: BaseException) -> dict[str, Any]:

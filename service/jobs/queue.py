@@ -8,18 +8,31 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from huey import Huey, RedisHuey, SqliteHuey
+from huey import Huey, RedisHuey
+from huey.storage import SqliteStorage
 
 from service.settings import Settings
 
 TASK_NAME = "wfw.run_job"
 
 
+class _SqliteStorage(SqliteStorage):
+    """WAL with synchronous=NORMAL: no fsync per message. A power cut may lose the last messages,
+    never corrupt the file; the sweeper enqueues lost messages again from the store."""
+
+    def _create_connection(self):  # type: ignore[no-untyped-def]
+        conn = super()._create_connection()
+        conn.execute("pragma synchronous=1")
+        return conn
+
+
 def make_huey(settings: Settings) -> Huey:
     if settings.redis_url:
         return RedisHuey(settings.queue_name, url=settings.redis_url, results=False)
     settings.data_dir.mkdir(parents=True, exist_ok=True)
-    return SqliteHuey(settings.queue_name, filename=str(settings.queue_path), results=False, timeout=60)
+    return Huey(
+        settings.queue_name, storage_class=_SqliteStorage, filename=str(settings.queue_path), results=False, timeout=60
+    )
 
 
 def _not_here(job_id: str) -> None:
@@ -31,7 +44,11 @@ class JobQueue:
 
     def __init__(self, huey: Huey, handler: Callable[[str], None] = _not_here):
         self.huey = huey
-        self._task = huey.task(name=TASK_NAME, retries=0)(handler)
+
+        def run_job(job_id: str) -> None:  # defined here: Huey names a task by its function's module
+            handler(job_id)
+
+        self._task = huey.task(name=TASK_NAME, retries=0)(run_job)
 
     def enqueue(self, job_id: str) -> None:
         self._task(job_id)

@@ -1,7 +1,8 @@
 """Runners: one entry per job kind, mapping the kind to the solver (or synthesis) function it calls.
 
-A runner has two halves. ``prepare`` runs in the API process: it validates the problem (or spec)
-and returns the document to store, or raises :class:`InputError` naming the fields. ``run`` runs in
+A runner has two halves. ``prepare(input, options)`` runs in the API process: it validates the
+problem (or spec), and the options against it, and returns the document to store, or raises
+:class:`InputError` naming the fields. ``run`` runs in
 a worker: it calls the function with the stored document and options, the ``progress`` and
 ``cancel`` hooks, and returns an :class:`Outcome` (the result as JSON data).
 
@@ -41,7 +42,7 @@ class Outcome:
     cancelled: bool = False
 
 
-Prepare = Callable[[Any], dict[str, Any]]
+Prepare = Callable[[Any, dict[str, Any]], dict[str, Any]]
 Run = Callable[[dict[str, Any], dict[str, Any], Hooks], Outcome]
 
 
@@ -86,11 +87,20 @@ def load_problem(data: Any, field: str = "problem") -> Any:
         raise InputError([{"loc": _join(field, e["loc"]), "msg": e["msg"]} for e in exc.errors]) from None
 
 
-def prepare_problem(data: Any) -> dict[str, Any]:
+def prepare_problem(data: Any, options: dict[str, Any]) -> dict[str, Any]:
     return load_problem(data).to_dict()
 
 
-def prepare_mapping(data: Any) -> dict[str, Any]:
+def prepare_point(data: Any, options: dict[str, Any]) -> dict[str, Any]:
+    problem = load_problem(data)
+    if len(options["pose"]) != problem.n:
+        names = ", ".join(problem.pose_names)
+        msg = f"expected {problem.n} values ({names}) for kind {problem.kind}"
+        raise InputError([{"loc": "options.pose", "msg": msg}])
+    return problem.to_dict()
+
+
+def prepare_mapping(data: Any, options: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(data, Mapping):
         raise InputError([{"loc": "spec", "msg": "expected an object"}])
     return dict(data)
@@ -143,7 +153,7 @@ def load_plugins(modules: list[str]) -> None:
 
 for _runner in (
     Runner("verify", "solver:verify", prepare_problem, budgeted("solver:verify")),
-    Runner("check", "solver:point_check", prepare_problem, run_point_check),
+    Runner("check", "solver:point_check", prepare_point, run_point_check),
     Runner("map", "solver:map_workspace", prepare_problem, budgeted("solver:map_workspace")),
     Runner("orient", "solver:total_orientation", prepare_problem, budgeted("solver:total_orientation")),
     Runner("synthesize", "synthesis:synthesize", prepare_mapping, budgeted("synthesis:synthesize", dict)),

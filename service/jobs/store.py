@@ -221,8 +221,9 @@ class JobStore:
         with self._session() as s:
             stale = list(
                 s.execute(
-                    select(JobRow.id, JobRow.worker, JobRow.attempts, JobRow.max_attempts, JobRow.cancel_requested)
-                    .where(JobRow.state == "running", JobRow.heartbeat_at < cutoff)
+                    select(
+                        JobRow.id, JobRow.worker, JobRow.attempts, JobRow.max_attempts, JobRow.cancel_requested
+                    ).where(JobRow.state == "running", JobRow.heartbeat_at < cutoff)
                 )
             )
         out = Reaped([], [], [])

@@ -55,7 +55,7 @@ class Worker:
             self.queue.enqueue(job_id)
         for job_id in reaped.failed:
             log.warning("job %s: its worker was lost and no attempt is left; failed", job_id)
-        grace = utcnow() - timedelta(seconds=max(2 * self.settings.sweep_seconds, 2.0))
+        grace = utcnow() - timedelta(seconds=2 * self.settings.sweep_seconds)
         queued = self.store.queued_ids(older_than=grace)
         if queued:
             missing = set(queued) - self.queue.pending_job_ids()

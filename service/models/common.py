@@ -8,7 +8,9 @@ from pydantic import BaseModel, ConfigDict, Field, SkipValidation
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    """No unknown fields, no NaN or infinity, no coercion (``true`` is not a number, ``"1"`` neither)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
 
 def _problem_type() -> Any:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -76,7 +76,7 @@ class SynthesizeJobCreate(Strict):
 
 
 JobCreate = Annotated[
-    Union[VerifyJobCreate, CheckJobCreate, MapJobCreate, OrientJobCreate, SynthesizeJobCreate],
+    VerifyJobCreate | CheckJobCreate | MapJobCreate | OrientJobCreate | SynthesizeJobCreate,
     Field(discriminator="kind"),
 ]
 
@@ -153,4 +153,4 @@ class OtherJobResult(_ResultBase):
     result: dict[str, Any]
 
 
-JobResult = Annotated[Union[VerifyJobResult, CheckJobResult, OtherJobResult], Field(discriminator="kind")]
+JobResult = Annotated[VerifyJobResult | CheckJobResult | OtherJobResult, Field(discriminator="kind")]

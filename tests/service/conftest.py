@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -56,12 +57,22 @@ def client(make_client: Any) -> Any:
 
 @pytest.fixture
 def processes(tmp_path: Path) -> Iterator[Any]:
-    """``processes(fake=True, **env)`` -> a :class:`Processes` (closed at the end of the test)."""
+    """``processes(fake=True, **env)`` -> a :class:`Processes` (closed at the end of the test).
+
+    With WFW_TEST_POSTGRES_URL set, the processes keep their jobs there (its tables are dropped)."""
     made: list[Processes] = []
 
     def make(*, fake: bool, **extra: str) -> Processes:
         data = tmp_path / f"svc{len(made)}"
         data.mkdir()
+        postgres = os.environ.get("WFW_TEST_POSTGRES_URL")
+        if postgres:  # the live tests on PostgreSQL instead of SQLite: start from empty tables
+            from service.jobs.db import Base, make_engine
+
+            engine = make_engine(postgres)
+            Base.metadata.drop_all(engine)
+            engine.dispose()
+            extra = {"WFW_DATABASE_URL": postgres, **extra}
         p = Processes(data, process_env(data, fake=fake, **extra))
         made.append(p)
         return p

@@ -17,7 +17,9 @@ from solver.results import Progress, Stats, VerifyResult
 STEP_SECONDS = 0.05
 
 
-def simulate_verify(problem: Any, *, max_boxes: int, time_limit: float, progress: Any, cancel: Any, **_: Any) -> VerifyResult:
+def simulate_verify(
+    problem: Any, *, max_boxes: int, time_limit: float, progress: Any, cancel: Any, **_: Any
+) -> VerifyResult:
     if problem.name == "fail":
         raise RuntimeError("simulated failure")
     start = time.monotonic()
@@ -27,8 +29,17 @@ def simulate_verify(problem: Any, *, max_boxes: int, time_limit: float, progress
     for done in range(1, steps + 1):
         time.sleep(STEP_SECONDS)
         elapsed = time.monotonic() - start
-        progress(Progress(boxes=done, inside=done, outside=0, undecided=0, pending=steps - done,
-                          volume_decided=done / steps, seconds=elapsed))
+        progress(
+            Progress(
+                boxes=done,
+                inside=done,
+                outside=0,
+                undecided=0,
+                pending=steps - done,
+                volume_decided=done / steps,
+                seconds=elapsed,
+            )
+        )
         if cancel():
             status = "cancelled"
             break
@@ -38,8 +49,7 @@ def simulate_verify(problem: Any, *, max_boxes: int, time_limit: float, progress
     verdict = "true" if status == "complete" else "unknown"
     return VerifyResult(
         verdict=verdict,
-        stats=Stats(boxes=done, lps=4 * done, seconds=time.monotonic() - start, threads=1, status=status,
-                    inside=done),
+        stats=Stats(boxes=done, lps=4 * done, seconds=time.monotonic() - start, threads=1, status=status, inside=done),
     )
 
 

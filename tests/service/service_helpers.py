@@ -84,7 +84,10 @@ class Processes:
         self._logs.append(log)
         with open(log, "wb") as out:
             return subprocess.Popen(
-                [sys.executable, "-m", "service.serve_cli", *args], cwd=ROOT, env=self.env, stdout=out,
+                [sys.executable, "-m", "service.serve_cli", *args],
+                cwd=ROOT,
+                env=self.env,
+                stdout=out,
                 stderr=subprocess.STDOUT,
             )
 

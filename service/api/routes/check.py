@@ -4,15 +4,23 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Body
 
 from service.api.errors import ApiError, problem_responses
+from service.api.routes.jobs import EXAMPLE_PROBLEM
 from service.jobs import runners
 from service.models.check import CheckRequest, CheckResponse
 
 router = APIRouter(tags=["check"])
+
+EXAMPLES = {
+    "centre": {
+        "summary": "the centre pose of a planar robot",
+        "value": {"problem": EXAMPLE_PROBLEM, "pose": [0.0, 0.0, 0.0]},
+    }
+}
 
 
 def _solver_function(name: str, loc: str) -> Callable[..., Any]:
@@ -29,18 +37,23 @@ def _solver_function(name: str, loc: str) -> Callable[..., Any]:
 @router.post(
     "/check",
     summary="Exact point test at one pose; with a wrench, also a tension distribution",
+    operation_id="check",
     response_model=CheckResponse,
     responses=problem_responses(400, 401, 413, 422),
 )
-def check(body: CheckRequest) -> CheckResponse:
+def check(body: Annotated[CheckRequest, Body(openapi_examples=EXAMPLES)]) -> CheckResponse:
     point_check = _solver_function("point_check", "body")
     try:
         problem = runners.load_problem(body.problem)
     except runners.InputError as exc:
-        raise ApiError(422, "invalid", "invalid problem", exc.errors)
+        raise ApiError(422, "invalid", "invalid problem", exc.errors) from None
     errors = [
-        {"loc": name, "msg": f"expected {problem.n} values ({', '.join(problem.pose_names)}) for kind {problem.kind}"
-         if name == "pose" else f"expected {problem.n} wrench components for kind {problem.kind}"}
+        {
+            "loc": name,
+            "msg": f"expected {problem.n} values ({', '.join(problem.pose_names)}) for kind {problem.kind}"
+            if name == "pose"
+            else f"expected {problem.n} wrench components for kind {problem.kind}",
+        }
         for name, value in (("pose", body.pose), ("wrench", body.wrench))
         if value is not None and len(value) != problem.n
     ]
@@ -55,6 +68,6 @@ def check(body: CheckRequest) -> CheckResponse:
     except ValueError as exc:  # the solver's word that this input cannot be evaluated (OptionError)
         field = getattr(exc, "field", None)
         errors = [{"loc": str(field), "msg": str(getattr(exc, "msg", exc))}] if field else []
-        raise ApiError(422, "unprocessable", f"the point test could not be done: {exc}", errors)
+        raise ApiError(422, "unprocessable", f"the point test could not be done: {exc}", errors) from None
     dump = getattr(tensions, "model_dump", None)
     return CheckResponse(point=point, tensions=dump(mode="json") if dump else tensions)

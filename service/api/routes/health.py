@@ -22,7 +22,7 @@ class Ready(BaseModel):
     checks: dict[str, str]
 
 
-@router.get("/healthz", response_model=Health, summary="The process is up")
+@router.get("/healthz", response_model=Health, summary="The process is up", operation_id="healthz")
 def healthz() -> Health:
     return Health(status="ok")
 
@@ -31,6 +31,7 @@ def healthz() -> Health:
     "/readyz",
     response_model=Ready,
     summary="The database and the queue answer",
+    operation_id="readyz",
     responses={503: {"model": Ready, "description": "a dependency does not answer"}},
 )
 def readyz(store: StoreDep, queue: QueueDep) -> Ready | JSONResponse:

@@ -62,20 +62,52 @@ def _fingerprint(kind: str, doc: Any, options: Any) -> str:
 
 
 _LOCATION = {"Location": {"description": "the job's URL", "schema": {"type": "string"}}}
+_JOB_ID = {"job_id": "$response.body#/id"}
+_LINKS = {
+    "GetJob": {"operationId": "getJob", "parameters": _JOB_ID, "description": "the job's state"},
+    "GetJobResult": {"operationId": "getJobResult", "parameters": _JOB_ID, "description": "its result"},
+    "CancelJob": {"operationId": "cancelJob", "parameters": _JOB_ID, "description": "cancel it"},
+}
+
+EXAMPLE_PROBLEM = {
+    "robot": {
+        "kind": "planar",
+        "anchors": [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]],
+        "attachments": [[-0.1, 0.1], [0.1, 0.1], [0.1, -0.1], [-0.1, -0.1]],
+    },
+    "tensions": {"min": 1.0, "max": 50.0},
+    "wrenches": {"min": [-10.0, -10.0, -0.5], "max": [10.0, 10.0, 0.5]},
+    "workspace": {"min": [-0.05, -0.05, -0.2], "max": [0.05, 0.05, 0.2]},
+}
+EXAMPLES = {
+    "verify": {
+        "summary": "verify a planar robot's workspace",
+        "value": {"kind": "verify", "problem": EXAMPLE_PROBLEM, "options": {"eps": 0.01, "time_limit": 60}},
+    },
+    "check": {
+        "summary": "the point test as a job",
+        "value": {"kind": "check", "problem": EXAMPLE_PROBLEM, "options": {"pose": [0.0, 0.0, 0.0]}},
+    },
+}
 
 
 @router.post(
     "",
     status_code=202,
     summary="Submit a job",
+    operation_id="createJob",
     response_model=JobPublic,
     responses={
-        202: {"description": "queued (or, with a known Idempotency-Key, the job it made)", "headers": _LOCATION},
+        202: {
+            "description": "queued (or, with a known Idempotency-Key, the job it made)",
+            "headers": _LOCATION,
+            "links": _LINKS,
+        },
         **problem_responses(400, 401, 413, 422, 429),
     },
 )
 def create_job(
-    body: Annotated[JobCreate, Body()],
+    body: Annotated[JobCreate, Body(openapi_examples=EXAMPLES)],
     response: Response,
     store: StoreDep,
     queue: QueueDep,
@@ -92,16 +124,19 @@ def create_job(
     options = apply_limits(body.options, settings)
     raw = body.spec if body.kind == "synthesize" else body.problem  # type: ignore[union-attr]
     try:
-        doc = runner.prepare(raw)
+        doc = runner.prepare(raw, options)
     except runners.InputError as exc:
-        raise ApiError(422, "invalid", "invalid " + ("spec" if body.kind == "synthesize" else "problem"), exc.errors)
+        what = "spec" if body.kind == "synthesize" else "problem"
+        raise ApiError(422, "invalid", f"invalid {what}", exc.errors) from None
     fingerprint = _fingerprint(body.kind, raw, body.options.model_dump(mode="json"))
     created = False
     existing = store.get_by_key(idempotency_key) if idempotency_key else None
     if existing is None:
         if store.count_active() >= settings.max_active_jobs:
             raise ApiError(
-                429, "too-many-jobs", f"{settings.max_active_jobs} jobs are queued or running; retry later",
+                429,
+                "too-many-jobs",
+                f"{settings.max_active_jobs} jobs are queued or running; retry later",
                 headers={"Retry-After": "30"},
             )
         try:
@@ -117,7 +152,8 @@ def create_job(
     if existing is not None:
         if existing.fingerprint != fingerprint:
             raise ApiError(
-                422, "idempotency-conflict",
+                422,
+                "idempotency-conflict",
                 f"Idempotency-Key already used for job {existing.id} with a different request",
                 [{"loc": "header.Idempotency-Key", "msg": "used before with a different request"}],
             )
@@ -133,7 +169,13 @@ def create_job(
     return to_public(row)
 
 
-@router.get("", summary="List jobs, newest first", response_model=JobsPage, responses=problem_responses(401, 422))
+@router.get(
+    "",
+    summary="List jobs, newest first",
+    operation_id="listJobs",
+    response_model=JobsPage,
+    responses=problem_responses(401, 422),
+)
 def list_jobs(
     store: StoreDep,
     state: Annotated[list[JobState] | None, Query(description="only jobs in these states")] = None,
@@ -154,8 +196,13 @@ def list_jobs(
     return JobsPage(items=[to_public(r) for r in rows], limit=limit, next=nxt)
 
 
-@router.get("/{job_id}", summary="A job: state, progress, timestamps, error", response_model=JobPublic,
-            responses=problem_responses(401, 404, 422))
+@router.get(
+    "/{job_id}",
+    summary="A job: state, progress, timestamps, error",
+    operation_id="getJob",
+    response_model=JobPublic,
+    responses=problem_responses(401, 404, 422),
+)
 def get_job(job_id: JobId, store: StoreDep) -> JobPublic:
     return to_public(_get(store, job_id))
 
@@ -163,6 +210,7 @@ def get_job(job_id: JobId, store: StoreDep) -> JobPublic:
 @router.get(
     "/{job_id}/result",
     summary="The result of a finished job (409 until then)",
+    operation_id="getJobResult",
     response_model=JobResult,
     responses=problem_responses(401, 404, 409, 422),
 )
@@ -184,6 +232,7 @@ def get_result(job_id: JobId, store: StoreDep) -> dict[str, Any]:
     "/{job_id}/cancel",
     status_code=202,
     summary="Cancel: at once when queued, at the run's next check when running",
+    operation_id="cancelJob",
     response_model=JobPublic,
     responses=problem_responses(401, 404, 409, 422),
 )

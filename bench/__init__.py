@@ -1,0 +1,1 @@
+"""Benchmarks (never timed tests): named cases and their runners; see the README's Benchmarks."""

@@ -1,0 +1,274 @@
+"""``wfw verify FILE``: the guaranteed verifier on the command line.
+
+Exit status: 0 verdict ``true``, 1 ``false``, 3 ``unknown`` (budget, resolution or Ctrl-C),
+2 bad input (problem file, options, resume file; ``error: ...`` on stderr, no traceback).
+The answer goes to stdout (text, or the result document with ``--json``); the live progress
+display goes to stderr, only when stderr is a terminal and the run lasts longer than about a second.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import click
+
+from service.cli import WRENCH_NAMES, CliError, load_problem_or_exit
+
+EXIT_STATUS = {"true": 0, "false": 1, "unknown": 3}
+
+#: Seconds of running before the progress display appears.
+PROGRESS_DELAY = 1.0
+
+_VERDICT_TEXT = {
+    "true": "every pose of the workspace is wrench-feasible, for every geometry within tolerance (proven)",
+    "false": "some poses of the workspace are certainly not wrench-feasible (witness below)",
+    "unknown": "neither proven nor disproven at this resolution or budget",
+}
+
+
+def _fmt(values: Any) -> str:
+    return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
+
+
+def _named(names: tuple[str, ...], values: list[float]) -> str:
+    return ", ".join(f"{k} = {float(v):.6g}" for k, v in zip(names, values))
+
+
+def _ranges(names: tuple[str, ...], lo: list[float], hi: list[float]) -> str:
+    return ", ".join(f"{k} {_fmt([a, b])}" for k, a, b in zip(names, lo, hi))
+
+
+class _Display:
+    """Progress on stderr: a rich progress bar that appears once the run is older than the delay.
+
+    ``enabled`` is decided once (stderr is a terminal); the callback only stores the latest report
+    and, the first time the run is old enough, starts rich's live display (transient: it is
+    erased when the run ends, before the answer is printed).
+    """
+
+    def __init__(self, enabled: bool, delay: float = PROGRESS_DELAY):
+        self.enabled = enabled
+        self.delay = delay
+        self.started = time.monotonic()
+        self._progress: Any = None
+        self._task: Any = None
+        self._lock = threading.Lock()
+
+    def __call__(self, p: Any) -> None:
+        if not self.enabled:
+            return
+        if self._progress is None:
+            if time.monotonic() - self.started < self.delay:
+                return
+            self._start()
+        self._progress.update(
+            self._task,
+            completed=100.0 * p.volume_decided,
+            stats=(
+                f"{p.boxes:,} boxes  {p.inside:,} in  {p.outside:,} out  "
+                f"{p.undecided:,} undecided  {p.pending:,} pending  {p.seconds:.1f} s"
+            ),
+        )
+
+    def _start(self) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn
+
+        console = Console(file=sys.stderr, force_terminal=True)
+        columns: list[Any] = [BarColumn(bar_width=20)] if console.width >= 110 else []
+        columns += [
+            TextColumn("{task.percentage:5.1f}% decided"),
+            TextColumn("{task.fields[stats]}"),
+        ]
+        self._progress = Progress(*columns, console=console, transient=True, refresh_per_second=8)
+        self._task = self._progress.add_task("verify", total=100.0, stats="")
+        self._progress.start()
+
+    def echo(self, message: str) -> None:
+        """A line on stderr that does not tear the live display."""
+        if self._progress is not None:
+            self._progress.console.print(message, markup=False, highlight=False)
+        else:
+            click.echo(message, err=True)
+
+    def stop(self) -> None:
+        if self._progress is not None:
+            self._progress.stop()
+            self._progress = None
+
+
+class _Cancel:
+    """Ctrl-C sets a flag that the solver's cancel check reads between batches; a second Ctrl-C
+    interrupts at once (exit status 130)."""
+
+    def __init__(self, echo: Any = None) -> None:
+        self.requested = False
+        self.echo = echo or (lambda message: click.echo(message, err=True))
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        self.echo("cancelling (Ctrl-C again to stop at once) ...")
+
+    @contextmanager
+    def installed(self) -> Iterator[None]:
+        if threading.current_thread() is not threading.main_thread():
+            yield  # signals can only be handled in the main thread (e.g. under a test runner)
+            return
+        previous = signal.signal(signal.SIGINT, self._handler)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _check_writable(path: str) -> None:
+    parent = Path(path).resolve().parent
+    if Path(path).is_dir():
+        raise CliError(f"{path}: is a directory")
+    if not parent.is_dir():
+        raise CliError(f"{path}: cannot write file: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (Path(path).exists() and not os.access(path, os.W_OK)):
+        raise CliError(f"{path}: cannot write file: permission denied")
+
+
+def _print_text(problem: Any, file: str, result: Any, resumed: str | None, output: str | None) -> None:
+    s = result.stats
+    title = problem.name or file
+    click.echo(f"{title} ({problem.kind}, n = {problem.n}, m = {problem.m})")
+    click.echo(f"workspace: {_ranges(problem.pose_names, problem.workspace.min, problem.workspace.max)}")
+    if result.eps_position is not None:
+        eps = f"position {result.eps_position:g} m"
+        if problem.orientation_indices:
+            eps += f", orientation {result.eps_orientation:g} rad"
+        click.echo(f"resolution: {eps}" + (f"; resumed from {resumed}" if resumed else ""))
+    click.echo(f"verdict: {result.verdict}: {_VERDICT_TEXT[result.verdict]}")
+    if result.verdict == "false" and result.witness is not None:
+        w = result.witness
+        click.echo("witness:")
+        click.echo(f"  box     {_ranges(problem.pose_names, w.box.min, w.box.max)}  (proven outside)")
+        click.echo(f"  pose    {_named(problem.pose_names, w.pose)}")
+        confirm = "confirmed" if w.point_check_confirms else "NOT confirmed"
+        click.echo(
+            f"  wrench  {_named(WRENCH_NAMES[problem.kind], w.wrench)}  cannot be produced there "
+            f"(exact point test at the pose: {confirm})"
+        )
+    elif result.verdict == "unknown":
+        click.echo(f"undecided: {len(result.undecided)} boxes (run status: {s.status})")
+        hint = f"--resume {output}" if output else "--output RESULT.json, then --resume RESULT.json"
+        click.echo(f"  to continue: {hint} with a finer --eps or a larger --max-boxes / --time-limit")
+    click.echo(
+        f"stats: boxes {s.boxes}, lps {s.lps}, seconds {s.seconds:.3f}, threads {s.threads}, "
+        f"status {s.status} (inside {s.inside}, outside {s.outside}, undecided {s.undecided}, "
+        f"bisections {s.bisections})"
+    )
+
+
+POSITIVE = click.FloatRange(min=0.0, min_open=True)
+
+
+@click.command("verify")
+@click.argument("file")
+@click.option("--eps", type=POSITIVE, help="Resolution for every coordinate (m and rad).  [default: 0.01]")
+@click.option("--eps-position", type=POSITIVE, help="Resolution of the position coordinates (m); overrides --eps.")
+@click.option("--eps-orientation", type=POSITIVE, help="Resolution of the angles (rad); overrides --eps.")
+@click.option("--max-boxes", type=click.IntRange(min=1), help="Stop (verdict unknown) after this many boxes.")
+@click.option("--time-limit", type=POSITIVE, metavar="SECONDS", help="Stop (verdict unknown) after this long.")
+@click.option("--threads", type=click.IntRange(min=0), help="Worker threads (0 or omitted: all cores).")
+@click.option(
+    "--resume",
+    "resume",
+    metavar="RESULT.json",
+    help="Continue from the undecided boxes of an earlier result (written with --output or --json).",
+)
+@click.option(
+    "--bisection",
+    type=click.Choice(["largest", "round-robin"]),
+    default="largest",
+    show_default=True,
+    help="Bisection rule: largest width scaled by eps, or the paper's round-robin.",
+)
+@click.option("--output", "-o", metavar="RESULT.json", help="Also write the result document to this file.")
+@click.option("--json", "as_json", is_flag=True, help="Print the result document as JSON on stdout.")
+@click.pass_context
+def verify_cmd(
+    ctx: click.Context,
+    file: str,
+    eps: float | None,
+    eps_position: float | None,
+    eps_orientation: float | None,
+    max_boxes: int | None,
+    time_limit: float | None,
+    threads: int | None,
+    resume: str | None,
+    bisection: str,
+    output: str | None,
+    as_json: bool,
+) -> None:
+    """Prove that every pose of FILE's workspace is wrench-feasible, for every geometry within
+    tolerance, or find a box of poses that is certainly not.
+
+    Exit status: 0 true, 1 false, 3 unknown (budget, resolution or Ctrl-C), 2 bad input.
+    """
+    problem = load_problem_or_exit(file)
+    if output is not None:
+        _check_writable(output)
+    try:
+        import solver
+    except ImportError as exc:
+        raise CliError(f"the solver core is not available ({exc}); build it with `pip install -e .`") from None
+
+    display = _Display(enabled=sys.stderr.isatty())
+    cancel = _Cancel(display.echo)
+    try:
+        with cancel.installed():
+            try:
+                result = solver.verify(
+                    problem,
+                    eps=eps,
+                    eps_position=eps_position,
+                    eps_orientation=eps_orientation,
+                    max_boxes=max_boxes,
+                    time_limit=time_limit,
+                    threads=threads,
+                    resume=resume,
+                    bisection=bisection,
+                    progress=display,
+                    cancel=cancel,
+                )
+            finally:
+                display.stop()
+    except KeyboardInterrupt:
+        click.echo("interrupted", err=True)
+        ctx.exit(130)
+    if cancel.requested:
+        click.echo("cancelled: partial result below", err=True)
+
+    document = result.model_dump_json(indent=2)
+    if output is not None:
+        try:
+            Path(output).write_text(document + "\n")
+        except OSError as exc:
+            raise CliError(f"{output}: cannot write file: {exc.strerror or exc}") from None
+    if as_json:
+        click.echo(document)
+    else:
+        _print_text(problem, file, result, resume, output)
+        if output is not None:
+            click.echo(f"wrote {output}")
+    ctx.exit(EXIT_STATUS[result.verdict])
+
+
+COMMANDS = [verify_cmd]

@@ -1,0 +1,226 @@
+"""The service as it runs: ``wfw serve`` (uvicorn on a free loopback port) and real worker processes.
+
+Two backends: the simulated verify runner (``fake_runners``: known durations, so that kills and
+restarts land mid-job) and the real solver. Every test is bounded in time.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import time
+from typing import Any
+
+import httpx
+import pytest
+from service_helpers import long_problem, planar_problem, solver_missing, wait_for
+
+FINAL = ("succeeded", "failed", "cancelled")
+needs_solver = pytest.mark.skipif(solver_missing() is not None, reason=f"needs the solver: {solver_missing()}")
+
+
+def submit(
+    http: httpx.Client, problem: dict[str, Any], key: str | None = None, kind: str = "verify", **options: Any
+) -> dict[str, Any]:
+    headers = {"Idempotency-Key": key} if key else {}
+    r = http.post("/v1/jobs", json={"kind": kind, "problem": problem, "options": options}, headers=headers)
+    assert r.status_code == 202, r.text
+    assert r.headers["location"] == f"/v1/jobs/{r.json()['id']}"
+    return r.json()
+
+
+def follow(http: httpx.Client, job_id: str, timeout: float = 30.0) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """Poll until final; returns the final job and the distinct progress reports seen."""
+    seen: list[dict[str, Any]] = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = http.get(f"/v1/jobs/{job_id}").json()
+        if job["progress"] and (not seen or seen[-1] != job["progress"]):
+            seen.append(job["progress"])
+        if job["state"] in FINAL:
+            return job, seen
+        time.sleep(0.05)
+    raise AssertionError(f"job {job_id} not final after {timeout} s")
+
+
+# --- simulated runs: the machinery ---------------------------------------------------------------
+@pytest.mark.timeout(90)
+def test_jobs_run_report_progress_and_keep_results(processes: Any) -> None:
+    svc = processes(fake=True)
+    svc.start_server(workers=1)  # `wfw serve` starts its own worker
+    with httpx.Client(base_url=svc.url, timeout=10) as http:
+        job = submit(http, planar_problem(), max_boxes=30)  # 30 steps of 50 ms
+        final, seen = follow(http, job["id"])
+        assert final["state"] == "succeeded", svc.logs()
+        assert final["started_at"] and final["finished_at"] and final["attempts"] == 1
+        assert len(seen) >= 3 and seen[-1]["volume_decided"] == 1.0
+        assert [p["boxes"] for p in seen] == sorted(p["boxes"] for p in seen)
+        result = http.get(f"/v1/jobs/{job['id']}/result").json()
+        assert result["kind"] == "verify" and result["result"]["verdict"] == "true"
+        failing = submit(http, planar_problem(name="fail"), max_boxes=2)
+        final, _ = follow(http, failing["id"])
+        assert final["state"] == "failed" and "simulated failure" in final["error"]["message"]
+        r = http.get(f"/v1/jobs/{failing['id']}/result")
+        assert r.status_code == 409 and "simulated failure" in r.json()["detail"]
+
+
+@pytest.mark.timeout(90)
+def test_a_running_job_is_cancelled_at_its_next_check(processes: Any) -> None:
+    svc = processes(fake=True)
+    svc.start_server()
+    svc.start_worker()
+    with httpx.Client(base_url=svc.url, timeout=10) as http:
+        job = submit(http, planar_problem(), max_boxes=2000)  # 100 s if never cancelled
+        wait_for(http, job["id"], ("running",))
+        time.sleep(0.3)
+        r = http.post(f"/v1/jobs/{job['id']}/cancel")
+        assert r.status_code == 202 and r.json()["cancel_requested"]
+        t0 = time.monotonic()
+        final = wait_for(http, job["id"], FINAL, timeout=10)
+        assert final["state"] == "cancelled" and time.monotonic() - t0 < 3
+        partial = http.get(f"/v1/jobs/{job['id']}/result").json()
+        assert partial["state"] == "cancelled" and partial["result"]["stats"]["status"] == "cancelled"
+
+
+@pytest.mark.timeout(120)
+def test_a_worker_killed_mid_job_leads_to_a_retry_and_restarts_lose_nothing(processes: Any) -> None:
+    svc = processes(fake=True)
+    svc.start_server()
+    worker = svc.start_worker()
+    with httpx.Client(base_url=svc.url, timeout=10) as http:
+        long_job = submit(http, planar_problem(), max_boxes=60)  # 3 s
+        queued = [submit(http, planar_problem(), max_boxes=2)["id"] for _ in range(3)]
+        wait_for(http, long_job["id"], ("running",))
+        time.sleep(0.5)
+        svc.kill_worker(worker)  # SIGKILL mid-job: no chance to hand the job back
+        assert http.get(f"/v1/jobs/{long_job['id']}").json()["state"] == "running"
+        svc.stop_server()  # and the server restarts too
+        svc.start_server()
+        svc.start_worker()
+        final, _ = follow(http, long_job["id"], timeout=40)
+        assert final["state"] == "succeeded" and final["attempts"] == 2, svc.logs()
+        for job_id in queued:
+            assert follow(http, job_id, timeout=30)[0]["state"] == "succeeded"
+        listed = http.get("/v1/jobs", params={"limit": 200}).json()["items"]
+        assert {j["id"] for j in listed} == {long_job["id"], *queued}
+        assert all(j["state"] == "succeeded" for j in listed)
+
+
+@pytest.mark.timeout(90)
+def test_a_job_whose_worker_is_lost_on_its_last_attempt_fails_with_the_reason(processes: Any) -> None:
+    svc = processes(fake=True, WFW_MAX_ATTEMPTS="1")
+    svc.start_server()
+    worker = svc.start_worker()
+    with httpx.Client(base_url=svc.url, timeout=10) as http:
+        job = submit(http, planar_problem(), max_boxes=200)
+        wait_for(http, job["id"], ("running",))
+        svc.kill_worker(worker)
+        svc.start_worker()
+        final = wait_for(http, job["id"], FINAL, timeout=30)
+        assert final["state"] == "failed" and final["error"]["type"] == "worker_lost"
+        assert "no heartbeat" in final["error"]["message"]
+
+
+@pytest.mark.timeout(90)
+def test_a_worker_stopped_with_sigterm_hands_its_job_to_another(processes: Any) -> None:
+    svc = processes(fake=True)
+    svc.start_server()
+    first = svc.start_worker()
+    with httpx.Client(base_url=svc.url, timeout=10) as http:
+        job = submit(http, planar_problem(), max_boxes=40)
+        wait_for(http, job["id"], ("running",))
+        first.terminate()
+        first.wait(10)
+        assert wait_for(http, job["id"], ("queued",), timeout=5)["attempts"] == 0
+        svc.start_worker()
+        final, _ = follow(http, job["id"])
+        assert final["state"] == "succeeded" and final["attempts"] == 1
+
+
+@pytest.mark.timeout(120)
+def test_fifty_concurrent_submissions_are_all_accepted_and_finished_once(processes: Any) -> None:
+    svc = processes(fake=True)
+    svc.start_server()
+    svc.start_worker("--concurrency", "4")
+    svc.start_worker("--concurrency", "4")
+    with httpx.Client(base_url=svc.url, timeout=30, limits=httpx.Limits(max_connections=60)) as http:
+
+        def send(i: int) -> tuple[int, str]:
+            job = submit(http, planar_problem(), key=f"key-{i}", max_boxes=1 + i % 3)
+            return i, job["id"]
+
+        with concurrent.futures.ThreadPoolExecutor(50) as pool:
+            first = dict(pool.map(send, range(50)))
+            retried = dict(pool.map(send, range(50)))  # every client retries: same jobs back
+        assert retried == first and len(set(first.values())) == 50
+        for job_id in first.values():
+            assert wait_for(http, job_id, FINAL, timeout=60)["state"] == "succeeded"
+        listed = http.get("/v1/jobs", params={"limit": 200}).json()["items"]
+        assert sorted(j["id"] for j in listed) == sorted(first.values())
+        assert all(j["attempts"] == 1 for j in listed)
+
+
+# --- the real solver ------------------------------------------------------------------------------
+@needs_solver
+@pytest.mark.timeout(120)
+def test_real_verify_and_check_jobs_over_http(processes: Any) -> None:
+    svc = processes(fake=False)
+    svc.start_server(workers=1)
+    with httpx.Client(base_url=svc.url, timeout=30) as http:
+        job = submit(http, planar_problem(), eps=0.01, time_limit=60)
+        final, _ = follow(http, job["id"], timeout=60)
+        assert final["state"] == "succeeded", svc.logs()
+        result = http.get(f"/v1/jobs/{job['id']}/result").json()["result"]
+        assert result["verdict"] == "true" and result["stats"]["status"] == "complete"
+        check = submit(http, planar_problem(), kind="check", pose=[0.0, 0.0, 0.0])
+        assert follow(http, check["id"])[0]["state"] == "succeeded"
+        point = http.get(f"/v1/jobs/{check['id']}/result").json()["result"]
+        assert point["feasible"] is True
+        sync = http.post("/v1/check", json={"problem": planar_problem(), "pose": [0.0, 0.0, 0.0]}).json()
+        assert sync["point"] == point
+
+
+@needs_solver
+@pytest.mark.timeout(120)
+def test_a_long_real_verify_reports_progress_is_cancelled_and_survives_a_kill(processes: Any) -> None:
+    svc = processes(fake=False)
+    svc.start_server()
+    worker = svc.start_worker()
+    with httpx.Client(base_url=svc.url, timeout=30) as http:
+        doomed = submit(http, long_problem(), eps=1e-4, time_limit=4)
+        wait_for(http, doomed["id"], ("running",))
+        time.sleep(0.5)
+        svc.kill_worker(worker)
+        svc.start_worker()
+        final, _ = follow(http, doomed["id"], timeout=60)
+        assert final["state"] == "succeeded" and final["attempts"] == 2, svc.logs()
+        assert http.get(f"/v1/jobs/{doomed['id']}/result").json()["result"]["stats"]["status"] == "time_limit"
+
+        job = submit(http, long_problem(), eps=1e-4, time_limit=60)
+        running = wait_for(http, job["id"], ("running",))
+        deadline = time.monotonic() + 10
+        while not (running["progress"] or {}).get("boxes") and time.monotonic() < deadline:
+            time.sleep(0.1)
+            running = http.get(f"/v1/jobs/{job['id']}").json()
+        assert running["progress"]["boxes"] > 0
+        http.post(f"/v1/jobs/{job['id']}/cancel")
+        t0 = time.monotonic()
+        final = wait_for(http, job["id"], FINAL, timeout=20)
+        assert final["state"] == "cancelled" and time.monotonic() - t0 < 10
+        result = http.get(f"/v1/jobs/{job['id']}/result").json()["result"]
+        assert result["stats"]["status"] == "cancelled" and result["verdict"] == "unknown"
+
+
+@pytest.mark.timeout(90)
+def test_serve_killed_takes_its_worker_along_and_a_new_serve_finishes_the_job(processes: Any) -> None:
+    svc = processes(fake=True)
+    svc.start_server(workers=1)
+    with httpx.Client(base_url=svc.url, timeout=10) as http:
+        job = submit(http, planar_problem(), max_boxes=40)
+        wait_for(http, job["id"], ("running",))
+        svc.server.kill()  # SIGKILL: no shutdown code runs in `wfw serve`
+        svc.server.wait(10)
+        svc.server = None
+        svc.start_server(workers=1)
+        final, _ = follow(http, job["id"], timeout=40)
+        assert final["state"] == "succeeded", svc.logs()
+        assert final["attempts"] == 1  # handed back by the orphaned worker, not lost with it
