@@ -8,7 +8,7 @@
 //! the soundness tests can show that they catch it.
 
 use crate::certify::{certify_basis, one_shot, roomiest_basis, Basis};
-use crate::meanvalue::{certify, correction, policy, MeanValue};
+use crate::meanvalue::{certify, correction, max_margin, policy, policy_weighted, MeanValue};
 use crate::interval::I;
 use crate::lp::{Lp, LpStatus};
 use crate::point::gray;
@@ -121,7 +121,7 @@ fn certify_vertex(wy: &[[f64; MAXM]; MAXN], fy: &[f64; MAXN], n: usize, m: usize
 }
 
 /// Tension levels tried by the mean-value certificate, as fractions of each tension range.
-const ALPHAS: [f64; 3] = [0.5, 0.15, 0.04];
+const ALPHAS: [f64; 2] = [0.5, 0.15];
 
 /// The inside test with the mean-value form of W*: first all of [f] at once (an affine tension
 /// policy in the pose and the wrench), then vertex by vertex (tensions for that vertex, affine in
@@ -131,14 +131,36 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     let n = mv.a0.n;
     let mut out = InsideOutcome::default();
     let Some(pol) = policy(mv, tb) else { return out };
-    let Some(cor) = correction(mv, &pol) else { return out };
+    let cor = correction(mv, &pol);
     let mut fc = [0.0; MAXN];
     let mut fr = [0.0; MAXN];
     for i in 0..n {
         fc[i] = 0.5 * (req.f_min[i] + req.f_max[i]);
         fr[i] = (0.5 * (req.f_max[i] - req.f_min[i])).next_up();
     }
-    if ALPHAS.iter().any(|&a| certify(mv, &cor, &pol, &fc, &fr, tb, &pol.centred(mv, tb, &fc, a))) {
+    let proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
+        if let Some(cor) = &cor {
+            if ALPHAS.iter().any(|&a| certify(mv, cor, &pol, f, r, tb, &pol.centred(mv, tb, f, a))) {
+                return true;
+            }
+        }
+        // The largest-margin tensions help single wrenches, rarely the whole box at once.
+        if r.iter().any(|&x| x > 0.0) {
+            return false;
+        }
+        // Tensions with the most room, and a policy that loads the cables with room.
+        let Some(t) = max_margin(mv, tb, f) else { return false };
+        if cor.as_ref().is_some_and(|c| certify(mv, c, &pol, f, r, tb, &t)) {
+            return true;
+        }
+        let mut w = [0.0; MAXM];
+        for j in 0..mv.a0.m {
+            w[j] = (t[j] - tb.lo[j]).min(tb.hi[j] - t[j]).max(1e-12);
+        }
+        let Some(p2) = policy_weighted(mv, &w) else { return false };
+        correction(mv, &p2).is_some_and(|c2| certify(mv, &c2, &p2, f, r, tb, &t))
+    };
+    if proves(&fc, &fr) {
         out.proven = true;
         out.by_one_shot = true;
         return out;
@@ -153,7 +175,8 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
             continue;
         }
         req.wrench_vertex(y, &mut fy);
-        if !ALPHAS.iter().any(|&a| certify(mv, &cor, &pol, &fy, &zero, tb, &pol.centred(mv, tb, &fy, a))) {
+        out.lps += 1;
+        if !proves(&fy, &zero) {
             out.failed_vertex = Some(y);
             return out;
         }

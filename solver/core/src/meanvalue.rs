@@ -138,13 +138,21 @@ pub struct Policy {
 }
 
 pub fn policy(mv: &MeanValue, tb: &TensionBox) -> Option<Policy> {
+    let mut h = [0.0; MAXM];
+    for j in 0..mv.a0.m {
+        h[j] = 0.5 * (tb.hi[j] - tb.lo[j]);
+    }
+    policy_weighted(mv, &h)
+}
+
+/// The same with weights w_j (H = diag(w^2)): a cable with little room takes little of a change.
+pub fn policy_weighted(mv: &MeanValue, w: &[f64; MAXM]) -> Option<Policy> {
     let n = mv.a0.n;
     let m = mv.a0.m;
     let mut g: FMat = [[0.0; MAXN]; MAXN];
     let mut h = [0.0; MAXM];
     for j in 0..m {
-        let r = 0.5 * (tb.hi[j] - tb.lo[j]);
-        h[j] = r * r;
+        h[j] = w[j] * w[j];
     }
     for r in 0..n {
         for s in 0..n {
@@ -395,4 +403,46 @@ mod tests {
             }
         }
     }
+}
+
+/// Tensions for wrench f at the centre matrix with the largest relative margin to the tension
+/// bounds (an LP: maximise t with tau_j in [lo_j + t h_j, hi_j - t h_j], h the half-ranges);
+/// None when no tensions with positive margin exist.
+pub fn max_margin(mv: &MeanValue, tb: &TensionBox, f: &[f64; MAXN]) -> Option<[f64; MAXM]> {
+    use crate::lp::{Lp, LpStatus};
+    let n = mv.a0.n;
+    let m = mv.a0.m;
+    let mut lp = Lp::new(n + 2 * m, m + 1);
+    for r in 0..n {
+        let mx = (0..m).fold(0.0f64, |a, j| a.max(mv.a0.w[r][j].mid().abs()));
+        let sc = if mx > 0.0 { 1.0 / mx } else { 1.0 };
+        for j in 0..m {
+            lp.set(r, j, mv.a0.w[r][j].mid() * sc);
+        }
+        lp.rl[r] = f[r] * sc;
+        lp.ru[r] = f[r] * sc;
+    }
+    for j in 0..m {
+        let h = 0.5 * (tb.hi[j] - tb.lo[j]);
+        // (tau_j - lo_j) / h - t >= 0  and  (hi_j - tau_j) / h - t >= 0, rows scaled by 1/h
+        lp.set(n + j, j, 1.0 / h);
+        lp.set(n + j, m, -1.0);
+        lp.rl[n + j] = tb.lo[j] / h;
+        lp.ru[n + j] = f64::INFINITY;
+        lp.set(n + m + j, j, 1.0 / h);
+        lp.set(n + m + j, m, 1.0);
+        lp.rl[n + m + j] = f64::NEG_INFINITY;
+        lp.ru[n + m + j] = tb.hi[j] / h;
+        lp.xl[j] = tb.lo[j];
+        lp.xu[j] = tb.hi[j];
+    }
+    lp.xl[m] = 0.0;
+    lp.xu[m] = 1.0;
+    lp.c[m] = -1.0;
+    if lp.solve() != LpStatus::Optimal || !(lp.x()[m] > 1e-9) {
+        return None;
+    }
+    let mut t = [0.0; MAXM];
+    t[..m].copy_from_slice(&lp.x()[..m]);
+    Some(t)
 }
