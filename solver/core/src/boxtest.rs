@@ -148,7 +148,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
             let rohn = |vertex: Option<usize>| inside(&mats.star, &p.req, &tb, hint.basis, vertex, &iopt);
             let meanv = |vertex: Option<usize>| inside_mean_value(&mean_value(&p.robot, bx, &mats.star), &p.req, &tb, vertex);
             let (first, second): (Option<&dyn Fn(Option<usize>) -> InsideOutcome>, Option<&dyn Fn(Option<usize>) -> InsideOutcome>) =
-                if p.robot.n() <= 3 { (opt.hull_rohn.then_some(&rohn as _), opt.mean_value.then_some(&meanv as _)) } else { (opt.mean_value.then_some(&meanv as _), opt.hull_rohn.then_some(&rohn as _)) };
+                if p.robot.n() <= 1 { (opt.hull_rohn.then_some(&rohn as _), opt.mean_value.then_some(&meanv as _)) } else { (opt.mean_value.then_some(&meanv as _), opt.hull_rohn.then_some(&rohn as _)) };
             let mut o = InsideOutcome::default();
             if let Some(t) = first {
                 o = t(hint.vertex);

@@ -1,4 +1,5 @@
-//! The paper's robots, for the core's own tests.
+//! The paper's robots, for the core's own tests and profiling (Python has its own, richer,
+//! `solver.examples`; these mirror the ones the tests and benchmarks need).
 
 use crate::robot::{Kind, PoseBox, Problem, Requirements, Robot};
 
@@ -35,6 +36,7 @@ pub fn cube8(s: f64, tol: f64) -> Problem {
     }
 }
 
+#[cfg(test)]
 mod tests {
     use super::*;
     use crate::paver::{pave, Config, Mode};

@@ -218,30 +218,33 @@ fn inv_factorials() -> &'static [I; 26] {
     })
 }
 
-/// sin and cos of a thin-ish interval r with |r| <= 0.8 (after reduction), by Taylor series.
-///
-/// Error bound: the polynomials stop at degree 23 (sin) and 22 (cos); by Lagrange the remainder is
-/// at most |r|^25 / 25! and |r|^24 / 24! respectively, below 3.8e-28 for |r| <= 0.8. That bound is
-/// added as an interval, and the polynomial is evaluated in outward-rounded interval arithmetic,
-/// so the result encloses the true value for every real in r.
+/// sin and cos of a thin interval r with |r| <= 0.8 (after reduction), by Taylor polynomials
+/// evaluated in floats at the midpoint x of r, with a rigorous error bound added:
+/// - truncation (Lagrange): degree 19 for sin and 18 for cos leave at most 0.8^21/21! < 2e-22 and
+///   0.8^20/20! < 5e-21;
+/// - rounding: Horner's rule in floats for a polynomial of degree d in x^2 errs by at most
+///   gamma_{2d+3} * sum |a_i| |x|^i (Higham, Accuracy and Stability, 2nd ed., eq. 5.3, with the
+///   rounding of x^2 and of the coefficients 1/k! counted as three more roundings), and
+///   sum |a_i| |x|^i <= cosh(0.8) < 1.34, so the error is below 24 * 1.12e-16 * 1.34 < 3.7e-15;
+/// - the width of r: |sin' |, |cos' | <= 1, so moving within r changes the value by at most rad(r).
+/// The bound used, 1e-14 + rad(r), covers all three with room to spare.
 fn sin_cos_small(r: I) -> (I, I) {
-    let f = inv_factorials();
-    let x2 = r * r;
-    // Horner in x^2: sin = x * sum_{k=0}^{11} (-1)^k x^{2k} / (2k+1)!
-    let mut s = I::ZERO;
-    let mut c = I::ZERO;
-    for k in (0..12).rev() {
-        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-        s = s * x2 + f[2 * k + 1].scale(sign);
-        c = c * x2 + f[2 * k].scale(sign);
+    if !(r.mag() <= 0.8) {
+        return (I::UNIT, I::UNIT);
     }
-    let s = s * r;
-    let m = r.mag();
-    let rs = up(up(m.powi(25)) * f[25].hi);
-    let rc = up(up(m.powi(24)) * f[24].hi);
-    let s = I { lo: dn(s.lo - rs), hi: up(s.hi + rs) };
-    let c = I { lo: dn(c.lo - rc), hi: up(c.hi + rc) };
-    (s, c)
+    let f = inv_factorials();
+    let x = r.mid();
+    let x2 = x * x;
+    let mut s = 0.0;
+    let mut c = 0.0;
+    for k in (0..10).rev() {
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        s = s * x2 + sign * f[2 * k + 1].mid();
+        c = c * x2 + sign * f[2 * k].mid();
+    }
+    let s = s * x;
+    let err = up(1e-14 + r.rad());
+    (I { lo: dn(s - err), hi: up(s + err) }, I { lo: dn(c - err), hi: up(c + err) })
 }
 
 /// Enclosures of sin(x) and cos(x) for a float x with |x| < 1e6 (beyond that: [-1, 1]).
@@ -279,47 +282,41 @@ fn may_contain_periodic(a: f64, b: f64, offset: I) -> bool {
     first <= khi.hi
 }
 
-/// The range of sin over [x], enclosing every interior extremum.
-pub fn sin(x: I) -> I {
-    if x.width() >= 6.3 || !x.lo.is_finite() || !x.hi.is_finite() {
-        return I::UNIT;
-    }
-    let (sa, _) = sin_cos_point(x.lo);
-    let (sb, _) = sin_cos_point(x.hi);
-    let mut r = sa.hull(sb);
-    if may_contain_periodic(x.lo, x.hi, HALF_PI) {
-        r.hi = 1.0;
-    }
-    if may_contain_periodic(x.lo, x.hi, -HALF_PI) {
-        r.lo = -1.0;
-    }
-    r
-}
-
-/// The range of cos over [x], enclosing every interior extremum.
-pub fn cos(x: I) -> I {
-    if x.width() >= 6.3 || !x.lo.is_finite() || !x.hi.is_finite() {
-        return I::UNIT;
-    }
-    let (_, ca) = sin_cos_point(x.lo);
-    let (_, cb) = sin_cos_point(x.hi);
-    let mut r = ca.hull(cb);
-    if may_contain_periodic(x.lo, x.hi, I::ZERO) {
-        r.hi = 1.0;
-    }
-    if may_contain_periodic(x.lo, x.hi, HALF_PI.scale(2.0)) {
-        r.lo = -1.0;
-    }
-    r
-}
-
-/// sin and cos together (one reduction when the interval is thin).
+/// The ranges of sin and cos over [x], enclosing every interior extremum.
 pub fn sin_cos(x: I) -> (I, I) {
     if x.lo == x.hi {
-        let (s, c) = sin_cos_point(x.lo);
-        return (s, c);
+        return sin_cos_point(x.lo);
     }
-    (sin(x), cos(x))
+    if x.width() >= 6.3 || !x.lo.is_finite() || !x.hi.is_finite() {
+        return (I::UNIT, I::UNIT);
+    }
+    let (sa, ca) = sin_cos_point(x.lo);
+    let (sb, cb) = sin_cos_point(x.hi);
+    let mut s = sa.hull(sb);
+    let mut c = ca.hull(cb);
+    if may_contain_periodic(x.lo, x.hi, HALF_PI) {
+        s.hi = 1.0;
+    }
+    if may_contain_periodic(x.lo, x.hi, -HALF_PI) {
+        s.lo = -1.0;
+    }
+    if may_contain_periodic(x.lo, x.hi, I::ZERO) {
+        c.hi = 1.0;
+    }
+    if may_contain_periodic(x.lo, x.hi, HALF_PI.scale(2.0)) {
+        c.lo = -1.0;
+    }
+    (s, c)
+}
+
+/// The range of sin over [x].
+pub fn sin(x: I) -> I {
+    sin_cos(x).0
+}
+
+/// The range of cos over [x].
+pub fn cos(x: I) -> I {
+    sin_cos(x).1
 }
 
 #[cfg(test)]
@@ -372,6 +369,9 @@ mod tests {
             assert!(s.contains(x.sin()) || (s.lo - x.sin()).abs() < 1e-15, "sin {x}");
             assert!(c.contains(x.cos()) || (c.lo - x.cos()).abs() < 1e-15, "cos {x}");
             assert!(s.width() < 5e-14 && c.width() < 5e-14, "tight at {x}");
+            // Far tighter than any box width the verifier uses, and never wrong: the same values
+            // agree with libm to a few ulps.
+            assert!((s.mid() - x.sin()).abs() < 4e-15 && (c.mid() - x.cos()).abs() < 4e-15);
             x += 0.0137;
         }
     }

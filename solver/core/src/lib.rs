@@ -18,5 +18,4 @@ pub mod robot;
 pub mod tensions;
 pub mod wrench;
 
-#[cfg(test)]
-mod examples;
+pub mod examples;

@@ -41,28 +41,27 @@ fn cross(a: &V3, b: &V3) -> V3 {
 /// Two enclosures intersected: the natural one, and the mean-value form about the midpoint angle
 /// (x'(t) = x'(tm) - (t - tm) y'(t)), which is O(w^2) tight for thin angles.
 #[inline]
-fn rotate2(vx: I, vy: I, t: I, c: I, s: I) -> (I, I) {
+fn rotate2(vx: I, vy: I, t: I, trig: &Trig) -> (I, I) {
+    let (s, c) = (trig.s, trig.c);
     let nx = c * vx - s * vy;
     let ny = s * vx + c * vy;
     if t.lo == t.hi {
         return (nx, ny);
     }
-    let tm = t.mid();
-    let (sm, cm) = sin_cos(I::point(tm));
-    let dt = t - I::point(tm);
+    let (sm, cm) = (trig.sm, trig.cm);
+    let dt = t - I::point(trig.tm);
     let mx = (cm * vx - sm * vy) - dt * ny;
     let my = (sm * vx + cm * vy) + dt * nx;
     (nx.meet(mx), ny.meet(my))
 }
 
 /// Enclosure of R b over the box's orientation range, b with its tolerance.
-pub fn rotated_attachment(kind: Kind, bx: &V3, pose: &PoseBox, trig: &[(I, I); 3]) -> V3 {
+pub fn rotated_attachment(kind: Kind, bx: &V3, pose: &PoseBox, trig: &[Trig; 3]) -> V3 {
     match kind {
         Kind::Point2 | Kind::Point3 => [I::ZERO; 3],
         Kind::Planar => {
             let t = I::new(pose.lo[2], pose.hi[2]);
-            let (s, c) = trig[0];
-            let (x, y) = rotate2(bx[0], bx[1], t, c, s);
+            let (x, y) = rotate2(bx[0], bx[1], t, &trig[0]);
             [x, y, I::ZERO]
         }
         Kind::Spatial => {
@@ -70,30 +69,43 @@ pub fn rotated_attachment(kind: Kind, bx: &V3, pose: &PoseBox, trig: &[(I, I); 3
             let tphi = I::new(pose.lo[3], pose.hi[3]);
             let tth = I::new(pose.lo[4], pose.hi[4]);
             let tpsi = I::new(pose.lo[5], pose.hi[5]);
-            let (s1, c1) = trig[0];
-            let (s2, c2) = trig[1];
-            let (s3, c3) = trig[2];
-            let (vx, vy) = rotate2(bx[0], bx[1], tpsi, c3, s3);
+            let (vx, vy) = rotate2(bx[0], bx[1], tpsi, &trig[2]);
             let vz = bx[2];
             // Ry: x' = c x + s z, z' = -s x + c z, i.e. a rotation of (z, x) by theta.
-            let (wz, wx) = rotate2(vz, vx, tth, c2, s2);
+            let (wz, wx) = rotate2(vz, vx, tth, &trig[1]);
             let wy = vy;
             // Rx: rotation of (y, z) by phi.
-            let (uy, uz) = rotate2(wy, wz, tphi, c1, s1);
+            let (uy, uz) = rotate2(wy, wz, tphi, &trig[0]);
             [wx, uy, uz]
         }
     }
 }
 
-pub fn trig_of(kind: Kind, pose: &PoseBox) -> [(I, I); 3] {
-    let mut t = [(I::ZERO, I::ONE); 3];
+/// sin and cos of one angle over a box, and at its midpoint (for the mean-value rotation).
+#[derive(Clone, Copy, Debug)]
+pub struct Trig {
+    pub s: I,
+    pub c: I,
+    pub tm: f64,
+    pub sm: I,
+    pub cm: I,
+}
+
+/// Trig of the box's angles in order (planar: phi; spatial: phi, theta, psi).
+pub fn trig_of(kind: Kind, pose: &PoseBox) -> [Trig; 3] {
+    let zero = Trig { s: I::ZERO, c: I::ONE, tm: 0.0, sm: I::ZERO, cm: I::ONE };
+    let mut t = [zero; 3];
     let first = match kind {
         Kind::Planar => 2,
         Kind::Spatial => 3,
         _ => return t,
     };
     for (j, k) in (first..kind.n()).enumerate() {
-        t[j] = sin_cos(I::new(pose.lo[k], pose.hi[k]));
+        let a = I::new(pose.lo[k], pose.hi[k]);
+        let (s, c) = sin_cos(a);
+        let tm = a.mid();
+        let (sm, cm) = if a.lo == a.hi { (s, c) } else { sin_cos(I::point(tm)) };
+        t[j] = Trig { s, c, tm, sm, cm };
     }
     t
 }
@@ -165,7 +177,7 @@ pub fn box_matrices(robot: &Robot, pose: &PoseBox) -> BoxMatrices {
             Kind::Planar => {
                 // (Rb) x (a - p), two algebraic forms intersected.
                 let m1 = rb[0] * q[1] - rb[1] * q[0];
-                let (s, c) = trig[0];
+                let (s, c) = (trig[0].s, trig[0].c);
                 let k1 = bi[0] * q[1] - bi[1] * q[0];
                 let k2 = bi[0] * q[0] + bi[1] * q[1];
                 let m2 = c * k1 - s * k2;

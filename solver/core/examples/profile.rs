@@ -1,0 +1,16 @@
+//! Run one verification for profiling, e.g. under `valgrind --tool=callgrind`:
+//!     cargo build --release --example profile && valgrind --tool=callgrind target/release/examples/profile cube8 0.2 0.05
+use wfw_core::examples::{cube8, planar};
+use wfw_core::paver::{pave, Config, Mode};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let which = args.get(1).map(String::as_str).unwrap_or("planar");
+    let s: f64 = args.get(2).and_then(|x| x.parse().ok()).unwrap_or(-0.1);
+    let eps: f64 = args.get(3).and_then(|x| x.parse().ok()).unwrap_or(0.01);
+    let p = if which == "cube8" { cube8(s, 0.0) } else { planar(0.2, s, 0.0) };
+    let mut cfg = Config::new([eps; 6], Mode::Verify);
+    cfg.threads = 1;
+    let r = pave(&p, vec![p.workspace], &cfg, &mut |_| false);
+    println!("witness {} undecided {} boxes {} lps {} seconds {:.4}", r.witness.is_some(), r.undecided.len(), r.boxes, r.lps, r.seconds);
+}
