@@ -91,13 +91,16 @@ def _fmt_us(us: float) -> str:
 
 def table(rows: list[dict]) -> str:
     out = [
-        "| case | n x m | vertices | poses (feasible) | wfw core | per vertex | HiGHS (linprog) | per vertex "
-        "| HiGHS / wfw | agree: poses | agree: vertices |",
+        (
+            "| case | n x m | vertices | poses (feasible) | wfw core | per vertex | HiGHS (linprog) | per vertex "
+            "| HiGHS / wfw | agree: poses | agree: vertices |"
+        ),
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         out.append(
-            f"| {r['case']} ({r['name']}) | {r['n']} x {r['m']} | {r['vertices']} | {r['poses']} ({r['feasible_poses']}) "
+            f"| {r['case']} ({r['name']}) | {r['n']} x {r['m']} | {r['vertices']} "
+            f"| {r['poses']} ({r['feasible_poses']}) "
             f"| {_fmt_us(r['core_us'])} | {_fmt_us(r['core_us_per_lp'])} | {_fmt_us(r['highs_us'])} "
             f"| {_fmt_us(r['highs_us_per_lp'])} | {r['ratio']:.0f}x | {r['pose_agreement']}/{r['poses']} "
             f"| {r['vertex_agreement']}/{r['vertex_total']} |"
@@ -116,11 +119,15 @@ def main(argv: list[str] | None = None) -> int:
     if a.quick:
         a.poses, a.repeat = 50, 5
     rows = [bench_case(label, make(), a.poses, a.repeat, a.seed) for label, make in CASES.items()]
-    print(f"Exact point test, median over {a.poses} random poses per case (same poses for both), "
-          f"median time per pose; Python {platform.python_version()}, {platform.machine()}.\n")
+    print(
+        f"Exact point test, median over {a.poses} random poses per case (same poses for both), "
+        f"median time per pose; Python {platform.python_version()}, {platform.machine()}.\n"
+    )
     print(table(rows))
-    print("\nwfw core: one `solver._core.point_check(problem.core_args(), pose)` call from Python, "
-          "argument conversion included. HiGHS: numpy wrench matrix + one `linprog(method=\"highs\")` per wrench vertex.")
+    print(
+        "\nwfw core: one `solver._core.point_check(problem.core_args(), pose)` call from Python, argument "
+        'conversion included. HiGHS: numpy wrench matrix + one `linprog(method="highs")` per wrench vertex.'
+    )
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=2) + "\n")
     return 0

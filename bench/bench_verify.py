@@ -129,15 +129,18 @@ def main_table(rows: list[dict], ks: list[int]) -> str:
     return "\n".join(out)
 
 
+def _status(v: dict) -> str:
+    return "" if v["status"] == "complete" else f" ({v['status']})"
+
+
 def threads_table(rows: list[dict]) -> str:
     out = ["| case | verdict | 1 thread | 2 threads | speed-up |", "|---|---|---|---|---|"]
     for r in rows:
         one, two = r["threads_compare"]["1"], r["threads_compare"]["2"]
         same = one["verdict"] == two["verdict"]
         verdict = one["verdict"] if same else f"{one['verdict']} / {two['verdict']} (DIFFERENT)"
-        status = lambda v: "" if v["status"] == "complete" else f" ({v['status']})"  # noqa: E731
         out.append(
-            f"| {r['case']} | {verdict} | {_t(one['seconds'])}{status(one)} | {_t(two['seconds'])}{status(two)} "
+            f"| {r['case']} | {verdict} | {_t(one['seconds'])}{_status(one)} | {_t(two['seconds'])}{_status(two)} "
             f"| {one['seconds'] / two['seconds']:.2f}x |"
         )
     return "\n".join(out)

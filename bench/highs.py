@@ -14,7 +14,9 @@ from solver import Problem
 
 
 def _rot3(phi: float, theta: float, psi: float) -> np.ndarray:
-    cx, sx, cy, sy, cz, sz = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
+    cx, sx = math.cos(phi), math.sin(phi)
+    cy, sy = math.cos(theta), math.sin(theta)
+    cz, sz = math.cos(psi), math.sin(psi)
     rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
     ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
     rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
@@ -39,17 +41,17 @@ class PointTester:
     def matrix(self, pose: Sequence[float]) -> np.ndarray:
         x = np.asarray(pose, dtype=float)
         if self.kind in ("point2", "point3"):
-            l = self.anchors - x
-            return (l / np.linalg.norm(l, axis=1)[:, None]).T
+            cable = self.anchors - x
+            return (cable / np.linalg.norm(cable, axis=1)[:, None]).T
         if self.kind == "planar":
             c, s = math.cos(x[2]), math.sin(x[2])
             rb = self.attachments @ np.array([[c, -s], [s, c]]).T
-            l = self.anchors - x[:2] - rb
-            d = l / np.linalg.norm(l, axis=1)[:, None]
+            cable = self.anchors - x[:2] - rb
+            d = cable / np.linalg.norm(cable, axis=1)[:, None]
             return np.vstack([d.T, rb[:, 0] * d[:, 1] - rb[:, 1] * d[:, 0]])
         rb = self.attachments @ _rot3(*x[3:6]).T
-        l = self.anchors - x[:3] - rb
-        d = l / np.linalg.norm(l, axis=1)[:, None]
+        cable = self.anchors - x[:3] - rb
+        d = cable / np.linalg.norm(cable, axis=1)[:, None]
         return np.vstack([d.T, np.cross(rb, d).T])
 
     def vertex_feasible(self, w: np.ndarray, f: np.ndarray) -> bool:
@@ -69,5 +71,6 @@ class PointTester:
 
 def grid(problem: Problem, k: int) -> list[list[float]]:
     """k points per axis over the workspace (an axis of zero width gets one point)."""
-    axes = [np.linspace(lo, hi, k) if hi > lo else np.array([lo]) for lo, hi in zip(problem.workspace.min, problem.workspace.max)]
+    ws = problem.workspace
+    axes = [np.linspace(lo, hi, k) if hi > lo else np.array([lo]) for lo, hi in zip(ws.min, ws.max)]
     return [list(map(float, p)) for p in itertools.product(*axes)]

@@ -49,9 +49,9 @@ def _ranges(names: tuple[str, ...], lo: list[float], hi: list[float]) -> str:
 class _Display:
     """Progress on stderr: a rich progress bar that appears once the run is older than the delay.
 
-    ``enabled`` is decided once (stderr is a terminal); the callback only stores the latest report
-    and, the first time the run is old enough, starts rich's live display (transient: it is
-    erased when the run ends, before the answer is printed).
+    ``enabled`` is decided once (stderr is a terminal). Each report updates the display; the first
+    report after the delay starts it. It is transient: erased when the run ends, before the
+    answer is printed.
     """
 
     def __init__(self, enabled: bool, delay: float = PROGRESS_DELAY):
@@ -179,7 +179,7 @@ def _print_text(problem: Any, file: str, result: Any, resumed: str | None, outpu
 POSITIVE = click.FloatRange(min=0.0, min_open=True)
 
 
-@click.command("verify")
+@click.command("verify", short_help="Prove FILE's workspace wrench-feasible: true, false or unknown.")
 @click.argument("file")
 @click.option("--eps", type=POSITIVE, help="Resolution for every coordinate (m and rad).  [default: 0.01]")
 @click.option("--eps-position", type=POSITIVE, help="Resolution of the position coordinates (m); overrides --eps.")

@@ -95,22 +95,33 @@ def assert_witness_is_well_formed(problem, witness) -> None:
     assert witness.point_check_confirms, "the exact point test does not confirm the witness pose"
 
 
-def feasibility_change(problem, rng: np.random.Generator, points: int = 9, tries: int = 3):
+def _segment(c: np.ndarray, u: np.ndarray, d: int, radius: float, angle: float) -> tuple[float, float]:
+    """(s_lo, s_hi): the parameters where c + s u leaves the ball |p| <= radius of positions (the
+    first d coordinates) or the box |angle_k| <= angle of orientations."""
+    cp, up = c[:d], u[:d]
+    a, b, q = up @ up, 2 * cp @ up, cp @ cp - radius**2
+    root = np.sqrt(max(b * b - 4 * a * q, 0.0))
+    s_lo, s_hi = (-b - root) / (2 * a), (-b + root) / (2 * a)
+    for ck, uk in zip(c[d:], u[d:]):
+        if uk != 0.0:
+            t0, t1 = sorted(((-angle - ck) / uk, (angle - ck) / uk))
+            s_lo, s_hi = max(s_lo, t0), min(s_hi, t1)
+    return s_lo, s_hi
+
+
+def feasibility_change(problem, rng: np.random.Generator, points: int = 9, tries: int = 6):
     """A feasible and an infeasible pose (reference, decisive), neighbours on a random line
     through the workspace's centre; (None, None) if ``tries`` lines show no change. Positions stay
-    within 0.7 m of the origin for point kinds and 0.5 m otherwise, angles within 1.2 rad, so that
-    cables stay longer than 0.1 m (anchors are 0.8 m or more from the origin)."""
+    within 0.6 m of the origin for point kinds and 0.5 m otherwise, angles within 1.2 rad, so that
+    cables stay longer than 0.15 m (anchors are 0.8 m or more from the origin, attachments within
+    0.15 m of the reference point)."""
     d, n, has_b = ref.KINDS[problem.kind]
     c = 0.5 * (np.array(problem.workspace.min) + np.array(problem.workspace.max))
-    limit = np.where(np.arange(n) < d, 0.5 if has_b else 0.7, 1.2)
     for _ in range(tries):
         u = rng.normal(size=n)
         u /= np.linalg.norm(u)
-        # The part of the line c + s u inside the limits.
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s_hi = float(np.min(np.where(u != 0, (np.sign(u) * limit - c) / u, np.inf)))
-            s_lo = float(np.min(np.where(u != 0, (np.sign(u) * limit + c) / u, np.inf)))
-        xs = [c + s * u for s in np.linspace(-s_lo, s_hi, points)]
+        s_lo, s_hi = _segment(c, u, d, 0.5 if has_b else 0.6, 1.2)
+        xs = [c + s * u for s in np.linspace(s_lo, s_hi, points)]
         status = [ref.point_test(problem, x).status for x in xs]
         for (x0, s0), (x1, s1) in zip(zip(xs, status), zip(xs[1:], status[1:])):
             if {s0, s1} == {"feasible", "infeasible"}:

@@ -99,9 +99,9 @@ def wrench_matrix(
     a = np.asarray(anchors, dtype=dtype)
     b = np.asarray(attachments, dtype=dtype)
     rb = b @ rotation(kind, x, dtype).T if has_b else np.zeros_like(a)
-    l = a - x[:d] - rb
-    rho = np.sqrt(np.sum(l * l, axis=1))
-    v = l / rho[:, None] if denominators else l
+    cable = a - x[:d] - rb
+    rho = np.sqrt(np.sum(cable * cable, axis=1))
+    v = cable / rho[:, None] if denominators else cable
     w = np.hstack([v, _moments(kind, rb, v)]).T
     return w, rho
 
@@ -141,6 +141,14 @@ def vertex_margins(w: np.ndarray, fs: np.ndarray, lo: np.ndarray, hi: np.ndarray
     """Margin of W tau = f, tau in [lo + t r, hi - t r], for every row f of ``fs``, in one HiGHS
     call: the vertex systems are independent blocks, so maximising the sum of their t maximises
     each one."""
+    return vertex_margins_and_tensions(w, fs, lo, hi, floor)[0]
+
+
+def vertex_margins_and_tensions(
+    w: np.ndarray, fs: np.ndarray, lo: np.ndarray, hi: np.ndarray, floor: float = T_FLOOR
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """:func:`vertex_margins` and the tensions of each vertex system at its margin (k x m; None
+    when some vertex is out of reach and the vertices were solved one by one)."""
     w = np.asarray(w, dtype=float)
     fs = np.atleast_2d(np.asarray(fs, dtype=float))
     n, m = w.shape
@@ -166,10 +174,10 @@ def vertex_margins(w: np.ndarray, fs: np.ndarray, lo: np.ndarray, hi: np.ndarray
     bounds = np.array([[-np.inf, np.inf]] * nv + [[floor, 0.5]] * k)
     res = linprog(c, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=fs.ravel(), bounds=bounds, method="highs")
     if res.status == 0:
-        return np.array(res.x[nv:], dtype=float)
+        return np.array(res.x[nv:], dtype=float), np.array(res.x[:nv], dtype=float).reshape(k, m)
     assert res.status == 2, f"HiGHS failed: {res.message}"
     # Some vertex is out of reach even with widely expanded bounds: one LP per vertex.
-    return np.array([_single_margin(w, f, lo, hi, floor) for f in fs])
+    return np.array([_single_margin(w, f, lo, hi, floor) for f in fs]), None
 
 
 def highs_feasible(w: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
@@ -413,15 +421,17 @@ def exact_status(problem, pose: Sequence[float]) -> str | None:
     w_ld, _ = wrench_matrix(problem.kind, pose, a, b, True, np.longdouble)
     w = np.asarray(w_ld, dtype=float)
     lo, hi = tension_bounds(problem)
-    all_feasible = True
-    for f in wrench_vertices(problem.wrenches.min, problem.wrenches.max):
-        res = _margin_lp(w, f, lo, hi)
-        if res.status == 0 and res.x[-1] >= 0.0:
-            all_feasible &= proves_feasible(w_ld, f, lo, hi, np.asarray(res.x[:-1]))
-            continue
-        all_feasible = False
+    fs = wrench_vertices(problem.wrenches.min, problem.wrenches.max)
+    margins, taus = vertex_margins_and_tensions(w, fs, lo, hi)
+    worst = int(np.argmin(margins))
+    if margins[worst] < 0.0:
+        res = _margin_lp(w, fs[worst], lo, hi)
         if res.status == 0:
             y = np.asarray(res.eqlin.marginals, dtype=float)
-            if proves_infeasible(w_ld, f, lo, hi, y) or proves_infeasible(w_ld, f, lo, hi, -y):
+            if proves_infeasible(w_ld, fs[worst], lo, hi, y) or proves_infeasible(w_ld, fs[worst], lo, hi, -y):
                 return "infeasible"
-    return "feasible" if all_feasible else None
+        return None
+    assert taus is not None
+    if all(proves_feasible(w_ld, f, lo, hi, tau) for f, tau in zip(fs, taus)):
+        return "feasible"
+    return None

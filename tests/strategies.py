@@ -1,9 +1,10 @@
 """Hypothesis strategies for random cable robots of every kind, and random pose boxes.
 
-Robots are built so that cables never degenerate: anchors lie on a shell of radius 0.8 to 1.5 m
-around the origin, spread in direction (evenly spaced with jitter), attachments within 0.15 m of
-the platform's reference point, and poses within 0.25 m of the origin, so every cable is at least
-0.4 m long. Tolerances are 0 to 0.003 m; tensions have 0 <= min < max.
+Robots are built so that cables never degenerate: anchors lie 0.8 m or more from the origin,
+spread in direction (evenly spaced with jitter, or a jittered cube8 design), attachments within
+0.15 m of the platform's reference point, and workspace coordinates within 0.2 m of the origin,
+so every cable of the workspace is longer than 0.3 m (tests that sample beyond the workspace stay
+within 0.6 m of the origin). Tolerances are 0 to 0.003 m; tensions have 0 <= min < max.
 
 The wrench box is centred either at zero or at a wrench the robot produces at the workspace's
 centre with tensions well inside their limits (so that m = n robots, which cannot hold zero, have
@@ -19,7 +20,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 from solver.problem import Problem
-from reference import KINDS, geometry, wrench_matrix
+from reference import KINDS, wrench_matrix
 
 KIND_NAMES = tuple(KINDS)
 
@@ -206,7 +207,3 @@ def problems(
 def seeds() -> st.SearchStrategy[int]:
     """Seeds for numpy generators (bulk sampling of poses and geometries inside one example)."""
     return st.integers(0, 2**32 - 1)
-
-
-def nominal_geometry(problem: Problem):
-    return geometry(problem)

@@ -39,7 +39,9 @@ def verdicts(problem, x) -> dict[str, str]:
     p = single_pose(problem, x)
     out = {"verify": solver.verify(p, eps=0.01, max_boxes=10).verdict}
     r = _core.pave(p.core_args(), [0.01] * p.n, mode="verify", one_shot=False, max_boxes=10)
-    out["rohn"] = "false" if r["witness"] else ("true" if r["status"] == "complete" and not r["undecided"] else "unknown")
+    out["rohn"] = (
+        "false" if r["witness"] else ("true" if r["status"] == "complete" and not r["undecided"] else "unknown")
+    )
     return out
 
 
@@ -48,14 +50,18 @@ def highs_says_feasible(problem, x) -> bool:
     a, b = ref.geometry(problem)
     w, _ = ref.wrench_matrix(problem.kind, x, a, b)
     lo, hi = ref.tension_bounds(problem)
-    return all(ref.highs_feasible(w, f, lo, hi) for f in ref.wrench_vertices(problem.wrenches.min, problem.wrenches.max))
+    return all(
+        ref.highs_feasible(w, f, lo, hi) for f in ref.wrench_vertices(problem.wrenches.min, problem.wrenches.max)
+    )
 
 
 def check_pose(problem, x, side: str, delta: float, counts: Counter) -> None:
     exact = ref.exact_status(problem, x)
     counts[f"{side} exact {exact}"] += 1
     for how, verdict in verdicts(problem, x).items():
-        where = f"{how}: pose {list(map(float, x))} ({side} side, {delta:g} from the boundary)\nproblem {problem.to_dict()}"
+        where = (
+            f"{how}: pose {list(map(float, x))} ({side} side, {delta:g} from the boundary)\nproblem {problem.to_dict()}"
+        )
         if verdict == "true":
             assert exact != "infeasible", f"certified a pose proven infeasible; {where}"
             assert highs_says_feasible(problem, x), f"certified a pose HiGHS finds infeasible; {where}"
@@ -67,12 +73,17 @@ def check_pose(problem, x, side: str, delta: float, counts: Counter) -> None:
 @pytest.mark.parametrize("kind", S.KIND_NAMES)
 def test_single_pose_verdicts_just_beyond_the_boundary_are_never_true(kind):
     counts: Counter = Counter()
-    examples = max(settings.default.max_examples // (5 if kind == "spatial" else 3), 5)
+    examples = max(settings.default.max_examples // (6 if kind == "spatial" else 4), 5)
 
     @settings(max_examples=examples)
-    @given(S.problems(kind=kind, tolerance=False, centred_wrench=True, wrench_scale=(0.0, S.WRENCH_SCALE[kind][1] / 2)), S.seeds())
+    @given(
+        S.problems(kind=kind, tolerance=False, centred_wrench=True, wrench_scale=(0.0, S.WRENCH_SCALE[kind][1] / 2)),
+        S.seeds(),
+    )
     def run(problem, seed):
-        x_in, x_out = checks.feasibility_change(problem, np.random.default_rng(seed))
+        x_in, x_out = checks.feasibility_change(
+            problem, np.random.default_rng(seed), tries=3 if kind == "spatial" else 6
+        )
         if x_in is None:
             counts["no boundary in sight"] += 1
             return
@@ -111,3 +122,57 @@ def test_the_certificates_of_the_reference_decide_a_hair_from_the_boundary():
     # And the verifier is sharp there too: 1e-6 inside is proven, 1e-9 outside is refuted.
     assert solver.verify(single_pose(p, b_in - 1e-6 * u)).verdict == "true"
     assert solver.verify(single_pose(p, b_out + 1e-9 * u)).verdict == "false"
+
+
+def _contains(box, x) -> bool:
+    lo, hi = box
+    return all(a <= v <= b for a, v, b in zip(lo, x, hi))
+
+
+@pytest.mark.parametrize("kind", S.KIND_NAMES)
+def test_no_box_holding_a_pose_proven_infeasible_is_mapped_inside_nor_one_holding_a_feasible_pose_outside(kind):
+    """Boxes, not only single poses: a small box (1e-3 m, 2e-3 rad) straddles the boundary with a
+    pose proven infeasible 1e-8 beyond it and one proven feasible 1e-8 before it, both off the
+    box's centre and corners (which the verifier point-checks first). Mapping it at eps 1e-4, no
+    box proven inside holds the infeasible pose and no box proven outside holds the feasible one,
+    while boxes are proven on both sides."""
+    counts: Counter = Counter()
+    examples = max(settings.default.max_examples // (6 if kind == "spatial" else 4), 5)
+
+    @settings(max_examples=examples)
+    @given(
+        S.problems(kind=kind, tolerance=False, centred_wrench=True, wrench_scale=(0.0, S.WRENCH_SCALE[kind][1] / 2)),
+        S.seeds(),
+    )
+    def run(problem, seed):
+        rng = np.random.default_rng(seed)
+        x_in, x_out = checks.feasibility_change(problem, rng, tries=3 if kind == "spatial" else 6)
+        if x_in is None:
+            return
+        s_in, s_out = ref.boundary_bracket(problem, x_in, x_out, tol=1e-13)
+        u = (x_out - x_in) / np.linalg.norm(x_out - x_in)
+        bad = x_in + s_out * (x_out - x_in) + 1e-8 * u
+        good = x_in + s_in * (x_out - x_in) - 1e-8 * u
+        if ref.exact_status(problem, bad) != "infeasible" or ref.exact_status(problem, good) != "feasible":
+            counts["not proven"] += 1
+            return
+        d = ref.KINDS[kind][0]
+        h = np.where(np.arange(problem.n) < d, 1e-3, 2e-3)
+        r = rng.choice([-1.0, 1.0], size=problem.n) * rng.uniform(0.1, 0.35, size=problem.n)  # off-centre
+        centre = 0.5 * (bad + good) + r * h
+        lo, hi = centre - h / 2, centre + h / 2
+        assert _contains((lo, hi), bad) and _contains((lo, hi), good)
+        p = problem.with_workspace(lo.tolist(), hi.tolist())
+        eps = np.where(np.arange(problem.n) < d, 1e-4, 2e-4).tolist()
+        m = _core.pave(p.core_args(), eps, mode="map", max_boxes=1500)
+        held = [b for b in m["inside"] if _contains(b, bad)]
+        assert not held, f"inside box {held[0]} holds {bad.tolist()}, proven infeasible\nproblem {p.to_dict()}"
+        held = [b for b in m["outside"] if _contains(b, good)]
+        assert not held, f"outside box {held[0]} holds {good.tolist()}, proven feasible\nproblem {p.to_dict()}"
+        counts["straddling boxes"] += 1
+        counts["with inside boxes"] += bool(m["inside"])
+        counts["with outside boxes"] += bool(m["outside"])
+
+    run()
+    assert counts["straddling boxes"] >= 0.25 * examples, counts
+    assert counts["with inside boxes"] > 0 and counts["with outside boxes"] > 0, counts

@@ -26,6 +26,7 @@ def wfw(*args: str | Path, timeout: float = 120) -> subprocess.CompletedProcess[
     """``python -m service verify ...`` from the repository root, stdout and stderr apart."""
     return subprocess.run(
         [sys.executable, "-m", "service", "verify", *map(str, args)],
+        check=False,
         cwd=ROOT,
         capture_output=True,
         text=True,

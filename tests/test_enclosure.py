@@ -121,7 +121,9 @@ def _sampled_truth(grid: int = 41) -> np.ndarray:
     a, b = ref.geometry(p)
     xs = np.linspace(BOX_III_B[0][0], BOX_III_B[1][0], grid)
     ys = np.linspace(BOX_III_B[0][1], BOX_III_B[1][1], grid)
-    return np.array([ref.wrench_matrix("point2", [x, y], a, b, True, np.longdouble)[0] for x, y in itertools.product(xs, ys)])
+    return np.array(
+        [ref.wrench_matrix("point2", [x, y], a, b, True, np.longdouble)[0] for x, y in itertools.product(xs, ys)]
+    )
 
 
 def test_section_iii_b_interval_matrix_encloses_the_sampled_truth():

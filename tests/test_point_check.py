@@ -32,9 +32,24 @@ def _core_vertices(result) -> dict[tuple[float, ...], object]:
     return {tuple(v.wrench): v for v in result.vertices}
 
 
+def assert_tensions_produce_the_wrench(problem: Problem, w: np.ndarray, vertex) -> None:
+    """A feasible vertex's tensions are within their limits and reproduce its wrench (relative
+    residual below 1e-8); an infeasible one has none."""
+    if not vertex.feasible:
+        assert vertex.tensions is None
+        return
+    lo, hi = ref.tension_bounds(problem)
+    tau, f = np.array(vertex.tensions), np.array(vertex.wrench)
+    assert tau.shape == (problem.m,)
+    assert np.all(tau >= lo) and np.all(tau <= hi), (tau.tolist(), lo.tolist(), hi.tolist())
+    scale = max(1.0, float(np.max(np.abs(f))), float(np.max(np.abs(w) @ tau)))
+    residual = float(np.max(np.abs(w @ tau - f)))
+    assert residual <= 1e-8 * scale, f"residual {residual:.3g} (scale {scale:.3g})"
+
+
 def compare_at(problem: Problem, pose: np.ndarray, counts: Counter) -> None:
     """Assert that the core and the reference agree at ``pose`` on every decisive vertex and on the
-    pose; count the outcomes."""
+    pose, and that the core's tensions are right; count the outcomes."""
     core = solver.point_check(problem, pose.tolist())
     mine = ref.point_test(problem, pose)
     verts = _core_vertices(core)
@@ -42,6 +57,7 @@ def compare_at(problem: Problem, pose: np.ndarray, counts: Counter) -> None:
     for f, margin in zip(mine.wrenches, mine.margins):
         status = ref.classify(margin)
         v = verts[tuple(f)]
+        assert_tensions_produce_the_wrench(problem, mine.w, v)
         if status == "boundary":
             counts["vertex boundary"] += 1
             continue
@@ -129,7 +145,7 @@ def test_point_test_agrees_with_highs_just_inside_and_just_outside_the_boundary(
     at distances 1e-3 .. 1e-7 on either side the core agrees with HiGHS wherever HiGHS is
     decisive."""
     counts: Counter = Counter()
-    examples = settings.default.max_examples // (5 if kind == "spatial" else 3)
+    examples = settings.default.max_examples // (6 if kind == "spatial" else 4)
 
     # The wrench box centred at a wrench produced at the workspace's centre: a feasible start.
     scale = (0.0, S.WRENCH_SCALE[kind][1] / 2)
@@ -161,22 +177,12 @@ def test_returned_tensions_are_within_limits_and_reproduce_the_wrench(kind):
     @given(S.problems(kind=kind), S.seeds())
     def run(problem, seed):
         rng = np.random.default_rng(seed)
-        lo_t, hi_t = ref.tension_bounds(problem)
         a, b = ref.geometry(problem)
         for pose in ref.sample_poses(problem.workspace.min, problem.workspace.max, rng, 3, corners=1):
             w, _ = ref.wrench_matrix(problem.kind, pose, a, b)
             for v in solver.point_check(problem, pose.tolist()).vertices:
-                if not v.feasible:
-                    assert v.tensions is None
-                    continue
-                tau = np.array(v.tensions)
-                f = np.array(v.wrench)
-                assert tau.shape == (problem.m,)
-                assert np.all(tau >= lo_t) and np.all(tau <= hi_t), (tau, lo_t, hi_t)
-                scale = max(1.0, float(np.max(np.abs(f))), float(np.max(np.abs(w) @ tau)))
-                residual = float(np.max(np.abs(w @ tau - f)))
-                assert residual <= 1e-8 * scale, f"residual {residual:.3g} (scale {scale:.3g})"
-                counts["feasible vertices"] += 1
+                assert_tensions_produce_the_wrench(problem, w, v)
+                counts["feasible vertices"] += v.feasible
 
     run()
     assert counts["feasible vertices"] > 0

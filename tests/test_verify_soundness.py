@@ -47,7 +47,11 @@ def _examples(kind: str) -> int:
 
 
 def _samples(kind: str) -> dict:
-    return {"poses": 3, "corners": 3, "geometries": 2} if kind == "spatial" else {"poses": 5, "corners": 5, "geometries": 3}
+    return (
+        {"poses": 3, "corners": 3, "geometries": 2}
+        if kind == "spatial"
+        else {"poses": 5, "corners": 5, "geometries": 3}
+    )
 
 
 def _verify(problem):
@@ -67,7 +71,9 @@ def test_every_true_verdict_survives_sampled_poses_and_geometries(kind):
             return
         assert r.witness is None and r.undecided == [] and r.stats.status == "complete"
         bad = checks.counterexample_to_inside(problem, np.random.default_rng(seed), **_samples(kind))
-        assert bad is None, f"verdict true, but the reference finds an infeasible pose: {bad}\nproblem: {problem.to_dict()}"
+        assert bad is None, (
+            f"verdict true, but the reference finds an infeasible pose: {bad}\nproblem: {problem.to_dict()}"
+        )
 
     run()
     assert counts["true"] >= 0.1 * sum(counts.values()), counts  # the property is not vacuous
@@ -87,7 +93,10 @@ def test_every_false_witness_fails_the_reference_for_sampled_geometries(kind):
             eps = eps_vector(problem)
             for b in r.undecided:
                 assert all(hi - lo <= e for lo, hi, e in zip(b.min, b.max, eps))
-                assert all(w0 <= lo <= hi <= w1 for lo, hi, w0, w1 in zip(b.min, b.max, problem.workspace.min, problem.workspace.max))
+                assert all(
+                    w0 <= lo <= hi <= w1
+                    for lo, hi, w0, w1 in zip(b.min, b.max, problem.workspace.min, problem.workspace.max)
+                )
         if r.verdict != "false":
             return
         w = r.witness
@@ -133,14 +142,22 @@ def _claims_inside(problem, flip: bool) -> bool:
     """The Rohn-only verification (no one-shot certificate), correct or with the sign flipped:
     does it claim the whole workspace inside?"""
     r = _core.pave(
-        problem.core_args(), eps_vector(problem), mode="verify", one_shot=False, flip_rohn_for_testing=flip, max_boxes=MAX_BOXES
+        problem.core_args(),
+        eps_vector(problem),
+        mode="verify",
+        one_shot=False,
+        flip_rohn_for_testing=flip,
+        max_boxes=MAX_BOXES,
     )
     return r["status"] == "complete" and r["witness"] is None and not r["undecided"]
 
 
 def _caught(problem) -> bool:
     """The soundness check refutes a claim of inside for the whole workspace."""
-    return checks.counterexample_to_inside(problem, np.random.default_rng(0), poses=24, corners=16, geometries=1) is not None
+    return (
+        checks.counterexample_to_inside(problem, np.random.default_rng(0), poses=24, corners=16, geometries=1)
+        is not None
+    )
 
 
 def _worth_checking(problem) -> bool:
@@ -163,9 +180,16 @@ def test_a_flipped_rohn_sign_convention_is_caught_by_the_soundness_check(kind):
         suppress_health_check=list(HealthCheck),
     )
     problem = find(
-        small_problems(kind), lambda p: _claims_inside(p, flip=True) and _worth_checking(p) and _caught(p), settings=search
+        small_problems(kind),
+        lambda p: _claims_inside(p, flip=True) and _worth_checking(p) and _caught(p),
+        settings=search,
     )
     assert _claims_inside(problem, flip=True)
     assert _caught(problem)
-    assert not _claims_inside(problem, flip=False), f"the correct inside test claims an infeasible workspace: {problem.to_dict()}"
-    assert solver.verify(problem, eps_position=EPS_POSITION, eps_orientation=EPS_ORIENTATION, max_boxes=MAX_BOXES).verdict != "true"
+    assert not _claims_inside(problem, flip=False), (
+        f"the correct inside test claims an infeasible workspace: {problem.to_dict()}"
+    )
+    assert (
+        solver.verify(problem, eps_position=EPS_POSITION, eps_orientation=EPS_ORIENTATION, max_boxes=MAX_BOXES).verdict
+        != "true"
+    )

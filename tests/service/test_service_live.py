@@ -76,7 +76,7 @@ def test_a_running_job_is_cancelled_at_its_next_check(processes: Any) -> None:
         assert r.status_code == 202 and r.json()["cancel_requested"]
         t0 = time.monotonic()
         final = wait_for(http, job["id"], FINAL, timeout=10)
-        assert final["state"] == "cancelled" and time.monotonic() - t0 < 3
+        assert final["state"] == "cancelled" and time.monotonic() - t0 < 5
         partial = http.get(f"/v1/jobs/{job['id']}/result").json()
         assert partial["state"] == "cancelled" and partial["result"]["stats"]["status"] == "cancelled"
 

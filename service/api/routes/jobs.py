@@ -19,8 +19,9 @@ from service.api.errors import ApiError, problem_responses
 from service.api.limits import apply_limits
 from service.jobs import runners
 from service.jobs.db import JobRow
-from service.jobs.store import FINAL_STATES, IdempotencyConflict
+from service.jobs.store import FINAL_STATES, IdempotencyConflict, JobStore
 from service.models.jobs import JobCreate, JobKind, JobLinks, JobPublic, JobResult, JobsPage, JobState
+from service.settings import Settings
 
 log = logging.getLogger("wfw.api")
 
@@ -49,7 +50,7 @@ def to_public(row: JobRow) -> JobPublic:
     )
 
 
-def _get(store: StoreDep, job_id: uuid.UUID) -> JobRow:
+def _get(store: JobStore, job_id: uuid.UUID) -> JobRow:
     row = store.get(str(job_id))
     if row is None:
         raise ApiError(404, "not-found", f"no job {job_id}", [{"loc": "path.job_id", "msg": "no such job"}])
@@ -59,6 +60,44 @@ def _get(store: StoreDep, job_id: uuid.UUID) -> JobRow:
 def _fingerprint(kind: str, doc: Any, options: Any) -> str:
     text = json.dumps({"kind": kind, "input": doc, "options": options}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _available_runner(kind: str) -> runners.Runner:
+    runner = runners.get(kind)
+    reason = f"no runner for kind {kind!r}" if runner is None else runner.unavailable_reason()
+    if runner is None or reason is not None:
+        raise ApiError(422, "unavailable", reason or "", [{"loc": "kind", "msg": reason or ""}])
+    return runner
+
+
+def _create_or_replay(
+    store: JobStore, settings: Settings, kind: str, request: dict[str, Any], fingerprint: str, key: str | None
+) -> tuple[JobRow, bool]:
+    """A new queued job, or the job an Idempotency-Key made before (same request only)."""
+    existing = store.get_by_key(key) if key else None
+    if existing is None:
+        if store.count_active() >= settings.max_active_jobs:
+            raise ApiError(
+                429,
+                "too-many-jobs",
+                f"{settings.max_active_jobs} jobs are queued or running; retry later",
+                headers={"Retry-After": "30"},
+            )
+        try:
+            return store.create(
+                kind, request, fingerprint=fingerprint, max_attempts=settings.max_attempts, idempotency_key=key
+            )
+        except IdempotencyConflict as exc:  # another request with this key won the race
+            existing = store.get(exc.job_id)
+    if existing is None or existing.fingerprint != fingerprint:
+        job = existing.id if existing is not None else "another job"
+        raise ApiError(
+            422,
+            "idempotency-conflict",
+            f"Idempotency-Key already used for job {job} with a different request",
+            [{"loc": "header.Idempotency-Key", "msg": "used before with a different request"}],
+        )
+    return existing, False
 
 
 _LOCATION = {"Location": {"description": "the job's URL", "schema": {"type": "string"}}}
@@ -117,10 +156,7 @@ def create_job(
         Header(min_length=1, max_length=255, description="retries with the same key return the same job"),
     ] = None,
 ) -> JobPublic:
-    runner = runners.get(body.kind)
-    reason = f"no runner for kind {body.kind!r}" if runner is None else runner.unavailable_reason()
-    if reason is not None or runner is None:
-        raise ApiError(422, "unavailable", reason or "", [{"loc": "kind", "msg": reason or ""}])
+    runner = _available_runner(body.kind)
     options = apply_limits(body.options, settings)
     raw = body.spec if body.kind == "synthesize" else body.problem  # type: ignore[union-attr]
     try:
@@ -129,35 +165,9 @@ def create_job(
         what = "spec" if body.kind == "synthesize" else "problem"
         raise ApiError(422, "invalid", f"invalid {what}", exc.errors) from None
     fingerprint = _fingerprint(body.kind, raw, body.options.model_dump(mode="json"))
-    created = False
-    existing = store.get_by_key(idempotency_key) if idempotency_key else None
-    if existing is None:
-        if store.count_active() >= settings.max_active_jobs:
-            raise ApiError(
-                429,
-                "too-many-jobs",
-                f"{settings.max_active_jobs} jobs are queued or running; retry later",
-                headers={"Retry-After": "30"},
-            )
-        try:
-            row, created = store.create(
-                body.kind,
-                {"input": doc, "options": options},
-                fingerprint=fingerprint,
-                max_attempts=settings.max_attempts,
-                idempotency_key=idempotency_key,
-            )
-        except IdempotencyConflict as exc:
-            existing = store.get(exc.job_id)
-    if existing is not None:
-        if existing.fingerprint != fingerprint:
-            raise ApiError(
-                422,
-                "idempotency-conflict",
-                f"Idempotency-Key already used for job {existing.id} with a different request",
-                [{"loc": "header.Idempotency-Key", "msg": "used before with a different request"}],
-            )
-        row = existing
+    row, created = _create_or_replay(
+        store, settings, body.kind, {"input": doc, "options": options}, fingerprint, idempotency_key
+    )
     if created:
         try:
             queue.enqueue(row.id)
