@@ -137,7 +137,8 @@ fn box_pairs(boxes: &[PoseBox]) -> Vec<(Vec<f64>, Vec<f64>)> {
     boxes.iter().map(|b| (b.lo[..b.n].to_vec(), b.hi[..b.n].to_vec())).collect()
 }
 
-/// Branch and prune over the workspace (or the given start boxes). `mode` is "verify" or "map".
+/// Branch and prune over the workspace (or the given start boxes). `mode` is "verify" (Fig. 5),
+/// "map" (Fig. 4) or "orient" (Fig. 6, total orientation).
 /// `progress(dict) -> bool` is called between batches with the GIL held; True stops the run.
 #[pyfunction]
 #[pyo3(signature = (problem, eps, mode="verify", start=None, max_boxes=None, time_limit=None, threads=0,
@@ -167,6 +168,7 @@ fn pave(
     let mode = match mode {
         "verify" => Mode::Verify,
         "map" => Mode::Map,
+        "orient" => Mode::Orient,
         _ => return Err(PyValueError::new_err(format!("unknown mode {mode}"))),
     };
     let mut e = [0.0; wfw_core::robot::MAXN];

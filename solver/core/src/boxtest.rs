@@ -56,6 +56,8 @@ pub struct BoxOutcome {
     pub hint: Hint,
     pub lps: usize,
     pub witness: Option<Witness>,
+    /// Boxes tested to reach this outcome (more than one for a total-orientation test).
+    pub boxes: u64,
 }
 
 pub struct TestOptions {
@@ -136,7 +138,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     let mut child = Hint { depth: hint.depth + 1, last_dim: hint.last_dim, ..Hint::default() };
     if let Some(g) = hint.g {
         if proves(&g, &mats, p) {
-            return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None };
+            return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1 };
         }
     }
     let iopt = InsideOptions { one_shot: opt.one_shot, flip_for_testing: opt.flip_for_testing };
@@ -167,23 +169,23 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     child.basis = ins.basis;
     child.vertex = ins.failed_vertex;
     if ins.proven {
-        return BoxOutcome { class: Class::Inside, hint: child, lps, witness: None };
+        return BoxOutcome { class: Class::Inside, hint: child, lps, witness: None, boxes: 1 };
     }
     let mid = bx.mid();
     let n = p.robot.n();
     let Some((v, cands)) = first_failure(p, &mid[..n], ins.failed_vertex.or(hint.vertex), &mut lps) else {
-        return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None };
+        return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1 };
     };
     child.vertex = Some(v);
     child.g = Some(cands[0]);
     if let Some(g) = prove_outside(&mats, p, &cands, v, &mut lps) {
-        return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None };
+        return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1 };
     }
     let mut witness = None;
     if opt.hunt {
         witness = hunt(p, bx, &mid, v, &cands, &mut lps);
     }
-    BoxOutcome { class: Class::Undecided, hint: child, lps, witness }
+    BoxOutcome { class: Class::Undecided, hint: child, lps, witness, boxes: 1 }
 }
 
 /// Small boxes around a failing point, shrinking by 8 each time: the first one proven outside.

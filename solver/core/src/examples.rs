@@ -80,4 +80,37 @@ mod tests {
         assert!(r.witness.is_none(), "s = 0.2 is feasible at every sampled pose");
         assert!(r.n_inside > 0);
     }
+
+    #[test]
+    fn total_orientation_map_of_fig8_is_consistent_with_point_tests() {
+        let mut p = planar(0.2, -0.2, 0.0);
+        let t = std::f64::consts::PI / 5.0;
+        p.workspace = PoseBox::new(&[-0.45, -0.45, -t], &[0.45, 0.45, t]);
+        let cfg = Config::new([0.05; 6], Mode::Orient);
+        let r = pave(&p, vec![p.workspace], &cfg, &mut |_| false);
+        let total = r.volume_inside + r.volume_outside + r.volume_undecided;
+        assert!((total - r.volume_total).abs() < 1e-9 * r.volume_total);
+        assert!(r.volume_inside > 0.0 && r.volume_outside > 0.0);
+        // Every returned box spans the whole orientation range.
+        for b in r.inside.iter().chain(&r.outside).chain(&r.undecided) {
+            assert_eq!((b.lo[2], b.hi[2]), (-t, t));
+        }
+        // Inside boxes: all orientations feasible at their centres; outside: some orientation fails.
+        for b in r.inside.iter().take(40) {
+            let c = b.mid();
+            for k in 0..=10 {
+                let phi = -t + 2.0 * t * k as f64 / 10.0;
+                assert!(crate::point::point_check(&p.robot, &p.req, &[c[0], c[1], phi], true).feasible);
+            }
+        }
+        for b in r.outside.iter().take(40) {
+            let c = b.mid();
+            let some_fail = (0..=200).any(|k| {
+                let phi = -t + 2.0 * t * k as f64 / 200.0;
+                !crate::point::point_check(&p.robot, &p.req, &[c[0], c[1], phi], true).feasible
+            });
+            assert!(some_fail);
+        }
+        println!("fig8 eps 0.05: boxes {} inside {:.4} outside {:.4} undecided {:.4} secs {:.3}", r.boxes, r.volume_inside, r.volume_outside, r.volume_undecided, r.seconds);
+    }
 }

@@ -28,6 +28,10 @@ pub enum Mode {
     Verify,
     /// Fig. 4: classify the whole start set into inside, outside and undecided boxes.
     Map,
+    /// Fig. 6, the total-orientation WFW: position boxes (bisected in position only) for which
+    /// every orientation of the range is feasible (inside), or some orientation is certainly not
+    /// at every position (outside). Each is decided by a Fig. 5 run over the orientation part.
+    Orient,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -110,10 +114,11 @@ pub struct PaveResult {
     pub volume_total: f64,
 }
 
-/// Which coordinate to cut, or None when every width is within its resolution.
-pub fn choose_dim(b: &PoseBox, eps: &[f64; MAXN], rule: Bisection, last: Option<usize>) -> Option<usize> {
+/// Which coordinate to cut among those allowed by `mask` (bit k: coordinate k), or None when
+/// every allowed width is within its resolution.
+pub fn choose_dim(b: &PoseBox, eps: &[f64; MAXN], rule: Bisection, last: Option<usize>, mask: u32) -> Option<usize> {
     let n = b.n;
-    let splittable = |k: usize| b.width(k) > eps[k];
+    let splittable = |k: usize| (mask >> k) & 1 == 1 && b.width(k) > eps[k];
     match rule {
         Bisection::RoundRobin => {
             let start = last.map_or(0, |l| l + 1);
@@ -164,7 +169,10 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
     let t0 = Instant::now();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build().expect("thread pool");
     let threads = pool.current_num_threads();
-    let volume_total: f64 = start.iter().map(|b| b.volume()).sum();
+    // Total-orientation maps measure position space; the others the whole pose box.
+    let npos = p.robot.kind.npos();
+    let vol = |b: &PoseBox| -> f64 { if cfg.mode == Mode::Orient { (0..npos).map(|k| b.width(k)).filter(|w| *w > 0.0).product() } else { b.volume() } };
+    let volume_total: f64 = start.iter().map(vol).sum();
     let mut res = PaveResult {
         status: Status::Complete,
         inside: vec![],
@@ -205,6 +213,10 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
             return res;
         }
     }
+    let npos = npos as u32;
+    let all: u32 = (1 << p.robot.n()) - 1;
+    let outer_mask = if cfg.mode == Mode::Orient { (1 << npos) - 1 } else { all };
+    let inner_mask = all & !((1 << npos) - 1);
     let opt = TestOptions { one_shot: cfg.one_shot, flip_for_testing: cfg.flip_for_testing, hunt: verify, mean_value: cfg.mean_value, hull_rohn: cfg.hull_rohn };
     let mut stack: Vec<(PoseBox, Hint)> = start.into_iter().rev().map(|b| (b, Hint::default())).collect();
     let mut last_report = 0.0f64;
@@ -239,22 +251,27 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
             }
         }
         let batch: Vec<(PoseBox, Hint)> = stack.split_off(stack.len() - take);
-        let outcomes: Vec<BoxOutcome> = pool.install(|| batch.par_iter().map(|(b, h)| test_box(p, b, h, &opt)).collect());
+        let outcomes: Vec<BoxOutcome> = pool.install(|| {
+            batch
+                .par_iter()
+                .map(|(b, h)| if cfg.mode == Mode::Orient { orientation_test(p, b, h, &opt, cfg, inner_mask) } else { test_box(p, b, h, &opt) })
+                .collect()
+        });
         let mut children: Vec<(PoseBox, Hint)> = Vec::new();
         for ((b, h), o) in batch.iter().zip(outcomes) {
-            res.boxes += 1;
+            res.boxes += o.boxes;
             res.lps += o.lps as u64;
             match o.class {
                 Class::Inside => {
                     res.n_inside += 1;
-                    res.volume_inside += b.volume();
+                    res.volume_inside += vol(b);
                     if !verify {
                         res.inside.push(*b);
                     }
                 }
                 Class::Outside { g, vertex } => {
                     res.n_outside += 1;
-                    res.volume_outside += b.volume();
+                    res.volume_outside += vol(b);
                     res.outside.push(*b);
                     if verify && res.witness.is_none() {
                         res.witness = Some(Witness { bx: *b, pose: b.mid(), vertex, g });
@@ -266,9 +283,9 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
                             res.witness = Some(w);
                         }
                     }
-                    match choose_dim(b, &cfg.eps, cfg.bisection, h.last_dim) {
+                    match choose_dim(b, &cfg.eps, cfg.bisection, h.last_dim, outer_mask) {
                         None => {
-                            res.volume_undecided += b.volume();
+                            res.volume_undecided += vol(b);
                             res.undecided.push(*b);
                         }
                         Some(k) => {
@@ -292,7 +309,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
     }
     if res.witness.is_none() {
         for (b, _) in stack.into_iter().rev() {
-            res.volume_undecided += b.volume();
+            res.volume_undecided += vol(&b);
             res.undecided.push(b);
         }
     }
@@ -300,4 +317,36 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
     let secs = res.seconds;
     progress(&report(&res, &[], secs));
     res
+}
+
+/// FullyInside of the paper's Fig. 6: a Fig. 5 run over the orientation part of a pose box, the
+/// position part kept whole. Inside when every orientation sub-box is proven inside; outside as
+/// soon as one sub-box (whole in position) is proven outside; undecided at the first sub-box
+/// that cannot be split further.
+fn orientation_test(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions, cfg: &Config, mask: u32) -> BoxOutcome {
+    let mut stack = vec![(*bx, *hint)];
+    let mut lps = 0;
+    let mut boxes = 0;
+    let mut first_hint = None;
+    while let Some((b, h)) = stack.pop() {
+        boxes += 1;
+        let o = test_box(p, &b, &h, opt);
+        lps += o.lps;
+        let child = *first_hint.get_or_insert(o.hint);
+        match o.class {
+            Class::Inside => {}
+            Class::Outside { .. } => return BoxOutcome { class: o.class, hint: child, lps, witness: None, boxes },
+            Class::Undecided => match choose_dim(&b, &cfg.eps, cfg.bisection, h.last_dim, mask) {
+                None => return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes },
+                Some(k) => {
+                    let (l, r) = b.split(k, 0.5 * (b.lo[k] + b.hi[k]));
+                    let mut hh = o.hint;
+                    hh.last_dim = Some(k);
+                    stack.push((r, hh));
+                    stack.push((l, hh));
+                }
+            },
+        }
+    }
+    BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes }
 }
