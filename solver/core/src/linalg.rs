@@ -117,6 +117,17 @@ pub fn verified_solve_with(a: &[[I; MAXN]; MAXN], b: &IVec, n: usize, r: &FMat) 
     if !(q < 1.0) {
         return None;
     }
+    let e = krawczyk_error(&z, &c, q, n)?;
+    let mut x = [I::ZERO; MAXN];
+    for i in 0..n {
+        x[i] = I::point(xt[i]) + e[i];
+    }
+    Some(x)
+}
+
+/// The enclosure of e = z + C e given ||C||_inf <= q < 1: the ball ||e|| <= ||z|| / (1 - q),
+/// refined twice by e := e meet (z + C e). None when the bound overflows.
+pub fn krawczyk_error(z: &IVec, c: &[[I; MAXN]; MAXN], q: f64, n: usize) -> Option<IVec> {
     let zn = (0..n).fold(0.0f64, |m, i| m.max(z[i].mag()));
     // beta = ||z|| / (1 - q), rounded up: the denominator rounded down.
     let beta = (zn / (1.0 - q).next_down()).next_up();
@@ -135,11 +146,7 @@ pub fn verified_solve_with(a: &[[I; MAXN]; MAXN], b: &IVec, n: usize, r: &FMat) 
         }
         e = ne;
     }
-    let mut x = [I::ZERO; MAXN];
-    for i in 0..n {
-        x[i] = I::point(xt[i]) + e[i];
-    }
-    Some(x)
+    Some(e)
 }
 
 #[cfg(test)]

@@ -14,7 +14,7 @@
 //!              (planar: w = e_z), so dl/dtheta_j = -(w_j x Rb), dM/dtheta_j = (w_j x Rb) x (a - p).
 
 use crate::interval::{sin_cos, I};
-use crate::linalg::{invert, FMat};
+use crate::linalg::{invert, krawczyk_error, FMat};
 use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
 use crate::tensions::TensionBox;
 use crate::wrench::{box_matrices, rotated_attachment, trig_of, IMat};
@@ -316,23 +316,7 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
     for r in 0..n {
         z[r] = z[r] + I::new(-acc[r], acc[r]);
     }
-    let zn = (0..n).fold(0.0f64, |a, i| a.max(z[i].mag()));
-    let beta = (zn / (1.0 - cor.q).next_down()).next_up();
-    if !beta.is_finite() {
-        return false;
-    }
-    let mut e = [I::new(-beta, beta); MAXN];
-    for _ in 0..2 {
-        let mut ne = [I::ZERO; MAXN];
-        for i in 0..n {
-            let mut s = z[i];
-            for j in 0..n {
-                s = s + cor.c[i][j] * e[j];
-            }
-            ne[i] = s.meet(e[i]);
-        }
-        e = ne;
-    }
+    let Some(e) = krawczyk_error(&z, &cor.c, cor.q, n) else { return false };
     (0..m).all(|j| {
         let mut x = I::point(tau[j]) + I::new(-lin[j], lin[j]);
         for c in 0..n {
