@@ -83,13 +83,22 @@ fn prove_outside(mats: &BoxMatrices, p: &Problem, candidates: &[[f64; MAXN]], ve
             return Some(*g);
         }
     }
+    // The cheap filter: one wrench component alone out of reach, i.e. the interval product
+    // [W][tau] misses f_i (directions +-e_i; the first step of hull consistency).
+    let n = p.robot.n();
+    for i in 0..n {
+        for sign in [1.0, -1.0] {
+            let mut g = [0.0; MAXN];
+            g[i] = sign;
+            if proves(&g, mats, p) {
+                return Some(g);
+            }
+        }
+    }
     let tb = TensionBox::star_outside(&p.req, &mats.star);
     let (g, k) = op_lp_proof(&mats.star, &tb, &p.req, vertex);
     *lps += k;
-    if g.is_some() {
-        return g;
-    }
-    None
+    g
 }
 
 /// The point test at x for the vertices of [f], hinted vertex first; on the first failure, the
