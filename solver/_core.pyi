@@ -1,0 +1,49 @@
+"""Private compiled core of wfw (Rust, PyO3). Users import :mod:`solver`, never this module.
+
+Every function takes the plain dict of ``Problem.core_args()``: ``kind``, ``anchors`` and
+``attachments`` (m lists of 3 floats, padded), ``tol_anchor``, ``tol_attach`` (half-widths),
+``tau_min``, ``tau_max`` (m floats), ``f_min``, ``f_max``, ``ws_min``, ``ws_max`` (n floats).
+The GIL is released while the core computes.
+"""
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+__version__: str
+
+def wrench_matrix(
+    problem: dict[str, Any], box_min: Sequence[float], box_max: Sequence[float], denominators: bool = True
+) -> dict[str, Any]:
+    """Interval enclosure of W (``denominators=True``) or W* = W diag(rho) over a pose box and the
+    tolerance box: ``lower``, ``upper`` (n x m lists), ``length_min``, ``length_max`` (m)."""
+
+def point_matrix(problem: dict[str, Any], pose: Sequence[float]) -> dict[str, Any]:
+    """Float wrench matrix ``w`` (n x m) and cable ``lengths`` at one pose, nominal geometry."""
+
+def point_check(problem: dict[str, Any], pose: Sequence[float]) -> dict[str, Any]:
+    """Exact point test: ``feasible``, ``lengths`` and ``vertices`` [{``wrench``, ``feasible``,
+    ``tensions``}] for every distinct vertex of the wrench box."""
+
+def pave(
+    problem: dict[str, Any],
+    eps: Sequence[float],
+    mode: str = "verify",
+    start: Sequence[tuple[Sequence[float], Sequence[float]]] | None = None,
+    max_boxes: int | None = None,
+    time_limit: float | None = None,
+    threads: int = 0,
+    bisection: str = "largest",
+    one_shot: bool = True,
+    check_corners: bool = True,
+    progress: Callable[[dict[str, Any]], bool] | None = None,
+    flip_rohn_for_testing: bool = False,
+) -> dict[str, Any]:
+    """Branch and prune over the workspace (or ``start`` boxes) at resolution ``eps`` (one value
+    per pose coordinate). ``mode``: ``"verify"`` (the paper's Fig. 5: stops at the first box proven
+    outside and returns it as ``witness``), ``"map"`` (Fig. 4) or ``"orient"`` (Fig. 6, total
+    orientation). ``progress(dict)`` is called between batches with the GIL held; returning True
+    stops the run (status ``"cancelled"``). Returns ``status``, ``inside``, ``outside``,
+    ``undecided`` (lists of (min, max)), ``witness`` (dict or None), ``boxes``, ``lps``,
+    ``bisections``, ``n_inside``, ``n_outside``, ``seconds``, ``threads`` and the volumes.
+    ``flip_rohn_for_testing`` deliberately breaks the inside test (mirrored Rohn convention): it
+    exists only so that the soundness tests can show they catch an unsound test."""
