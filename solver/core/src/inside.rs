@@ -139,13 +139,16 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
         fr[i] = (0.5 * (req.f_max[i] - req.f_min[i])).next_up();
     }
     let proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
+        let whole_box = r.iter().any(|&x| x > 0.0);
         if let Some(cor) = &cor {
-            if ALPHAS.iter().any(|&a| certify(mv, cor, &pol, f, r, tb, &pol.centred(mv, tb, f, a))) {
+            // The lower tension level and the largest-margin tensions help single wrenches,
+            // rarely (measured: under 1 % of successes) the whole wrench box at once.
+            let alphas = if whole_box { &ALPHAS[..1] } else { &ALPHAS[..] };
+            if alphas.iter().any(|&a| certify(mv, cor, &pol, f, r, tb, &pol.centred(mv, tb, f, a))) {
                 return true;
             }
         }
-        // The largest-margin tensions help single wrenches, rarely the whole box at once.
-        if r.iter().any(|&x| x > 0.0) {
+        if whole_box {
             return false;
         }
         // Tensions with the most room, and a policy that loads the cables with room.

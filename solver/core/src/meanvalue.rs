@@ -13,7 +13,7 @@
 //!   angle j:   d(Rb)/dtheta_j = w_j x (Rb) with w_phi = e_x, w_theta = Rx e_y, w_psi = Rx Ry e_z
 //!              (planar: w = e_z), so dl/dtheta_j = -(w_j x Rb), dM/dtheta_j = (w_j x Rb) x (a - p).
 
-use crate::interval::{sin_cos, I};
+use crate::interval::{mag_affine, sin_cos, I};
 use crate::linalg::{invert, krawczyk_error, FMat};
 use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
 use crate::tensions::TensionBox;
@@ -289,27 +289,20 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
     }
     for q in 0..np {
         for r in 0..n {
-            let mut s = if q >= kx && fidx[q] == r { I::ONE } else { I::ZERO };
-            if q < kx {
-                for j in 0..m {
-                    s = s - mv.d[q].w[r][j].scale(tau[j]);
-                }
-            }
-            for j in 0..m {
-                s = s - mv.a0.w[r][j].scale(dtau[q][j]);
-            }
-            acc[r] = (acc[r] + (s.mag() * rad[q]).next_up()).next_up();
+            // |e_i - D_q tau~ - A0 dtau_q| (the midpoints cancel by the policy's construction)
+            let c0 = if q >= kx && fidx[q] == r { 1.0 } else { 0.0 };
+            let d_terms = (0..if q < kx { m } else { 0 }).map(|j| (mv.d[q].w[r][j], tau[j]));
+            let a_terms = (0..m).map(|j| (mv.a0.w[r][j], dtau[q][j]));
+            let g = mag_affine(c0, d_terms.chain(a_terms));
+            acc[r] = (acc[r] + (g * rad[q]).next_up()).next_up();
         }
     }
     for k in 0..kx {
         for q in 0..np {
             let rr = (rad[k] * rad[q]).next_up();
             for r in 0..n {
-                let mut s = I::ZERO;
-                for j in 0..m {
-                    s = s + mv.d[k].w[r][j].scale(dtau[q][j]);
-                }
-                acc[r] = (acc[r] + (s.mag() * rr).next_up()).next_up();
+                let g = mag_affine(0.0, (0..m).map(|j| (mv.d[k].w[r][j], dtau[q][j])));
+                acc[r] = (acc[r] + (g * rr).next_up()).next_up();
             }
         }
     }
