@@ -103,7 +103,7 @@ fn prove_outside(mats: &BoxMatrices, p: &Problem, candidates: &[[f64; MAXN]], ve
 
 /// The point test at x for the vertices of [f], hinted vertex first; on the first failure, the
 /// vertex and the Farkas candidates of its LP.
-pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, lps: &mut usize) -> Option<(usize, [[f64; MAXN]; 2])> {
+pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: bool, lps: &mut usize) -> Option<(usize, [[f64; MAXN]; 2])> {
     let n = p.robot.n();
     let m = p.robot.m();
     let (mut w, _) = point_matrix(&p.robot, x);
@@ -118,7 +118,8 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, lps: &mut usi
     let mut lp = crate::point::equality_lp(&w, n, m, &p.req);
     let count = p.req.vertex_count();
     let first = first.filter(|&v| v < count);
-    let order = first.into_iter().chain((0..count).map(gray).filter(|&y| Some(y) != first));
+    let rest = if only_first && first.is_some() { 0 } else { count };
+    let order = first.into_iter().chain((0..rest).map(gray).filter(|&y| Some(y) != first));
     let mut f = [0.0; MAXN];
     for y in order {
         if p.req.vertex_is_duplicate(y) {
@@ -182,7 +183,11 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     }
     let mid = bx.mid();
     let n = p.robot.n();
-    let Some((v, cands)) = first_failure(p, &mid[..n], ins.failed_vertex.or(hint.vertex), &mut lps) else {
+    // The midpoint test decides whether an outside proof is worth looking for. A verification
+    // mostly meets boxes that are inside but not yet proven: there it checks the vertex the
+    // inside test failed on, and all vertices only every third level of depth (maps always).
+    let only_first = opt.hunt && hint.depth % 3 != 0;
+    let Some((v, cands)) = first_failure(p, &mid[..n], ins.failed_vertex.or(hint.vertex), only_first, &mut lps) else {
         return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1 };
     };
     child.vertex = Some(v);
