@@ -8,24 +8,19 @@ display goes to stderr, only when stderr is a terminal and the run lasts longer 
 
 from __future__ import annotations
 
-import os
-import signal
 import sys
-import threading
-import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import click
 
 from service.cli import WRENCH_NAMES, CliError, load_problem_or_exit
+from service.progress import PROGRESS_DELAY  # noqa: F401 (re-exported)
+from service.progress import Cancel as _Cancel
+from service.progress import Display as _Display
+from service.progress import check_writable as _check_writable
 
 EXIT_STATUS = {"true": 0, "false": 1, "unknown": 3}
-
-#: Seconds of running before the progress display appears.
-PROGRESS_DELAY = 1.0
 
 _VERDICT_TEXT = {
     "true": "every pose of the workspace is wrench-feasible, for every geometry within tolerance (proven)",
@@ -44,104 +39,6 @@ def _named(names: tuple[str, ...], values: list[float]) -> str:
 
 def _ranges(names: tuple[str, ...], lo: list[float], hi: list[float]) -> str:
     return ", ".join(f"{k} {_fmt([a, b])}" for k, a, b in zip(names, lo, hi))
-
-
-class _Display:
-    """Progress on stderr: a rich progress bar that appears once the run is older than the delay.
-
-    ``enabled`` is decided once (stderr is a terminal). Each report updates the display; the first
-    report after the delay starts it. It is transient: erased when the run ends, before the
-    answer is printed.
-    """
-
-    def __init__(self, enabled: bool, delay: float = PROGRESS_DELAY):
-        self.enabled = enabled
-        self.delay = delay
-        self.started = time.monotonic()
-        self._progress: Any = None
-        self._task: Any = None
-        self._lock = threading.Lock()
-
-    def __call__(self, p: Any) -> None:
-        if not self.enabled:
-            return
-        if self._progress is None:
-            if time.monotonic() - self.started < self.delay:
-                return
-            self._start()
-        self._progress.update(
-            self._task,
-            completed=100.0 * p.volume_decided,
-            stats=(
-                f"{p.boxes:,} boxes  {p.inside:,} in  {p.outside:,} out  "
-                f"{p.undecided:,} undecided  {p.pending:,} pending  {p.seconds:.1f} s"
-            ),
-        )
-
-    def _start(self) -> None:
-        from rich.console import Console
-        from rich.progress import BarColumn, Progress, TextColumn
-
-        console = Console(file=sys.stderr, force_terminal=True)
-        columns: list[Any] = [BarColumn(bar_width=20)] if console.width >= 110 else []
-        columns += [
-            TextColumn("{task.percentage:5.1f}% decided"),
-            TextColumn("{task.fields[stats]}"),
-        ]
-        self._progress = Progress(*columns, console=console, transient=True, refresh_per_second=8)
-        self._task = self._progress.add_task("verify", total=100.0, stats="")
-        self._progress.start()
-
-    def echo(self, message: str) -> None:
-        """A line on stderr that does not tear the live display."""
-        if self._progress is not None:
-            self._progress.console.print(message, markup=False, highlight=False)
-        else:
-            click.echo(message, err=True)
-
-    def stop(self) -> None:
-        if self._progress is not None:
-            self._progress.stop()
-            self._progress = None
-
-
-class _Cancel:
-    """Ctrl-C sets a flag that the solver's cancel check reads between batches; a second Ctrl-C
-    interrupts at once (exit status 130)."""
-
-    def __init__(self, echo: Any = None) -> None:
-        self.requested = False
-        self.echo = echo or (lambda message: click.echo(message, err=True))
-
-    def __call__(self) -> bool:
-        return self.requested
-
-    def _handler(self, signum: int, frame: Any) -> None:
-        if self.requested:
-            raise KeyboardInterrupt
-        self.requested = True
-        self.echo("cancelling (Ctrl-C again to stop at once) ...")
-
-    @contextmanager
-    def installed(self) -> Iterator[None]:
-        if threading.current_thread() is not threading.main_thread():
-            yield  # signals can only be handled in the main thread (e.g. under a test runner)
-            return
-        previous = signal.signal(signal.SIGINT, self._handler)
-        try:
-            yield
-        finally:
-            signal.signal(signal.SIGINT, previous)
-
-
-def _check_writable(path: str) -> None:
-    parent = Path(path).resolve().parent
-    if Path(path).is_dir():
-        raise CliError(f"{path}: is a directory")
-    if not parent.is_dir():
-        raise CliError(f"{path}: cannot write file: directory {parent} does not exist")
-    if not os.access(parent, os.W_OK) or (Path(path).exists() and not os.access(path, os.W_OK)):
-        raise CliError(f"{path}: cannot write file: permission denied")
 
 
 def _print_text(problem: Any, file: str, result: Any, resumed: str | None, output: str | None) -> None:

@@ -7,9 +7,13 @@ migrating every reader.
 
 from __future__ import annotations
 
-from typing import Literal
+import gc
+from pathlib import Path
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr
+
+from solver.errors import OptionError
 
 Verdict = Literal["true", "false", "unknown"]
 RunStatus = Literal["complete", "time_limit", "box_limit", "cancelled"]
@@ -107,3 +111,200 @@ class WrenchMatrixResult(_Model):
     upper: list[list[float]] = Field(description="n x m upper bounds")
     length_min: list[float]
     length_max: list[float]
+
+
+class TensionResult(_Model):
+    """A tension distribution at one pose (:func:`solver.tension_distribution`): floating point,
+    for initial guesses and reports, not a proof."""
+
+    feasible: bool = Field(description="tensions within the limits produce the wrench")
+    tensions: list[float] | None = Field(None, description="the tensions (N), None when not feasible")
+    method: Literal["min-norm", "centred"]
+    residual: float | None = Field(None, description="|W tau - f|_inf of the returned tensions")
+    status: str = Field("optimal", description="the QP solver's status")
+
+
+# --- workspace maps (the paper's Fig. 4 and Fig. 6) ---------------------------------------------
+MapKind = Literal["map", "orient"]
+RobotKind = Literal["point2", "point3", "planar", "spatial"]
+MAP_CLASSES = ("inside", "outside", "undecided")
+
+#: Maps with more boxes than this are saved as a JSON summary plus a ``.npz`` of the box arrays.
+BINARY_THRESHOLD = 10_000
+
+
+class Volumes(_Model):
+    """Total volumes of the three classes of boxes and of the search box (``total``).
+
+    A volume counts only the coordinates in which the search box has a positive width; for a
+    total-orientation map (``kind`` "orient") only the position coordinates (m^2 or m^3).
+    """
+
+    inside: float
+    outside: float
+    undecided: float
+    total: float
+
+
+class MapResult(_Model):
+    """The answer of :func:`solver.map_workspace` (``kind`` "map", the paper's Fig. 4) and of
+    :func:`solver.total_orientation` (``kind`` "orient", Fig. 6).
+
+    ``inside`` boxes are proven inside the wrench-feasible workspace (for every geometry within
+    tolerance; for "orient": at every orientation of the problem's orientation range), ``outside``
+    boxes proven outside (for "orient": at every position some orientation is infeasible), and
+    ``undecided`` boxes are neither at this resolution or budget; they contain the boundary and,
+    if the run stopped early, the boxes still pending. The three cover the search box without
+    overlapping. "orient" boxes are full pose boxes whose orientation part is the whole range.
+
+    ``stats`` add up over resumed runs (boxes, LPs, seconds, bisections); its ``inside``,
+    ``outside`` and ``undecided`` are the lengths of the three lists. ``boxes_file`` is set only in
+    a summary written by :meth:`save` whose boxes are in the ``.npz`` file of that name beside it.
+    """
+
+    kind: MapKind
+    robot_kind: RobotKind | None = None
+    inside: list[Box] = Field(default_factory=list)
+    outside: list[Box] = Field(default_factory=list)
+    undecided: list[Box] = Field(default_factory=list)
+    volumes: Volumes
+    stats: Stats
+    eps_position: float | None = None
+    eps_orientation: float | None = None
+    boxes_file: str | None = None
+    # (lo, hi, the list they were made from, its length) per class: see arrays().
+    _arrays: dict[str, tuple[Any, Any, list, int]] = PrivateAttr(default_factory=dict)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, MapResult):
+            return NotImplemented
+        return self.__dict__ == other.__dict__  # the fields; not the cache of arrays
+
+    # --- arrays ----------------------------------------------------------------------------
+    @property
+    def n_boxes(self) -> int:
+        return len(self.inside) + len(self.outside) + len(self.undecided)
+
+    @property
+    def n(self) -> int | None:
+        """The pose dimension (None for a map without boxes)."""
+        for name in MAP_CLASSES:
+            boxes = getattr(self, name)
+            if boxes:
+                return len(boxes[0].min)
+        return None
+
+    def arrays(self, which: str) -> tuple[Any, Any]:
+        """(lo, hi): numpy arrays (k x n) of the ``which`` boxes ("inside", "outside", "undecided").
+
+        Cached while the list is the same object of the same length: treat the boxes as read-only
+        (replace a list rather than editing boxes in place)."""
+        import numpy as np
+
+        boxes = getattr(self, _class_name(which))
+        cached = self._arrays.get(which)
+        if cached is not None and cached[2] is boxes and cached[3] == len(boxes):
+            return cached[0], cached[1]
+        n = self.n or 0
+        if not boxes:
+            lo, hi = np.zeros((0, n)), np.zeros((0, n))
+        else:
+            lo = np.array([b.min for b in boxes], dtype=float)
+            hi = np.array([b.max for b in boxes], dtype=float)
+        self._arrays[which] = (lo, hi, boxes, len(boxes))
+        return lo, hi
+
+    def search_box(self) -> Box | None:
+        """The smallest box holding every box of the map (the search box of a complete map)."""
+        import numpy as np
+
+        los, his = zip(*(self.arrays(c) for c in MAP_CLASSES))
+        lo, hi = np.concatenate(los), np.concatenate(his)
+        if lo.shape[0] == 0:
+            return None
+        return Box(min=lo.min(axis=0).tolist(), max=hi.max(axis=0).tolist())
+
+    # --- files -----------------------------------------------------------------------------
+    def save(self, path: str | Path, binary: bool | None = None) -> list[Path]:
+        """Write the result to ``path`` (JSON). With more than :data:`BINARY_THRESHOLD` boxes (or
+        ``binary=True``) the JSON is a summary (empty box lists, ``boxes_file`` set) and the boxes
+        go to a ``.npz`` beside it (same name, suffix ``.npz``). Returns the files written."""
+        import numpy as np
+
+        path = Path(path)
+        if binary is None:
+            binary = self.n_boxes > BINARY_THRESHOLD
+        if not binary:
+            path.write_text(self.model_copy(update={"boxes_file": None}).model_dump_json(indent=2) + "\n")
+            return [path]
+        npz = path.with_suffix(".npz")
+        if npz == path:
+            raise OptionError("output", f"{path}: the JSON summary needs a name not ending in .npz")
+        arrays = {}
+        for name in MAP_CLASSES:
+            lo, hi = self.arrays(name)
+            arrays[f"{name}_min"], arrays[f"{name}_max"] = lo, hi
+        with open(npz, "wb") as f:
+            np.savez_compressed(f, **arrays)
+        summary = self.model_copy(update={"inside": [], "outside": [], "undecided": [], "boxes_file": npz.name})
+        path.write_text(summary.model_dump_json(indent=2) + "\n")
+        return [path, npz]
+
+    @classmethod
+    def load(cls, path: str | Path) -> MapResult:
+        """Read a result written by :meth:`save` (or ``wfw map --output`` / ``--json``)."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as e:
+            raise OptionError("result", f"{path}: cannot read the result: {e.strerror or e}") from None
+        try:
+            result = cls.model_validate_json(text)
+        except ValueError as e:
+            raise OptionError("result", f"{path}: not a map result: {e}") from None
+        if result.boxes_file is not None:
+            result._read_boxes(path.parent / result.boxes_file)
+        return result
+
+    def _read_boxes(self, npz: Path) -> None:
+        import numpy as np
+
+        try:
+            with np.load(npz, allow_pickle=False) as data:
+                arrays = {k: np.asarray(data[k], dtype=float) for k in data.files}
+        except (OSError, ValueError) as e:
+            raise OptionError("result", f"{npz}: cannot read the boxes: {e}") from None
+        n = None
+        for name in MAP_CLASSES:
+            lo, hi = arrays.get(f"{name}_min"), arrays.get(f"{name}_max")
+            if lo is None or hi is None or lo.ndim != 2 or lo.shape != hi.shape:
+                raise OptionError("result", f"{npz}: {name}_min and {name}_max must be arrays of one shape (k, n)")
+            if lo.shape[0]:
+                if n is not None and lo.shape[1] != n:
+                    raise OptionError("result", f"{npz}: boxes of different dimensions")
+                n = lo.shape[1]
+            if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi)):
+                raise OptionError("result", f"{npz}: {name} boxes must be finite with min <= max")
+            boxes = boxes_from_arrays(lo, hi)
+            setattr(self, name, boxes)
+            self._arrays[name] = (lo, hi, boxes, len(boxes))
+        self.boxes_file = None
+
+
+def _class_name(which: str) -> str:
+    if which not in MAP_CLASSES:
+        raise ValueError(f"expected one of {', '.join(MAP_CLASSES)}, got {which!r}")
+    return which
+
+
+def boxes_from_arrays(lo: Any, hi: Any) -> list[Box]:
+    """Boxes from (k x n) arrays or lists, built with the garbage collector paused (many boxes)."""
+    lo = lo.tolist() if hasattr(lo, "tolist") else lo
+    hi = hi.tolist() if hasattr(hi, "tolist") else hi
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return [Box(min=a, max=b) for a, b in zip(lo, hi)]
+    finally:
+        if enabled:
+            gc.enable()

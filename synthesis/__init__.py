@@ -1,1 +1,31 @@
-"""Dimensional synthesis: designs proposed by an NLP and judged by the guaranteed verifier."""
+"""Dimensional synthesis with the verifier as the only judge.
+
+An NLP (casadi, Ipopt) over the design variables, with tension variables at a finite set of sample
+poses, proposes a geometry; :func:`solver.verify` answers; a ``false`` witness becomes a new
+sample, ``unknown`` refines, ``true`` ends with a certified design (``DESIGN.md`` section 3)::
+
+    from synthesis import Spec, synthesize, write_outputs
+    result = synthesize(Spec.load("examples/synthesis/planar-4.yaml"))
+    write_outputs(result, "out/planar-4")      # design.yaml re-checks with `wfw verify`
+"""
+
+from synthesis.loop import NO_DESIGN, synthesize
+from synthesis.results import Iteration, SynthesisProgress, SynthesisResult
+from synthesis.spec import Spec, load_spec
+
+__all__ = [
+    "NO_DESIGN",
+    "Iteration",
+    "Spec",
+    "SynthesisProgress",
+    "SynthesisResult",
+    "load_spec",
+    "synthesize",
+    "write_outputs",
+]
+
+
+def write_outputs(*args, **kwargs):  # noqa: D103 (see synthesis.output.write_outputs)
+    from synthesis.output import write_outputs as _write
+
+    return _write(*args, **kwargs)

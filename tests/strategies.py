@@ -50,7 +50,7 @@ def _rotation_from(u: np.ndarray) -> np.ndarray:
 
 #: Half-widths of the wrench box, as fractions of what the cables can add around its centre:
 #: chosen per kind so that feasible and infeasible poses are both common.
-WRENCH_SCALE = {"point2": (0.0, 1.0), "point3": (0.0, 0.8), "planar": (0.0, 0.7), "spatial": (0.0, 0.4)}
+WRENCH_SCALE = {"point2": (0.0, 1.0), "point3": (0.0, 0.8), "planar": (0.0, 0.7), "spatial": (0.0, 0.25)}
 
 unit_floats = st.floats(0.0, 1.0, allow_nan=False)
 signed_floats = st.floats(-1.0, 1.0, allow_nan=False)

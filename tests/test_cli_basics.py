@@ -224,7 +224,12 @@ def _highs_feasible(problem: Problem, pose: list[float]) -> bool:
 
 @pytest.mark.parametrize(
     "name,pose",  # HiGHS: feasible, infeasible, feasible, infeasible
-    [("point-mass", [2.0, 1.0]), ("point-mass", [1.2, 2.3]), ("planar-hp-0.2", [0.0] * 3), ("planar-hp0.2", [0.15, -0.1, 0.5])],
+    [
+        ("point-mass", [2.0, 1.0]),
+        ("point-mass", [1.2, 2.3]),
+        ("planar-hp-0.2", [0.0] * 3),
+        ("planar-hp0.2", [0.15, -0.1, 0.5]),
+    ],
 )
 def test_check_with_the_real_core_agrees_with_highs(tmp_path, name, pose):
     pytest.importorskip("solver._core", reason="the Rust core is not built")

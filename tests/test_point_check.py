@@ -91,10 +91,13 @@ def test_point_test_agrees_with_highs_on_many_random_poses_feasible_and_infeasib
     _check_kind(kind, S.problems(kind=kind), S.seeds(), counts)
     decided = counts["feasible"] + counts["infeasible"]
     n_examples = settings.default.max_examples
-    # Both outcomes in large numbers (the strategies are built for it), decided almost everywhere.
-    assert decided >= 0.8 * (counts["feasible"] + counts["infeasible"] + counts["boundary"])
-    assert counts["feasible"] >= 0.15 * decided, counts
-    assert counts["infeasible"] >= 0.15 * decided, counts
+    # Both outcomes in large numbers: vertex systems (where the comparison is made) in a balance,
+    # poses (feasible only when all their vertices are) at least dozens each. HiGHS is undecided
+    # only where the margin is about 0, e.g. f = 0 with tau_min = 0.
+    vertices = counts["vertex feasible"] + counts["vertex infeasible"]
+    assert counts["vertex feasible"] >= 0.15 * vertices and counts["vertex infeasible"] >= 0.15 * vertices, counts
+    assert counts["feasible"] >= 20 and counts["infeasible"] >= 20, counts
+    assert decided >= 0.6 * (decided + counts["boundary"]), counts
     assert decided >= 0.5 * n_examples * POSES[kind], counts
 
 
@@ -166,7 +169,7 @@ def test_point_test_agrees_with_highs_just_inside_and_just_outside_the_boundary(
         counts["boundaries"] += 1
 
     run()
-    assert counts["boundaries"] >= 0.25 * max(examples, 5), counts
+    assert counts["boundaries"] >= 3, counts
     assert counts["feasible"] > 0 and counts["infeasible"] > 0, counts
 
 

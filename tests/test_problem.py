@@ -108,7 +108,9 @@ def test_json_text_with_the_same_keys_is_accepted():
 
 # --- round trips ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("kind", list(VALID))
-@pytest.mark.parametrize("src_ext,dst_ext", [(".yaml", ".yaml"), (".json", ".json"), (".yml", ".json"), (".json", ".yaml")])
+@pytest.mark.parametrize(
+    "src_ext,dst_ext", [(".yaml", ".yaml"), (".json", ".json"), (".yml", ".json"), (".json", ".yaml")]
+)
 def test_load_then_save_round_trips_identically_as_data(tmp_path, kind, src_ext, dst_ext):
     src, dst = tmp_path / f"a{src_ext}", tmp_path / f"b{dst_ext}"
     text = json.dumps(VALID[kind]) if src_ext == ".json" else yaml.safe_dump(VALID[kind])
@@ -193,8 +195,18 @@ def _delete(path: str):
 
 BAD = [
     # (kind, mutation, expected loc, fragment of the message)
-    ("planar", _set("robot.anchors.2", [0.5, 0.5, 0.0]), "robot.anchors[2]", "expected 2 coordinates for kind planar, got 3"),
-    ("spatial", _set("robot.anchors.0", [1.0, 1.0]), "robot.anchors[0]", "expected 3 coordinates for kind spatial, got 2"),
+    (
+        "planar",
+        _set("robot.anchors.2", [0.5, 0.5, 0.0]),
+        "robot.anchors[2]",
+        "expected 2 coordinates for kind planar, got 3",
+    ),
+    (
+        "spatial",
+        _set("robot.anchors.0", [1.0, 1.0]),
+        "robot.anchors[0]",
+        "expected 3 coordinates for kind spatial, got 2",
+    ),
     ("point3", _set("robot.anchors.1", [1.0]), "robot.anchors[1]", "expected 3 coordinates"),
     ("planar", _set("robot.attachments.1", [0.1]), "robot.attachments[1]", "expected 2 coordinates"),
     ("planar", _delete("robot.attachments"), "robot.attachments", "required for kind planar"),
@@ -205,7 +217,12 @@ BAD = [
     ("planar", _set("robot.anchors", [[0, 0], [1, 0]]), "robot.anchors", "fewer cables than wrench components"),
     ("point2", _set("robot.anchors", [[0, 0]]), "robot.anchors", "fewer cables than wrench components"),
     ("planar", _set("robot.anchors", "square"), "robot.anchors", "valid list"),
-    ("planar", _set("robot.tolerance.attachments", -0.001), "robot.tolerance.attachments", "greater than or equal to 0"),
+    (
+        "planar",
+        _set("robot.tolerance.attachments", -0.001),
+        "robot.tolerance.attachments",
+        "greater than or equal to 0",
+    ),
     ("planar", _set("tensions.min", -1.0), "tensions.min", ">= 0"),
     ("point3", _set("tensions.min", [1, -2, 1, 1]), "tensions.min[1]", ">= 0"),
     ("point2", _set("tensions.min", 50), "tensions.min", "min must be less than max"),

@@ -1,0 +1,231 @@
+"""``wfw map FILE``, ``wfw orient FILE`` and ``wfw plot RESULT``: workspace maps and their pictures.
+
+``map`` is the paper's Fig. 4 over FILE's workspace box (boxes inside, outside and undecided),
+``orient`` its Fig. 6 (the total-orientation workspace: positions where every orientation of FILE's
+orientation range is feasible). Both take the resolution, budget, threads and resume options of
+``wfw verify``; ``--output RESULT.json`` writes the result (a JSON summary plus a ``.npz`` of the
+boxes beside it for large maps), ``--json`` prints the whole result document on stdout.
+
+Exit status: 0 success (also for a map stopped by its budget or Ctrl-C: the result says so in
+``stats.status``), 2 bad input (``error: ...`` on stderr), 130 on a second Ctrl-C.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+
+from service.cli import CliError, load_problem_or_exit, parse_vector
+from service.progress import check_writable, run_live
+
+POSITIVE = click.FloatRange(min=0.0, min_open=True)
+
+_WHAT = {
+    "map": "wrench-feasible workspace (Fig. 4)",
+    "orient": "total-orientation workspace (Fig. 6)",
+}
+
+
+def _fmt(values: Any) -> str:
+    return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
+
+
+def _ranges(names: tuple[str, ...], lo: list[float], hi: list[float]) -> str:
+    return ", ".join(f"{k} {_fmt([a, b])}" for k, a, b in zip(names, lo, hi))
+
+
+def _run_options(f: Any) -> Any:
+    options = [
+        click.option("--eps", type=POSITIVE, help="Resolution for every coordinate (m and rad).  [default: 0.01]"),
+        click.option("--eps-position", type=POSITIVE, help="Resolution of the positions (m); overrides --eps."),
+        click.option("--eps-orientation", type=POSITIVE, help="Resolution of the angles (rad); overrides --eps."),
+        click.option("--max-boxes", type=click.IntRange(min=1), help="Stop (partial map) after this many boxes."),
+        click.option("--time-limit", type=POSITIVE, metavar="SECONDS", help="Stop (partial map) after this long."),
+        click.option("--threads", type=click.IntRange(min=0), help="Worker threads (0 or omitted: all cores)."),
+        click.option(
+            "--resume",
+            metavar="RESULT.json",
+            help="Continue from the undecided boxes of an earlier map (written with --output).",
+        ),
+        click.option(
+            "--bisection",
+            type=click.Choice(["largest", "round-robin"]),
+            default="largest",
+            show_default=True,
+            help="Bisection rule: largest width scaled by eps, or the paper's round-robin.",
+        ),
+        click.option(
+            "--output",
+            "-o",
+            metavar="RESULT.json",
+            help="Write the result here (with a .npz of the boxes beside it for large maps).",
+        ),
+        click.option("--json", "as_json", is_flag=True, help="Print the whole result document as JSON on stdout."),
+        click.pass_context,
+    ]
+    for option in reversed(options):
+        f = option(f)
+    return f
+
+
+def _run(ctx: click.Context, mode: str, file: str, options: dict[str, Any]) -> None:
+    problem = load_problem_or_exit(file)
+    output = options.pop("output")
+    as_json = options.pop("as_json")
+    if output is not None:
+        check_writable(output)
+        if Path(output).suffix.lower() == ".npz":
+            raise CliError(f"{output}: name the JSON summary; the .npz of the boxes goes beside it")
+    try:
+        import solver
+    except ImportError as exc:
+        raise CliError(f"the solver core is not available ({exc}); build it with `pip install -e .`") from None
+    run = solver.map_workspace if mode == "map" else solver.total_orientation
+
+    def call(display: Any, cancel: Any) -> Any:
+        try:
+            return run(problem, progress=display, cancel=cancel, **options)
+        except NotImplementedError as exc:
+            raise CliError(str(exc)) from None
+
+    result = run_live(ctx, mode, call)
+    written: list[Path] = []
+    if output is not None:
+        try:
+            written = result.save(output)
+        except OSError as exc:
+            raise CliError(f"{output}: cannot write file: {exc.strerror or exc}") from None
+    if as_json:
+        click.echo(result.model_dump_json(indent=2))
+    else:
+        _print_text(problem, file, mode, result, options.get("resume"), output)
+        if written:
+            click.echo("wrote " + ", ".join(str(p) for p in written))
+    ctx.exit(0)
+
+
+def _print_text(problem: Any, file: str, mode: str, result: Any, resumed: str | None, output: str | None) -> None:
+    s, v = result.stats, result.volumes
+    click.echo(f"{problem.name or file} ({problem.kind}, n = {problem.n}, m = {problem.m})")
+    click.echo(f"{_WHAT[mode]} over {_ranges(problem.pose_names, problem.workspace.min, problem.workspace.max)}")
+    eps = f"position {result.eps_position:g} m"
+    if problem.orientation_indices:
+        eps += f", orientation {result.eps_orientation:g} rad"
+    click.echo(f"resolution: {eps}" + (f"; resumed from {resumed}" if resumed else ""))
+    for name in ("inside", "outside", "undecided"):
+        volume = getattr(v, name)
+        share = f" ({100 * volume / v.total:5.1f}%)" if v.total > 0 else ""
+        count = len(getattr(result, name))
+        click.echo(f"  {name:<9} {count:>9,} boxes  volume {volume:.6g}{share}")
+    click.echo(f"  {'total':<9} {result.n_boxes:>9,} boxes  volume {v.total:.6g}")
+    if s.status != "complete":
+        hint = f"--resume {output}" if output else "--output RESULT.json, then --resume RESULT.json"
+        click.echo(f"partial map (run status: {s.status}); to continue: {hint}")
+    click.echo(
+        f"stats: boxes {s.boxes}, lps {s.lps}, seconds {s.seconds:.3f}, threads {s.threads}, "
+        f"status {s.status}, bisections {s.bisections}"
+    )
+
+
+@click.command("map", short_help="Map FILE's workspace box: boxes inside, outside and undecided.")
+@click.argument("file")
+@_run_options
+def map_cmd(ctx: click.Context, file: str, **options: Any) -> None:
+    """The wrench-feasible workspace over FILE's workspace box (the paper's Fig. 4): boxes proven
+    inside (every pose, every geometry within tolerance), proven outside, and undecided.
+
+    A constant-orientation map is a workspace whose orientation range has zero width.
+    Exit status: 0 success (also a partial map), 2 bad input.
+    """
+    _run(ctx, "map", file, options)
+
+
+@click.command("orient", short_help="Total-orientation workspace of FILE (every orientation feasible).")
+@click.argument("file")
+@_run_options
+def orient_cmd(ctx: click.Context, file: str, **options: Any) -> None:
+    """The total-orientation workspace (the paper's Fig. 6): position boxes of FILE's workspace
+    where every orientation of its orientation range is wrench-feasible (inside), where some
+    orientation is certainly not at every position (outside), or neither (undecided).
+
+    Exit status: 0 success (also a partial map), 2 bad input.
+    """
+    _run(ctx, "orient", file, options)
+
+
+@click.command("plot", short_help="Draw a map or verification RESULT to a PNG, SVG or HTML file.")
+@click.argument("result")
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    metavar="FILE",
+    help="The picture: .png, .svg, .pdf, or .html (interactive, for 3-D).",
+)
+@click.option("--problem", "problem_file", metavar="FILE", help="The problem file, to draw the robot.")
+@click.option("--pose", metavar="X,Y,...", help="Draw the robot at this pose (default: the workspace centre).")
+@click.option("--phi", type=float, help="Planar maps: the slice at this orientation (default: a projection).")
+@click.option("--projection", is_flag=True, help="Spatial maps: project every orientation instead of slicing.")
+@click.option("--view", type=click.Choice(["2d", "3d"]), help="2d or 3d (planar maps as (x, y, phi) boxes).")
+@click.option(
+    "--classes",
+    metavar="LIST",
+    help="Comma-separated classes to draw: inside, outside, undecided (default: all in 2-D, no outside in 3-D).",
+)
+@click.option("--title", help="The picture's title.")
+@click.option("--dpi", type=click.IntRange(min=20, max=1200), default=150, show_default=True, help="PNG resolution.")
+def plot_cmd(
+    result: str,
+    output: str,
+    problem_file: str | None,
+    pose: str | None,
+    phi: float | None,
+    projection: bool,
+    view: str | None,
+    classes: str | None,
+    title: str | None,
+    dpi: int,
+) -> None:
+    """Draw RESULT (from wfw map, wfw orient or wfw verify --output) to FILE: boxes coloured by
+    class (inside green, outside red, undecided amber), with the robot when --problem is given.
+
+    Exit status: 0 written, 2 bad input.
+    """
+    from solver import plot as plot_module
+
+    suffix = Path(output).suffix.lower()
+    if suffix not in plot_module.FORMATS:
+        raise click.BadParameter(
+            f"unknown picture format {suffix or '(none)'} for {output}; use {', '.join(plot_module.FORMATS)}",
+            param_hint="--output",
+        )
+    check_writable(output)
+    problem = load_problem_or_exit(problem_file) if problem_file is not None else None
+    x = None
+    if pose is not None:
+        if problem is None:
+            raise click.UsageError("--pose needs --problem (the robot to draw)")
+        x = parse_vector(pose, problem.n, problem.pose_names)
+    chosen = [c.strip() for c in classes.split(",") if c.strip()] if classes is not None else None
+    res = plot_module.load_any(result)
+    try:
+        plot_module.plot(
+            res,
+            problem,
+            output,
+            pose=x,
+            phi=phi,
+            projection=projection or None,
+            view=view,
+            classes=chosen,
+            title=title,
+            dpi=dpi,
+        )
+    except OSError as exc:
+        raise CliError(f"{output}: cannot write file: {exc.strerror or exc}") from None
+    click.echo(f"wrote {output}")
+
+
+COMMANDS = [map_cmd, orient_cmd, plot_cmd]

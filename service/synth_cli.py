@@ -1,0 +1,241 @@
+"""``wfw synth SPEC -o OUTDIR`` and ``wfw campaign CAMPAIGN -o OUTDIR``: dimensional synthesis
+with the verifier as the judge, on the command line.
+
+Exit status: 0 certified (every run, for a campaign), 1 not certified within budget, 2 bad input
+(``error: ...`` on stderr, no traceback), 130 interrupted. The answer goes to stdout; progress goes
+to stderr: a live line on a terminal, one line per iteration otherwise (``--quiet``: none).
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import click
+
+from service.cli import CliError
+
+EXIT_CERTIFIED, EXIT_NOT_CERTIFIED = 0, 1
+
+
+class _Display:
+    """Progress of a synthesis on stderr: a live status line on a terminal (rich), plain lines
+    (one per iteration) otherwise."""
+
+    def __init__(self, live: bool, quiet: bool):
+        self.live, self.quiet = live, quiet
+        self._progress: Any = None
+        self._task: Any = None
+        self._lock = threading.Lock()
+
+    def __call__(self, p: Any) -> None:
+        if self.quiet:
+            return
+        with self._lock:
+            if p.phase == "verdict":
+                self.echo(
+                    f"iteration {p.iteration}: delta {p.delta:.4g}, objective {_num(p.objective)}, "
+                    f"{p.samples} samples, eps {p.eps_position:g}/{p.eps_orientation:g}: verifier says {p.verdict} "
+                    f"({p.elapsed:.1f} s)"
+                )
+            if not self.live:
+                return
+            if self._progress is None:
+                self._start()
+            what = {"nlp": "Ipopt proposing", "proposal": "proposal ready", "verify": "verifying", "verdict": "judged", "done": "done"}[p.phase]
+            if p.phase == "verify" and p.verifier is not None:
+                v = p.verifier
+                what += f": {100 * v.volume_decided:.1f}% decided, {v.boxes:,} boxes, {v.undecided:,} undecided"
+            self._progress.update(
+                self._task,
+                status=(
+                    f"iteration {p.iteration}  delta {p.delta:.4g}  objective {_num(p.objective)}  "
+                    f"{p.samples} samples  {what}  {p.elapsed:.1f} s"
+                ),
+            )
+
+    def _start(self) -> None:
+        from rich.console import Console
+        from rich.progress import Progress, SpinnerColumn, TextColumn
+
+        console = Console(file=sys.stderr, force_terminal=True)
+        self._progress = Progress(SpinnerColumn(), TextColumn("{task.fields[status]}"), console=console, transient=True)
+        self._task = self._progress.add_task("synth", status="starting")
+        self._progress.start()
+
+    def echo(self, message: str) -> None:
+        if self._progress is not None:
+            self._progress.console.print(message, markup=False, highlight=False)
+        else:
+            click.echo(message, err=True)
+
+    def stop(self) -> None:
+        if self._progress is not None:
+            self._progress.stop()
+            self._progress = None
+
+
+class _Cancel:
+    """Ctrl-C asks the loop to stop (it ends with status cancelled and still writes its best
+    candidate); a second Ctrl-C interrupts at once."""
+
+    def __init__(self, echo: Any):
+        self.requested = False
+        self.echo = echo
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        self.echo("cancelling (Ctrl-C again to stop at once) ...")
+
+    @contextmanager
+    def installed(self) -> Iterator[None]:
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        previous = signal.signal(signal.SIGINT, self._handler)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _num(v: float | None) -> str:
+    return "-" if v is None else f"{v:.6g}"
+
+
+def _outdir(path: str) -> Path:
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"{path}: not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"{path}: cannot create the directory: {exc.strerror or exc}") from None
+    return out
+
+
+@click.command("synth", short_help="Design a robot whose workspace is proven wrench-feasible.")
+@click.argument("spec_file", metavar="SPEC")
+@click.option("-o", "--output", "outdir", required=True, metavar="OUTDIR", help="Folder for design.yaml, result.json, history.json, geometry.png.")
+@click.option("--max-iterations", type=click.IntRange(min=1), help="Override options.max_iterations.")
+@click.option("--time-limit", type=click.FloatRange(min=0, min_open=True), metavar="SECONDS", help="Override options.time_limit.")
+@click.option("--seed", type=click.IntRange(min=0), help="Override options.seed (random starts).")
+@click.option("--threads", type=click.IntRange(min=0), help="Verifier threads (0: all cores).")
+@click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+@click.option("--json", "as_json", is_flag=True, help="Print the result document (without history) as JSON.")
+@click.pass_context
+def synth_cmd(ctx: click.Context, spec_file: str, outdir: str, max_iterations: int | None, time_limit: float | None, seed: int | None, threads: int | None, quiet: bool, as_json: bool) -> None:
+    """Find the best design of SPEC whose workspace the verifier proves wrench-feasible.
+
+    Ipopt proposes a geometry, the verifier judges it, witnesses become new samples, until a
+    design is certified or the budget runs out. Writes OUTDIR/design.yaml (re-check it with
+    ``wfw verify``), result.json, history.json and geometry.png.
+
+    Exit status: 0 certified, 1 not certified within budget, 2 bad input.
+    """
+    from synthesis import synthesize, write_outputs
+    from synthesis.spec import Spec
+
+    spec = Spec.load(spec_file)  # a ProblemError becomes "error: ..." and exit 2
+    overrides = {k: v for k, v in (("max_iterations", max_iterations), ("time_limit", time_limit), ("seed", seed), ("threads", threads)) if v is not None}
+    if overrides:
+        spec = spec.with_options(**overrides)
+    out = _outdir(outdir)
+    display = _Display(live=sys.stderr.isatty() and not quiet, quiet=quiet)
+    cancel = _Cancel(display.echo)
+    try:
+        with cancel.installed():
+            try:
+                result = synthesize(spec, progress=display, cancel=cancel)
+            finally:
+                display.stop()
+    except KeyboardInterrupt:
+        click.echo("interrupted", err=True)
+        ctx.exit(130)
+    paths = write_outputs(result, out)
+    if as_json:
+        click.echo(result.model_dump_json(indent=2, exclude={"history"}))
+    else:
+        _print_result(result, paths)
+    ctx.exit(EXIT_CERTIFIED if result.certified else EXIT_NOT_CERTIFIED)
+
+
+def _print_result(result: Any, paths: dict[str, Path]) -> None:
+    from synthesis.output import recheck_command
+
+    t = result.timing
+    click.echo(result.message)
+    if result.objective is not None:
+        terms = ", ".join(f"{k} {v:.6g}" for k, v in result.terms.items())
+        click.echo(f"objective: {result.objective:.6g}" + (f" ({terms})" if terms else ""))
+    click.echo(f"tension margin delta: {result.delta:.4g}")
+    for name, value in result.design.items():
+        click.echo(f"  {name:<18} {value: .6g}")
+    click.echo(
+        f"iterations {result.iterations}, verifier calls {result.verifier_calls}, samples {result.samples}; "
+        f"Ipopt {t.ipopt_seconds:.2f} s, verifier {t.verify_seconds:.2f} s, total {t.total_seconds:.2f} s"
+    )
+    label = "design" if result.certified else "best candidate (certified: false)"
+    click.echo(f"wrote {paths['design']} ({label}), {paths['result']}, {paths['history']}, {paths['picture']}")
+    click.echo(f"re-check: {recheck_command(result, paths['design'])}")
+
+
+@click.command("campaign", short_help="Run a grid of syntheses (specs x seeds x options) in parallel.")
+@click.argument("campaign_file", metavar="CAMPAIGN")
+@click.option("-o", "--output", "outdir", required=True, metavar="OUTDIR", help="Folder for runs/, summary.csv, summary.md and plots.")
+@click.option("--workers", type=click.IntRange(min=1), help="Parallel processes (default: the campaign's workers).")
+@click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+@click.pass_context
+def campaign_cmd(ctx: click.Context, campaign_file: str, outdir: str, workers: int | None, quiet: bool) -> None:
+    """Run every synthesis of CAMPAIGN (specs x seeds x option grid) in local processes.
+
+    Resumable: runs with a result in OUTDIR/runs/ are skipped. Writes summary.csv, summary.md,
+    objective_vs_iteration.png and objective_vs_margin.png.
+
+    Exit status: 0 every run certified, 1 some not, 2 bad input.
+    """
+    from synthesis.campaign import Campaign, plan, run_campaign
+
+    camp = Campaign.load(campaign_file)
+    out = _outdir(outdir)
+    plan(camp, Path(campaign_file).parent, out)  # validate every run before starting any
+    started = time.monotonic()
+
+    def report(event: str, run: Any, payload: Any, done: int, total: int) -> None:
+        if quiet:
+            return
+        if event == "failed":
+            click.echo(f"[{done}/{total}] {run.id}: FAILED: {payload}", err=True)
+            return
+        state = "certified" if payload["certified"] else f"not certified ({payload['status']})"
+        what = "skipped, finished earlier" if event == "skipped" else f"{payload['total_seconds']:.1f} s"
+        click.echo(
+            f"[{done}/{total}] {run.id}: {state}, {payload['iterations']} iterations, "
+            f"objective {_num(payload['objective'])} ({what}; {time.monotonic() - started:.0f} s elapsed)",
+            err=True,
+        )
+
+    try:
+        rows = run_campaign(Path(campaign_file), out, workers=workers, report=report)
+    except KeyboardInterrupt:
+        click.echo("interrupted: finished runs are kept; run the same command again to resume", err=True)
+        ctx.exit(130)
+    certified = sum(bool(r["certified"]) for r in rows)
+    total = len(plan(camp, Path(campaign_file).parent, out))
+    click.echo(f"{certified} of {total} runs certified")
+    click.echo(f"wrote {out / 'summary.csv'}, {out / 'summary.md'}, {out / 'objective_vs_iteration.png'}, {out / 'objective_vs_margin.png'}")
+    ctx.exit(EXIT_CERTIFIED if certified == total else EXIT_NOT_CERTIFIED)
+
+
+COMMANDS = [synth_cmd, campaign_cmd]

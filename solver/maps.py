@@ -1,0 +1,204 @@
+"""Workspace maps: the paper's Fig. 4 (:func:`map_workspace`) and Fig. 6 (:func:`total_orientation`).
+
+Both hand the problem to the core's paver (``mode="map"`` or ``"orient"``) over the problem's
+workspace box as the search box and wrap its three lists of boxes into a
+:class:`~solver.results.MapResult`. A constant-orientation map is :func:`map_workspace` on a
+problem whose orientation range has zero width (``problem.with_workspace(...)``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from solver import _core
+from solver.api import (
+    Bisection,
+    CancelCheck,
+    ProgressCallback,
+    _callback,
+    _check_budget,
+    resolution,
+)
+from solver.errors import OptionError
+from solver.problem import Problem
+from solver.results import (
+    MAP_CLASSES,
+    MapResult,
+    Progress,
+    Stats,
+    Volumes,
+    boxes_from_arrays,
+)
+
+
+def map_workspace(
+    problem: Problem,
+    *,
+    eps: float | None = None,
+    eps_position: float | None = None,
+    eps_orientation: float | None = None,
+    max_boxes: int | None = None,
+    time_limit: float | None = None,
+    threads: int | None = None,
+    resume: MapResult | dict | str | Path | None = None,
+    progress: ProgressCallback | None = None,
+    cancel: CancelCheck | None = None,
+    bisection: Bisection = "largest",
+) -> MapResult:
+    """The wrench-feasible workspace over the problem's workspace box (the paper's Fig. 4).
+
+    Boxes proven inside (every pose, every geometry within tolerance), proven outside, and
+    undecided (too small to bisect at ``eps``, or still pending when the budget ran out); their
+    volumes add up to the search box's. ``resume`` (a map result, its dict or its file) continues
+    from its undecided boxes, e.g. with a finer eps, and keeps its inside and outside boxes.
+    """
+    return _pave(problem, "map", locals())
+
+
+def total_orientation(
+    problem: Problem,
+    *,
+    eps: float | None = None,
+    eps_position: float | None = None,
+    eps_orientation: float | None = None,
+    max_boxes: int | None = None,
+    time_limit: float | None = None,
+    threads: int | None = None,
+    resume: MapResult | dict | str | Path | None = None,
+    progress: ProgressCallback | None = None,
+    cancel: CancelCheck | None = None,
+    bisection: Bisection = "largest",
+) -> MapResult:
+    """The total-orientation workspace (the paper's Fig. 6): position boxes at every position of
+    which every orientation of the problem's orientation range is wrench-feasible (inside), at
+    every position of which some orientation is certainly not (outside), or neither (undecided).
+
+    Positions are bisected down to ``eps_position``; within a position box only the orientation
+    part is bisected, down to ``eps_orientation``. The returned boxes are full pose boxes whose
+    orientation part is the whole range; volumes are position volumes. Options as in
+    :func:`map_workspace`.
+    """
+    return _pave(problem, "orient", locals())
+
+
+def load_map(source: MapResult | dict | str | Path, field: str = "resume") -> MapResult:
+    """A map result from a model, a dict, or a file written by ``MapResult.save`` / ``wfw map``."""
+    if isinstance(source, MapResult):
+        return source
+    if isinstance(source, dict):
+        try:
+            return MapResult.model_validate(source)
+        except ValueError as e:
+            raise OptionError(field, f"not a map result: {e}") from None
+    try:
+        return MapResult.load(source)
+    except OptionError as e:
+        raise OptionError(field, e.msg) from None
+
+
+# --- the run --------------------------------------------------------------------------------------
+def _pave(problem: Problem, mode: str, options: dict[str, Any]) -> MapResult:
+    eps_vec, ep, eo = resolution(problem, options["eps"], options["eps_position"], options["eps_orientation"])
+    _check_budget(options["max_boxes"], options["time_limit"], options["threads"])
+    previous = None if options["resume"] is None else _previous(problem, mode, options["resume"])
+    if previous is not None and not previous.undecided:
+        return previous  # nothing left to decide
+    start = None if previous is None else [(b.min, b.max) for b in previous.undecided]
+    progress = options["progress"]
+    if previous is not None and progress is not None:
+        progress = _rescaled(progress, previous)
+    try:
+        r = _core.pave(
+            problem.core_args(),
+            eps_vec,
+            mode=mode,
+            start=start,
+            max_boxes=options["max_boxes"],
+            time_limit=options["time_limit"],
+            threads=options["threads"] or 0,
+            bisection=options["bisection"],
+            progress=_callback(progress, options["cancel"]),
+        )
+    except ValueError as e:
+        if "unknown mode" in str(e):
+            raise NotImplementedError(f"this build of the solver core has no {mode!r} mode ({e})") from None
+        raise
+    lists = {name: boxes_from_arrays(*_split(r[name])) for name in MAP_CLASSES}
+    volumes = _volumes(r)
+    stats = Stats(
+        boxes=r["boxes"],
+        lps=r["lps"],
+        seconds=r["seconds"],
+        threads=r["threads"],
+        status=r["status"],
+        bisections=r["bisections"],
+    )
+    if previous is not None:
+        lists["inside"] = previous.inside + lists["inside"]
+        lists["outside"] = previous.outside + lists["outside"]
+        volumes = Volumes(
+            inside=previous.volumes.inside + volumes.inside,
+            outside=previous.volumes.outside + volumes.outside,
+            undecided=volumes.undecided,
+            total=previous.volumes.total,
+        )
+        p = previous.stats
+        stats.boxes += p.boxes
+        stats.lps += p.lps
+        stats.seconds += p.seconds
+        stats.bisections += p.bisections
+    stats.inside, stats.outside, stats.undecided = (len(lists[c]) for c in MAP_CLASSES)
+    return MapResult(
+        kind=mode,
+        robot_kind=problem.kind,
+        volumes=volumes,
+        stats=stats,
+        eps_position=ep,
+        eps_orientation=eo,
+        **lists,
+    )
+
+
+def _previous(problem: Problem, mode: str, source: Any) -> MapResult:
+    previous = load_map(source)
+    if previous.kind != mode:
+        raise OptionError("resume", f"a {previous.kind!r} result cannot resume an {mode!r} run")
+    if previous.robot_kind is not None and previous.robot_kind != problem.kind:
+        raise OptionError("resume", f"the result is for a {previous.robot_kind} robot, the problem is {problem.kind}")
+    if previous.n is not None and previous.n != problem.n:
+        raise OptionError("resume", f"the result's boxes have {previous.n} coordinates, the problem's poses {problem.n}")
+    lo, hi = previous.arrays("undecided")
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi)):
+        raise OptionError("resume", "undecided boxes must be finite with min <= max")
+    return previous
+
+
+def _rescaled(progress: ProgressCallback, previous: MapResult) -> ProgressCallback:
+    """Progress of a resumed run as a fraction of the whole map, not of the resumed boxes."""
+    v = previous.volumes
+    done = v.inside + v.outside
+    rest = v.total - done
+
+    def report(p: Progress) -> Any:
+        if v.total > 0:
+            p.volume_decided = min(1.0, max(0.0, (done + p.volume_decided * rest) / v.total))
+        return progress(p)
+
+    return report
+
+
+def _split(pairs: list) -> tuple[list, list]:
+    return [lo for lo, _ in pairs], [hi for _, hi in pairs]
+
+
+def _volumes(r: dict) -> Volumes:
+    """The core's volumes: over the coordinates of positive width; position volumes for "orient"."""
+    return Volumes(
+        inside=r["volume_inside"],
+        outside=r["volume_outside"],
+        undecided=r["volume_undecided"],
+        total=r["volume_total"],
+    )

@@ -1,0 +1,155 @@
+"""Tension distribution at one pose: which tensions, within their limits, produce a given wrench?
+
+Among all tau with W tau = f and tau_min <= tau <= tau_max (nominal geometry, ``DESIGN.md``
+section 2), ``min-norm`` picks the one of least Euclidean norm and ``centred`` the one closest to
+the middle of the tension limits. Both are small convex QPs, solved with cvxpy and OSQP.
+
+cvxpy spends about a millisecond per call building a problem against some tens of microseconds
+inside OSQP, so the QP is written once per (kind, m) with cvxpy Parameters (DPP) and only the
+parameter values change from call to call. This is a floating-point answer, used for initial
+guesses and reports; proofs come from :func:`solver.verify`.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import warnings
+from collections.abc import Sequence
+from typing import Literal
+
+import numpy as np
+
+from solver.errors import OptionError
+from solver.problem import Problem
+from solver.results import TensionResult
+
+Method = Literal["min-norm", "centred"]
+METHODS: tuple[str, ...] = ("min-norm", "centred")
+
+#: OSQP settings: tight tolerances and solution polishing (an active-set step at the end).
+OSQP_SETTINGS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 20000, "polish": True}
+
+#: A solution counts as producing the wrench when |W tau - f|_inf <= RESIDUAL_TOL * (1 + |f|_inf).
+RESIDUAL_TOL = 1e-6
+
+
+def wrench_matrix(problem: Problem, pose: Sequence[float]) -> np.ndarray:
+    """W (n x m) at ``pose`` for the nominal geometry: columns [d_i; (R b_i) x d_i]."""
+    x = np.asarray(pose, dtype=float)
+    d = problem.space_dim
+    a = np.asarray(problem.robot.anchors, dtype=float)
+    if problem.robot.attachments is None:
+        rb = np.zeros_like(a)
+    else:
+        rb = np.asarray(problem.robot.attachments, dtype=float) @ rotation(problem.kind, x).T
+    cable = a - x[:d] - rb
+    with np.errstate(invalid="ignore", divide="ignore"):  # a zero-length cable: NaN, checked by the caller
+        u = cable / np.linalg.norm(cable, axis=1)[:, None]
+    if problem.kind == "planar":
+        moment = (rb[:, 0] * u[:, 1] - rb[:, 1] * u[:, 0])[:, None]
+        return np.hstack([u, moment]).T
+    if problem.kind == "spatial":
+        return np.hstack([u, np.cross(rb, u)]).T
+    return u.T
+
+
+def rotation(kind: str, x: np.ndarray) -> np.ndarray:
+    """R of the pose: planar R(phi); spatial Rx(phi) Ry(theta) Rz(psi); identity for points."""
+    if kind == "planar":
+        c, s = math.cos(x[2]), math.sin(x[2])
+        return np.array([[c, -s], [s, c]])
+    if kind == "spatial":
+        c1, s1, c2, s2, c3, s3 = (f(v) for v in x[3:6] for f in (math.cos, math.sin))
+        rx = np.array([[1, 0, 0], [0, c1, -s1], [0, s1, c1]])
+        ry = np.array([[c2, 0, s2], [0, 1, 0], [-s2, 0, c2]])
+        rz = np.array([[c3, -s3, 0], [s3, c3, 0], [0, 0, 1]])
+        return rx @ ry @ rz
+    return np.eye(len(x))
+
+
+class _QP:
+    """min |tau - c|^2  s.t.  W tau = f, lo <= tau <= hi, with W, f, lo, hi, c as Parameters."""
+
+    def __init__(self, n: int, m: int):
+        import cvxpy as cp
+
+        self.tau = cp.Variable(m)
+        self.w = cp.Parameter((n, m))
+        self.f = cp.Parameter(n)
+        self.lo = cp.Parameter(m)
+        self.hi = cp.Parameter(m)
+        self.c = cp.Parameter(m)
+        constraints = [self.w @ self.tau == self.f, self.tau >= self.lo, self.tau <= self.hi]
+        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.tau - self.c)), constraints)
+        assert self.problem.is_dpp()
+        self.lock = threading.Lock()
+
+    def solve(self, w: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, c: np.ndarray):
+        with self.lock:
+            self.w.value, self.f.value, self.lo.value, self.hi.value, self.c.value = w, f, lo, hi, c
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # "solution may be inaccurate": we check it ourselves
+                try:
+                    self.problem.solve(solver="OSQP", warm_start=True, **OSQP_SETTINGS)
+                except Exception as exc:  # cvxpy.SolverError: reported as a status, not raised
+                    return f"solver_error: {exc}", None
+            value = self.tau.value
+            return self.problem.status, None if value is None else np.array(value, dtype=float)
+
+
+_CACHE: dict[tuple[str, int], _QP] = {}
+_CACHE_LOCK = threading.Lock()
+
+
+def _qp(kind: str, n: int, m: int) -> _QP:
+    with _CACHE_LOCK:
+        qp = _CACHE.get((kind, m))
+        if qp is None:
+            qp = _CACHE[(kind, m)] = _QP(n, m)
+        return qp
+
+
+def tension_distribution(
+    problem: Problem, pose: Sequence[float], wrench: Sequence[float], method: Method = "min-norm"
+) -> TensionResult:
+    """Tensions within the problem's limits that produce ``wrench`` at ``pose`` (nominal geometry):
+    the least-norm ones (``min-norm``) or the ones closest to the middle of the limits (``centred``).
+
+    ``feasible`` is False when no such tensions exist (then ``tensions`` is None); otherwise the
+    returned tensions lie within the limits and ``residual`` is |W tau - f|_inf.
+    """
+    if method not in METHODS:
+        raise OptionError("method", f"expected one of {', '.join(METHODS)}, got {method!r}")
+    x = _vector(pose, problem.n, "pose")
+    f = _vector(wrench, problem.n, "wrench")
+    w = wrench_matrix(problem, x)
+    if not np.all(np.isfinite(w)):
+        raise OptionError("pose", "a cable has zero length at this pose")
+    lo, hi = np.array(problem.tau_min), np.array(problem.tau_max)
+    c = np.zeros(problem.m) if method == "min-norm" else 0.5 * (lo + hi)
+    status, tau = _qp(problem.kind, problem.n, problem.m).solve(w, f, lo, hi, c)
+    if tau is None or status not in ("optimal", "optimal_inaccurate"):
+        return TensionResult(feasible=False, tensions=None, method=method, residual=None, status=status)
+    tau = np.clip(tau, lo, hi)
+    residual = float(np.max(np.abs(w @ tau - f)))
+    feasible = residual <= RESIDUAL_TOL * (1.0 + float(np.max(np.abs(f))))
+    return TensionResult(
+        feasible=feasible,
+        tensions=tau.tolist() if feasible else None,
+        method=method,
+        residual=residual,
+        status=status,
+    )
+
+
+def _vector(values: Sequence[float], n: int, what: str) -> np.ndarray:
+    try:
+        v = np.array([float(t) for t in values], dtype=float)
+    except (TypeError, ValueError):
+        raise OptionError(what, f"expected {n} numbers, got {values!r}") from None
+    if v.shape != (n,):
+        raise OptionError(what, f"expected {n} numbers, got {v.size}")
+    if not np.all(np.isfinite(v)):
+        raise OptionError(what, "values must be finite numbers")
+    return v

@@ -1,0 +1,275 @@
+"""Campaigns: a grid of specifications x seeds x options, run in parallel local processes.
+
+A campaign file (YAML or JSON)::
+
+    name: planar-margins
+    specs: [planar-4.yaml]            # paths relative to the campaign file
+    seeds: [0, 1]                     # options.seed of each run
+    grid:                             # option -> values: every combination is run
+      delta: [0.01, 0.03]
+    options: {max_iterations: 8}      # common to every run
+    workers: 2                        # parallel processes
+
+Every run writes its own folder ``OUTDIR/runs/<run id>/`` (``synthesis.output``); a run whose
+``result.json`` is there already is skipped, so an interrupted campaign resumes where it
+stopped. At the end: ``summary.csv``, ``summary.md``, ``objective_vs_iteration.png`` and
+``objective_vs_margin.png`` in OUTDIR.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import os
+import re
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from solver.errors import ProblemError
+from synthesis.output import RESULT, write_outputs
+from synthesis.results import SynthesisResult
+from solver.problem import _format_of, _parse
+from synthesis.spec import Options, Spec, errors
+
+COLUMNS = [
+    "run", "spec", "seed", "options", "certified", "status", "iterations", "verifier_calls",
+    "samples", "objective", "delta", "ipopt_seconds", "verify_seconds", "total_seconds",
+]  # fmt: skip
+
+
+class Campaign(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    name: str | None = None
+    specs: list[str] = Field(min_length=1, description="specification files, relative to the campaign file")
+    seeds: list[int] = Field(default_factory=lambda: [0])
+    grid: dict[str, list[Any]] = Field(default_factory=dict, description="option name -> values")
+    options: dict[str, Any] = Field(default_factory=dict, description="options common to every run")
+    workers: int = Field(default_factory=lambda: max(1, min(4, os.cpu_count() or 1)), ge=1)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Campaign:
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise ProblemError.single(f"cannot read file: {reason}", path=str(path)) from None
+        data = _parse(text, _format_of(path), str(path))
+        if not isinstance(data, dict):
+            raise ProblemError.single("expected a mapping with keys specs, seeds, grid, options, workers", path=str(path))
+        try:
+            return cls.model_validate(data)
+        except ValidationError as exc:
+            raise ProblemError(errors(exc, cls), str(path)) from None
+
+
+class Run(BaseModel):
+    """One run of a campaign: a spec with its options, and where it goes."""
+
+    id: str
+    spec_path: str
+    seed: int
+    options: dict[str, Any]
+    spec: dict[str, Any]
+    outdir: str
+
+
+def plan(campaign: Campaign, base: Path, outdir: Path) -> list[Run]:
+    """Every run of the grid, validated (bad specs or options raise ProblemError, naming them)."""
+    for key in list(campaign.grid) + list(campaign.options):
+        if key not in Options.model_fields:
+            loc = f"grid.{key}" if key in campaign.grid else f"options.{key}"
+            raise ProblemError.single(f"unknown option (allowed: {', '.join(Options.model_fields)})", loc=loc)
+    keys = list(campaign.grid)
+    runs, seen = [], set()
+    threads = {"threads": max(1, (os.cpu_count() or 1) // campaign.workers)}
+    for path in campaign.specs:
+        spec_path = (base / path).resolve()
+        spec = Spec.load(spec_path)
+        for seed, values in itertools.product(campaign.seeds, itertools.product(*campaign.grid.values())):
+            chosen = dict(zip(keys, values))
+            options = {**threads, **campaign.options, **chosen, "seed": seed}
+            try:
+                run_spec = spec.with_options(**options)
+            except ProblemError as exc:
+                raise ProblemError(exc.errors, f"{spec_path} with {json.dumps(chosen)}") from None
+            rid = _run_id(spec.name or spec_path.stem, seed, chosen)
+            if rid in seen:
+                raise ProblemError.single(f"two runs would be called {rid!r}: give the specs distinct names", loc="specs")
+            seen.add(rid)
+            runs.append(
+                Run(
+                    id=rid,
+                    spec_path=str(spec_path),
+                    seed=seed,
+                    options=chosen,
+                    spec=run_spec.model_dump(exclude_unset=True),
+                    outdir=str(outdir / "runs" / rid),
+                )
+            )
+    return runs
+
+
+def _run_id(name: str, seed: int, chosen: dict[str, Any]) -> str:
+    parts = [name, f"seed{seed}"] + [f"{k}{v:g}" if isinstance(v, float) else f"{k}{v}" for k, v in chosen.items()]
+    return re.sub(r"[^A-Za-z0-9._+-]+", "_", "-".join(parts))
+
+
+def execute(run: Run) -> dict[str, Any]:
+    """Run one synthesis and write its folder (in a worker process); its summary row."""
+    from synthesis.loop import synthesize
+
+    result = synthesize(Spec.from_dict(run.spec))
+    write_outputs(result, run.outdir)
+    return row(run, result)
+
+
+def finished(run: Run) -> SynthesisResult | None:
+    path = Path(run.outdir) / RESULT
+    if not path.is_file():
+        return None
+    try:
+        return SynthesisResult.model_validate_json(path.read_text())
+    except ValueError:
+        return None  # a broken file: run again
+
+
+def history(run: Run) -> list[dict[str, Any]]:
+    path = Path(run.outdir) / "history.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return []
+
+
+def row(run: Run, result: SynthesisResult) -> dict[str, Any]:
+    t = result.timing
+    return {
+        "run": run.id,
+        "spec": Path(run.spec_path).name,
+        "seed": run.seed,
+        "options": json.dumps(run.options, sort_keys=True),
+        "certified": result.certified,
+        "status": result.status,
+        "iterations": result.iterations,
+        "verifier_calls": result.verifier_calls,
+        "samples": result.samples,
+        "objective": result.objective,
+        "delta": result.delta,
+        "ipopt_seconds": round(t.ipopt_seconds, 3),
+        "verify_seconds": round(t.verify_seconds, 3),
+        "total_seconds": round(t.total_seconds, 3),
+    }
+
+
+Event = Literal["skipped", "finished", "failed"]
+
+
+def run_campaign(
+    campaign: Campaign | str | Path,
+    outdir: str | Path,
+    *,
+    workers: int | None = None,
+    report: Callable[[Event, Run, dict[str, Any] | str, int, int], Any] | None = None,
+) -> list[dict[str, Any]]:
+    """Run (or resume) a campaign; the summary rows, in plan order. ``report(event, run, row or
+    error, done, total)`` is called as each run is skipped, finishes or fails."""
+    path = Path(campaign) if not isinstance(campaign, Campaign) else None
+    camp = Campaign.load(path) if path is not None else campaign
+    base = path.parent if path is not None else Path.cwd()
+    out = Path(outdir)
+    runs = plan(camp, base, out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows: dict[str, dict[str, Any]] = {}
+    todo = []
+    for r in runs:
+        done = finished(r)
+        if done is None:
+            todo.append(r)
+        else:
+            rows[r.id] = row(r, done)
+            if report:
+                report("skipped", r, rows[r.id], len(rows), len(runs))
+    if todo:
+        count = len(rows)
+        ctx = get_context("spawn")  # no fork: the verifier's thread pool must not be copied
+        with ProcessPoolExecutor(max_workers=workers or camp.workers, mp_context=ctx) as pool:
+            pending: dict[Future, Run] = {pool.submit(execute, r): r for r in todo}
+            try:
+                while pending:
+                    ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in ready:
+                        r = pending.pop(fut)
+                        count += 1
+                        try:
+                            rows[r.id] = fut.result()
+                            event, payload = "finished", rows[r.id]
+                        except Exception as exc:  # a crashed run: reported, the others go on
+                            event, payload = "failed", f"{type(exc).__name__}: {exc}"
+                        if report:
+                            report(event, r, payload, count, len(runs))
+            except KeyboardInterrupt:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+    ordered = [rows[r.id] for r in runs if r.id in rows]
+    write_summary(ordered, out, camp.name)
+    plot_campaign(runs, ordered, out)
+    return ordered
+
+
+def write_summary(rows: list[dict[str, Any]], out: Path, name: str | None = None) -> None:
+    with open(out / "summary.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    fmt = lambda v: f"{v:.6g}" if isinstance(v, float) else ("-" if v is None else str(v))  # noqa: E731
+    lines = [f"# Campaign {name}" if name else "# Campaign", ""]
+    certified = sum(bool(r["certified"]) for r in rows)
+    lines += [f"{certified} of {len(rows)} runs certified.", ""]
+    lines += ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(fmt(r[c]).replace("|", "\\|") for c in COLUMNS) + " |" for r in rows]
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
+
+
+def plot_campaign(runs: list[Run], rows: list[dict[str, Any]], out: Path) -> None:
+    """Objective against iteration (one line per run) and against the margin delta."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    by_id = {r["run"]: r for r in rows}
+    figs = {}
+    for key, xlabel in (("iteration", "exchange iteration"), ("margin", "tension margin delta")):
+        fig = Figure(figsize=(7, 4.5))
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("objective")
+        figs[key] = (fig, ax)
+    for run in runs:
+        if run.id not in by_id:
+            continue
+        points = [(h["iteration"], h["delta"], h["objective"]) for h in history(run) if h.get("objective") is not None]
+        if not points:
+            continue
+        it, delta, obj = zip(*points)
+        certified = bool(by_id[run.id]["certified"])
+        line = figs["iteration"][1].plot(it, obj, marker="o", markersize=3, label=run.id)[0]
+        figs["iteration"][1].plot(it[-1], obj[-1], marker="*" if certified else "x", markersize=10, color=line.get_color())
+        ax = figs["margin"][1]
+        ax.scatter(delta, obj, s=10, color=line.get_color(), alpha=0.4)
+        final = by_id[run.id]
+        if final["objective"] is not None:
+            style = {"facecolors": line.get_color()} if certified else {"facecolors": "none"}
+            ax.scatter([final["delta"]], [final["objective"]], s=60, edgecolors=line.get_color(), label=run.id, **style)
+    for key, (fig, ax) in figs.items():
+        if ax.lines or ax.collections:
+            ax.legend(fontsize=7)
+        ax.set_title("final: star/filled = certified, x/hollow = not" if key else "", fontsize=9)
+        fig.tight_layout()
+        fig.savefig(out / f"objective_vs_{key}.png", dpi=110)

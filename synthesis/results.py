@@ -1,0 +1,103 @@
+"""What a synthesis reports: progress while it runs, one record per exchange iteration, and the
+result (a certified design, or the best candidate marked ``certified: false``)."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from solver.results import Progress, Stats, Verdict, VerifyResult
+
+Status = Literal["certified", "iteration_limit", "time_limit", "cancelled", "infeasible", "stalled"]
+Phase = Literal["nlp", "proposal", "verify", "verdict", "done"]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class NlpAttempt(_Model):
+    """One Ipopt run: from which start, and how it ended."""
+
+    start: str = Field(description="warm (previous design), spec, random-1, random-2, ...")
+    status: str
+    success: bool
+    iterations: int
+    seconds: float
+    objective: float | None = None
+
+
+class VerifierCall(_Model):
+    eps_position: float
+    eps_orientation: float
+    resumed: bool = False
+    verdict: Verdict
+    stats: Stats
+
+
+class Iteration(_Model):
+    """One exchange iteration: an NLP proposal and what the verifier said about it."""
+
+    iteration: int
+    delta: float = Field(description="tension margin of the NLP (fraction of each cable's range)")
+    samples: int = Field(description="sample poses in the NLP")
+    pairs: int = Field(description="(sample pose, wrench vertex) pairs in the NLP")
+    attempts: list[NlpAttempt] = Field(default_factory=list)
+    design: dict[str, float] | None = Field(None, description="the free variables of the proposal")
+    objective: float | None = None
+    terms: dict[str, float] = Field(default_factory=dict)
+    max_tension: float | None = Field(None, description="largest tension at the samples (N)")
+    verifier: list[VerifierCall] = Field(default_factory=list)
+    verdict: Verdict | None = None
+    action: str = ""
+    added: list[list[float]] = Field(default_factory=list, description="sample poses added")
+    seconds: float = 0.0
+
+
+class SynthesisProgress(_Model):
+    """Sent at each phase of each iteration, and with the verifier's own reports."""
+
+    phase: Phase
+    iteration: int
+    delta: float
+    samples: int
+    eps_position: float
+    eps_orientation: float
+    objective: float | None = None
+    verdict: Verdict | None = None
+    verifier: Progress | None = None
+    elapsed: float
+
+
+class Timing(_Model):
+    ipopt_seconds: float = 0.0
+    build_seconds: float = Field(0.0, description="building the casadi NLPs")
+    verify_seconds: float = 0.0
+    total_seconds: float = 0.0
+
+
+class SynthesisResult(_Model):
+    """The answer of :func:`synthesis.synthesize`."""
+
+    name: str | None = None
+    spec: dict[str, Any] = Field(description="the specification, as given")
+    certified: bool
+    status: Status
+    message: str
+    problem: dict[str, Any] = Field(description="the design (or best candidate) as a problem file")
+    design: dict[str, float] = Field(description="the free variables")
+    objective: float | None = None
+    terms: dict[str, float] = Field(default_factory=dict)
+    delta: float
+    eps_position: float = Field(description="resolution of the last verification")
+    eps_orientation: float
+    iterations: int
+    verifier_calls: int
+    samples: int
+    timing: Timing
+    verification: VerifyResult | None = Field(None, description="the verifier's last answer on this design")
+    centre_tensions: list[list[float] | None] = Field(
+        default_factory=list, description="centred tension distribution at the workspace centre, per wrench vertex"
+    )
+    history: list[Iteration] = Field(default_factory=list)

@@ -1,0 +1,106 @@
+"""Sample poses of the exchange loop: where the NLP asks for wrench feasibility.
+
+A sample is a pose with the wrench vertices required there. The loop starts with the workspace's
+corners and centre (every vertex); the verifier's witnesses, failing points of its undecided boxes
+and failing points of a coarse probe grid are added as it goes (with the vertices that fail).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import solver
+from solver.problem import Problem
+
+#: At most this many poses in the probe grid (the points per axis shrink to fit).
+MAX_PROBE_POINTS = 4096
+
+
+@dataclass
+class Sample:
+    pose: np.ndarray
+    vertices: list[int]  # indices into the wrench vertex array
+    origin: str  # "corner", "centre", "witness", "undecided", "probe"
+    tensions: np.ndarray | None = field(default=None, repr=False)  # normalised, len(vertices) x m
+
+
+def wrench_vertices(f_min: list[float], f_max: list[float]) -> np.ndarray:
+    """The distinct vertices of the wrench box, k x n (a component with min == max gives one)."""
+    axes = [sorted({float(lo), float(hi)}) for lo, hi in zip(f_min, f_max)]
+    return np.array(list(itertools.product(*axes)), dtype=float)
+
+
+def box_corners(lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
+    axes = [sorted({float(a), float(b)}) for a, b in zip(lo, hi)]
+    return [np.array(c) for c in itertools.product(*axes)]
+
+
+def initial(lo: np.ndarray, hi: np.ndarray, k: int) -> list[Sample]:
+    """The workspace's corners and its centre, each with every wrench vertex."""
+    every = list(range(k))
+    out = [Sample(c, every, "corner") for c in box_corners(lo, hi)]
+    return out + [Sample(0.5 * (lo + hi), every, "centre")]
+
+
+def grid(lo: np.ndarray, hi: np.ndarray, per_axis: int) -> list[np.ndarray]:
+    """A regular grid (corners included) over the non-degenerate axes."""
+    free = [i for i in range(len(lo)) if hi[i] > lo[i]]
+    while per_axis > 2 and per_axis ** len(free) > MAX_PROBE_POINTS:
+        per_axis -= 1
+    axes = [np.linspace(lo[i], hi[i], per_axis) if i in free else [lo[i]] for i in range(len(lo))]
+    return [np.array(p) for p in itertools.product(*axes)]
+
+
+def failing(problem: Problem, poses: list[np.ndarray], vertices: np.ndarray, origin: str) -> list[Sample]:
+    """The poses where the exact point test fails (nominal geometry), with their failing vertices."""
+    index = {tuple(v): i for i, v in enumerate(vertices)}
+    out = []
+    for pose in poses:
+        r = solver.point_check(problem, pose.tolist())
+        if not r.feasible:
+            bad = [index[tuple(v.wrench)] for v in r.vertices if not v.feasible]
+            out.append(Sample(np.asarray(pose, dtype=float), bad, origin))
+    return out
+
+
+def spread(candidates: list[Sample], existing: list[Sample], scale: np.ndarray, count: int) -> list[Sample]:
+    """Up to ``count`` candidates, each the farthest (scaled) from the samples chosen so far."""
+    chosen: list[Sample] = []
+    pts = [s.pose / scale for s in existing]
+    left = list(candidates)
+    while left and len(chosen) < count:
+        if pts:
+            dist = [min(float(np.sum((c.pose / scale - p) ** 2)) for p in pts) for c in left]
+            best = int(np.argmax(dist))
+        else:
+            best = 0
+        c = left.pop(best)
+        chosen.append(c)
+        pts.append(c.pose / scale)
+    return chosen
+
+
+def merge(samples: list[Sample], new: Sample, scale: np.ndarray) -> bool:
+    """Add ``new`` (or its vertices to an equal pose already there); False if nothing was new."""
+    for s in samples:
+        if np.max(np.abs((s.pose - new.pose) / scale)) < 1e-9:
+            extra = [v for v in new.vertices if v not in s.vertices]
+            if not extra:
+                return False
+            if s.tensions is not None:
+                s.tensions = np.vstack([s.tensions, np.full((len(extra), s.tensions.shape[1]), 0.5)])
+            s.vertices = s.vertices + extra
+            return True
+    samples.append(new)
+    return True
+
+
+def undecided_points(boxes: list[solver.Box], limit: int) -> list[np.ndarray]:
+    """The centres of up to ``limit`` undecided boxes (spread over the list)."""
+    if not boxes:
+        return []
+    step = max(1, len(boxes) // limit)
+    return [0.5 * (np.array(b.min) + np.array(b.max)) for b in boxes[::step][:limit]]

@@ -1,0 +1,438 @@
+"""The design specification: what to design (robot kind, cables, free coordinates), what for (the
+requirements a proof must cover) and what is best (a weighted objective), as pydantic models.
+
+A specification file is YAML or JSON, validated once, like a problem file: every failure becomes
+one :class:`~solver.errors.ProblemError` naming the field, e.g.
+``variables[1].coords: anchors[7] does not exist (4 anchors)``. Example::
+
+    name: planar-4
+    robot:
+      kind: planar
+      cables: 4
+      anchors:     [[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]]   # start values
+      attachments: [[0.1, -0.05], [-0.1, -0.05], [-0.1, 0.05], [0.1, 0.05]]
+      pairing: [0, 1, 2, 3]        # cable i joins anchor i and attachment pairing[i] (default: i)
+    variables:                     # free coordinates; every other one is fixed at its value above
+      - {coords: "anchors[*]", min: -0.6, max: 0.6}
+    ties:                          # optional: coords = scale * equals + offset
+      - {coords: "anchors[1].x", equals: "anchors[0].x", scale: -1}
+    objective: {footprint: 1.0}    # weights, see Objective
+    requirements:
+      workspace:  {min: [-0.2, -0.2, -0.6283], max: [0.2, 0.2, 0.6283]}
+      wrenches:   {min: [-10, -10, -0.5], max: [10, 10, 0.5]}
+      tensions:   {min: 1.0, max: 50.0}
+      tolerance:  {anchors: 0.0, attachments: 0.0}
+    options: {max_iterations: 10}  # see Options
+
+Coordinates are named ``anchors[i]`` (every axis of a point), ``anchors[i].x`` (one axis) and
+``anchors[*]`` / ``anchors[*].z`` (every anchor), likewise ``attachments[...]``.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from solver.errors import ProblemError
+from solver.problem import KINDS, BoxSpec, Kind, Num, ScalarOrList, Tensions, Tolerance
+from solver.problem import _format_of, _parse  # the strict YAML/JSON readers of problem files
+
+AXES = "xyz"
+Slot = tuple[str, int, int]  # ("anchors" | "attachments", point index, axis)
+
+
+class _Invalid(ValueError):
+    """Raised by our validators with locations relative to the model (like solver.problem's)."""
+
+    def __init__(self, errors: list[tuple[str, str]]):
+        super().__init__("; ".join(f"{loc}: {msg}" for loc, msg in errors))
+        self.errors = errors
+
+
+def _check(errors: list[tuple[str, str]]) -> None:
+    if errors:
+        raise _Invalid(errors)
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class RobotSpec(_Model):
+    """Kind, cables, start geometry and which anchor goes with which attachment."""
+
+    kind: Kind
+    cables: int | None = Field(None, ge=1, description="number of cables (optional: len(anchors))")
+    anchors: list[list[Num]] = Field(description="start (or fixed) anchor coordinates, base frame, one per cable")
+    attachments: list[list[Num]] | None = Field(None, description="start (or fixed) attachment points, platform frame")
+    pairing: list[int] | None = Field(None, description="cable i: anchor i and attachment pairing[i]")
+
+    @property
+    def info(self):
+        return KINDS[self.kind]
+
+    @property
+    def m(self) -> int:
+        return len(self.anchors)
+
+    def pairs(self) -> list[int]:
+        return list(self.pairing) if self.pairing is not None else list(range(self.m))
+
+    @model_validator(mode="after")
+    def _shapes(self) -> RobotSpec:
+        info, d, errs = self.info, self.info.space_dim, []
+        if self.cables is not None and self.cables != self.m:
+            errs.append(("anchors", f"expected {self.cables} anchors (cables: {self.cables}), got {self.m}"))
+        if self.m < info.n:
+            errs.append(("anchors", f"fewer cables than wrench components: {self.m} cables, kind {self.kind} needs at least {info.n}"))
+        for group, points in (("anchors", self.anchors), ("attachments", self.attachments or [])):
+            errs += [(f"{group}[{i}]", f"expected {d} coordinates for kind {self.kind}, got {len(p)}") for i, p in enumerate(points) if len(p) != d]
+        if not info.has_attachments:
+            if self.attachments is not None or self.pairing is not None:
+                errs.append(("attachments", f"not allowed for kind {self.kind}: its cables meet at the point P"))
+        elif self.attachments is None:
+            errs.append(("attachments", f"required for kind {self.kind}"))
+        elif self.pairing is None and len(self.attachments) != self.m:
+            errs.append(("pairing", f"required: {len(self.attachments)} attachments for {self.m} cables"))
+        elif self.pairing is not None:
+            if len(self.pairing) != self.m:
+                errs.append(("pairing", f"expected {self.m} attachment indices (one per cable), got {len(self.pairing)}"))
+            k = len(self.attachments)
+            errs += [(f"pairing[{i}]", f"attachment {j} does not exist ({k} attachments)") for i, j in enumerate(self.pairing) if not 0 <= j < k]
+            unused = sorted(set(range(k)) - set(self.pairing))
+            if unused:
+                errs.append(("pairing", f"attachments {unused} are used by no cable"))
+        _check(errs)
+        return self
+
+
+class Variable(_Model):
+    """Free coordinates with bounds: ``min``/``max`` (a number, or one per axis when ``coords``
+    names whole points), or ``within`` (a half-width around the start value). A coordinate whose
+    bounds coincide is fixed there."""
+
+    coords: str
+    min: ScalarOrList | None = None
+    max: ScalarOrList | None = None
+    within: ScalarOrList | None = None
+
+    @model_validator(mode="after")
+    def _bounds(self) -> Variable:
+        if self.within is not None:
+            if self.min is not None or self.max is not None:
+                _check([("within", "give either within or min and max, not both")])
+            if any(w < 0 for w in _as_list(self.within)):
+                _check([("within", "must be >= 0")])
+        elif self.min is None or self.max is None:
+            _check([("min" if self.min is None else "max", "required key missing (or give within)")])
+        return self
+
+
+class Tie(_Model):
+    """Symmetry: ``coords = scale * equals + offset``, per coordinate (scale and offset: a number
+    or one per axis)."""
+
+    coords: str
+    equals: str
+    scale: ScalarOrList = 1.0
+    offset: ScalarOrList = 0.0
+
+
+class Objective(_Model):
+    """Weights (>= 0) of the terms minimised; the units are those of each term."""
+
+    footprint: Num = Field(0.0, ge=0, description="area (m^2) of the anchors' bounding rectangle in x, y")
+    volume: Num = Field(0.0, ge=0, description="volume (m^3; planar: area) of the anchors' bounding box")
+    anchor_distance: Num = Field(0.0, ge=0, description="sum of squared anchor distances to the workspace centre (m^2)")
+    platform_size: Num = Field(0.0, ge=0, description="sum of squared attachment distances to P (m^2)")
+    max_tension: Num = Field(0.0, ge=0, description="largest tension at the samples (N)")
+    margin: Num = Field(0.0, ge=0, description="reward for the tension margin delta (fraction of the range): -weight * delta")
+
+    def weights(self) -> dict[str, float]:
+        return {k: float(v) for k, v in self.model_dump().items() if v > 0}
+
+
+class Requirements(_Model):
+    """What the proof must cover: every pose of the workspace, every wrench of the box, tensions
+    within limits, for every geometry within tolerance."""
+
+    workspace: BoxSpec
+    wrenches: BoxSpec
+    tensions: Tensions
+    tolerance: Tolerance = Field(default_factory=Tolerance)
+
+
+class Options(_Model):
+    """Budgets and knobs of the exchange loop (``synthesis.loop``)."""
+
+    max_iterations: int = Field(20, ge=1, description="exchange iterations (NLP proposals)")
+    time_limit: Num = Field(600.0, gt=0, description="seconds for the whole synthesis")
+    eps_position: Num = Field(0.05, gt=0, description="first resolution of the verifier (m)")
+    eps_orientation: Num = Field(0.05, gt=0, description="first resolution of the verifier (rad)")
+    min_eps_position: Num = Field(0.005, gt=0, description="finest resolution when refining (m)")
+    min_eps_orientation: Num = Field(0.005, gt=0, description="finest resolution when refining (rad)")
+    delta: Num = Field(0.02, ge=0, lt=0.5, description="first tension margin, fraction of each cable's range")
+    min_delta: Num = Field(0.0, ge=0, lt=0.5)
+    max_delta: Num = Field(0.3, ge=0, lt=0.5)
+    delta_growth: Num = Field(1.5, gt=1, description="factor applied when the margin is raised or lowered")
+    starts: int = Field(4, ge=1, description="Ipopt attempts per iteration: warm start, then random starts")
+    seed: int = Field(0, ge=0, description="random starts (and start: random) are drawn from this seed")
+    start: Literal["spec", "random"] = Field("spec", description="first design: the spec's values or random")
+    probe: int = Field(5, ge=0, description="point-test grid per axis after each proposal (0: off)")
+    max_new_samples: int = Field(8, ge=1, description="sample poses added per iteration at most")
+    verify_max_boxes: int | None = Field(500_000, ge=1)
+    verify_time_limit: Num | None = Field(120.0, gt=0, description="seconds per verifier call")
+    threads: int | None = Field(None, ge=0, description="verifier threads (None: all cores)")
+    regularization: Num = Field(1e-3, ge=0, description="weight pulling normalised tensions to mid-range")
+    ipopt: dict[str, Any] = Field(default_factory=dict, description="extra Ipopt options, e.g. {max_iter: 300}")
+
+    @model_validator(mode="after")
+    def _order(self) -> Options:
+        errs = []
+        if self.min_delta > self.max_delta:
+            errs.append(("min_delta", f"must not exceed max_delta ({self.max_delta:g})"))
+        if not self.min_delta <= self.delta <= self.max_delta:
+            errs.append(("delta", f"must lie in [min_delta, max_delta] = [{self.min_delta:g}, {self.max_delta:g}]"))
+        for key in ("position", "orientation"):
+            if getattr(self, f"min_eps_{key}") > getattr(self, f"eps_{key}"):
+                errs.append((f"min_eps_{key}", f"must not exceed eps_{key}"))
+        _check(errs)
+        return self
+
+
+class Spec(_Model):
+    """A complete design specification."""
+
+    name: str | None = None
+    robot: RobotSpec
+    variables: list[Variable] = Field(default_factory=list)
+    ties: list[Tie] = Field(default_factory=list)
+    objective: Objective = Field(default_factory=Objective)
+    requirements: Requirements
+    options: Options = Field(default_factory=Options)
+
+    @property
+    def kind(self) -> str:
+        return self.robot.kind
+
+    @property
+    def n(self) -> int:
+        return self.robot.info.n
+
+    @property
+    def m(self) -> int:
+        return self.robot.m
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Spec:
+        n, m, req, errs = self.n, self.m, self.requirements, []
+        for key in ("min", "max"):
+            v = getattr(req.tensions, key)
+            if isinstance(v, list) and len(v) != m:
+                errs.append((f"requirements.tensions.{key}", f"expected {m} values (one per cable), got {len(v)}"))
+        for field in ("workspace", "wrenches"):
+            box = getattr(req, field)
+            if len(box.min) != n:
+                errs.append((f"requirements.{field}.min", f"expected {n} values for kind {self.kind}, got {len(box.min)}"))
+        errs += _check_coordinates(self)
+        _check(errs)
+        return self
+
+    # --- reading -------------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: Any, path: str | None = None) -> Spec:
+        if not isinstance(data, Mapping):
+            got = "nothing (empty document)" if data is None else type(data).__name__
+            raise ProblemError.single(f"expected a mapping with keys robot, requirements, ... at the top level, got {got}", path=path)
+        try:
+            return cls.model_validate(dict(data))
+        except ValidationError as exc:
+            raise ProblemError(errors(exc, cls), path) from None
+
+    @classmethod
+    def loads(cls, text: str, fmt: Literal["yaml", "json"] = "yaml", path: str | None = None) -> Spec:
+        return cls.from_dict(_parse(text, fmt, path), path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Spec:
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise ProblemError.single(f"cannot read file: {reason}", path=str(path)) from None
+        return cls.loads(text, _format_of(path), str(path))
+
+    def with_options(self, **overrides: Any) -> Spec:
+        """A validated copy with some options replaced (campaigns, the command line)."""
+        d = self.model_dump(exclude_unset=True)
+        d["options"] = {**d.get("options", {}), **overrides}
+        try:
+            return type(self).model_validate(d)
+        except ValidationError as exc:
+            raise ProblemError(errors(exc, type(self))) from None
+
+
+# --- coordinate references ------------------------------------------------------------------------
+_REF = re.compile(r"^\s*(anchors|attachments)\[(\*|\d+)\](?:\.([xyz]))?\s*$")
+
+
+def resolve(ref: str, counts: Mapping[str, int], d: int) -> tuple[list[Slot], bool]:
+    """``anchors[*].z`` -> its slots, and whether whole points were named; ValueError if invalid."""
+    match = _REF.match(ref)
+    if match is None:
+        raise ValueError(f"expected anchors[i], anchors[i].x, anchors[*] or anchors[*].z (or attachments...), got {ref!r}")
+    group, index, axis = match.groups()
+    if counts.get(group, 0) == 0:
+        raise ValueError(f"this robot has no {group}")
+    if index != "*" and int(index) >= counts[group]:
+        raise ValueError(f"{group}[{index}] does not exist ({counts[group]} {group})")
+    if axis is not None and AXES.index(axis) >= d:
+        raise ValueError(f"axis {axis} does not exist in {d} dimensions")
+    points = range(counts[group]) if index == "*" else [int(index)]
+    axes = range(d) if axis is None else [AXES.index(axis)]
+    return [(group, i, k) for i in points for k in axes], axis is None
+
+
+def slot_name(slot: Slot) -> str:
+    return f"{slot[0]}[{slot[1]}].{AXES[slot[2]]}"
+
+
+def per_axis(value: float | list[float], slot: Slot, whole: bool, d: int, field: str) -> float:
+    """A number, or one number per axis (only where whole points are named)."""
+    if not isinstance(value, list):
+        return float(value)
+    if not whole:
+        raise ValueError(f"{field}: expected a number for single coordinates, got a list")
+    if len(value) != d:
+        raise ValueError(f"{field}: expected {d} values (one per axis), got {len(value)}")
+    return float(value[slot[2]])
+
+
+def counts(robot: RobotSpec) -> dict[str, int]:
+    return {"anchors": robot.m, "attachments": len(robot.attachments or [])}
+
+
+def _check_coordinates(spec: Spec) -> list[tuple[str, str]]:
+    """Every reference resolves, bounds are ordered, no coordinate is free or tied twice."""
+    d, cnt, errs = spec.robot.info.space_dim, counts(spec.robot), []
+    owner: dict[Slot, str] = {}
+    for j, var in enumerate(spec.variables):
+        where = f"variables[{j}]"
+        try:
+            slots, whole = resolve(var.coords, cnt, d)
+        except ValueError as exc:
+            errs.append((f"{where}.coords", str(exc)))
+            continue
+        try:
+            for s in slots:
+                if var.within is None:
+                    lo = per_axis(var.min, s, whole, d, "min")
+                    hi = per_axis(var.max, s, whole, d, "max")
+                    if lo > hi:
+                        raise ValueError(f"min must not exceed max for {slot_name(s)}, got {lo:g} > {hi:g}")
+                else:
+                    per_axis(var.within, s, whole, d, "within")
+                if s in owner:
+                    raise ValueError(f"{slot_name(s)} is already free in {owner[s]}")
+                owner[s] = where
+        except ValueError as exc:
+            errs.append((where, str(exc)))
+    for j, tie in enumerate(spec.ties):
+        where = f"ties[{j}]"
+        try:
+            targets, whole = resolve(tie.coords, cnt, d)
+        except ValueError as exc:
+            errs.append((f"{where}.coords", str(exc)))
+            continue
+        try:
+            sources, _ = resolve(tie.equals, cnt, d)
+        except ValueError as exc:
+            errs.append((f"{where}.equals", str(exc)))
+            continue
+        if len(sources) != len(targets):
+            errs.append((f"{where}.equals", f"names {len(sources)} coordinates, coords names {len(targets)}"))
+            continue
+        try:
+            for t, s in zip(targets, sources):
+                per_axis(tie.scale, t, whole, d, "scale")
+                per_axis(tie.offset, t, whole, d, "offset")
+                if t in owner:
+                    raise ValueError(f"{slot_name(t)} is already set by {owner[t]}")
+                if owner.get(s, "").startswith("ties"):
+                    raise ValueError(f"{slot_name(s)} is itself tied ({owner[s]}): tie to its source instead")
+                if s == t:
+                    raise ValueError(f"{slot_name(t)} is tied to itself")
+                owner[t] = where
+        except ValueError as exc:
+            errs.append((where, str(exc)))
+    return errs
+
+
+def _as_list(v: float | list[float]) -> list[float]:
+    return list(v) if isinstance(v, list) else [v]
+
+
+# --- pydantic errors -> {"loc", "msg"} (as in solver.problem, for this model tree) ----------------
+_UNION_TAGS = ("scalar", "list")
+
+
+def _loc(parts: Sequence[Any]) -> str:
+    out = ""
+    for i, p in enumerate(parts):
+        if isinstance(p, int):
+            out += f"[{p}]"
+        elif p in _UNION_TAGS and i > 0 and isinstance(parts[i - 1], str):
+            continue  # the tag of a number-or-list field
+        else:
+            out += f".{p}" if out else str(p)
+    return out
+
+
+def _allowed_keys(root: type[BaseModel], parts: Sequence[Any]) -> list[str]:
+    model: Any = root
+    for p in parts:
+        if isinstance(p, int):
+            continue
+        field = model.model_fields.get(p)
+        ann = getattr(field, "annotation", None)
+        args = getattr(ann, "__args__", ())  # list[Variable] and friends
+        ann = next((a for a in (ann, *args) if isinstance(a, type) and issubclass(a, BaseModel)), None)
+        if ann is None:
+            return []
+        model = ann
+    return list(model.model_fields)
+
+
+def errors(exc: ValidationError, root: type[BaseModel]) -> list[dict[str, str]]:
+    """Pydantic's errors as ``{"loc": "robot.anchors[2]", "msg": ...}``, our validators' unwrapped."""
+    out = []
+    for e in exc.errors(include_url=False):
+        parts, kind = e["loc"], e["type"]
+        inner = (e.get("ctx") or {}).get("error")
+        if isinstance(getattr(inner, "errors", None), list):  # ours or solver.problem's _Invalid
+            prefix = _loc(parts)
+            out += [{"loc": f"{prefix}.{loc}" if prefix else loc, "msg": msg} for loc, msg in inner.errors]
+            continue
+        msg = e["msg"]
+        if kind == "extra_forbidden":
+            allowed = _allowed_keys(root, parts[:-1])
+            msg = "unknown key" + (f" (allowed: {', '.join(allowed)})" if allowed else "")
+        elif kind == "missing":
+            msg = "required key missing"
+        elif kind == "finite_number":
+            msg = f"must be a finite number, got {e.get('input')!r}"
+        out.append({"loc": _loc(parts), "msg": msg})
+    return out
+
+
+def load_spec(source: Spec | Mapping | str | Path) -> Spec:
+    """A specification from a model, a dict, or a YAML/JSON file."""
+    if isinstance(source, Spec):
+        return source
+    if isinstance(source, Mapping):
+        return Spec.from_dict(source)
+    return Spec.load(source)
