@@ -218,6 +218,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
     let outer_mask = if cfg.mode == Mode::Orient { (1 << npos) - 1 } else { all };
     let inner_mask = all & !((1 << npos) - 1);
     let opt = TestOptions { one_shot: cfg.one_shot, flip_for_testing: cfg.flip_for_testing, hunt: verify, mean_value: cfg.mean_value, hull_rohn: cfg.hull_rohn };
+    let deadline = cfg.time_limit.map(|t| t0 + std::time::Duration::from_secs_f64(t));
     let mut stack: Vec<(PoseBox, Hint)> = start.into_iter().rev().map(|b| (b, Hint::default())).collect();
     let mut last_report = 0.0f64;
     let report = |res: &PaveResult, pending: &[(PoseBox, Hint)], secs: f64| Progress {
@@ -254,7 +255,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
         let outcomes: Vec<BoxOutcome> = pool.install(|| {
             batch
                 .par_iter()
-                .map(|(b, h)| if cfg.mode == Mode::Orient { orientation_test(p, b, h, &opt, cfg, inner_mask) } else { test_box(p, b, h, &opt) })
+                .map(|(b, h)| if cfg.mode == Mode::Orient { orientation_test(p, b, h, &opt, cfg, inner_mask, deadline) } else { test_box(p, b, h, &opt) })
                 .collect()
         });
         let mut children: Vec<(PoseBox, Hint)> = Vec::new();
@@ -323,12 +324,16 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
 /// position part kept whole. Inside when every orientation sub-box is proven inside; outside as
 /// soon as one sub-box (whole in position) is proven outside; undecided at the first sub-box
 /// that cannot be split further.
-fn orientation_test(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions, cfg: &Config, mask: u32) -> BoxOutcome {
+fn orientation_test(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions, cfg: &Config, mask: u32, deadline: Option<Instant>) -> BoxOutcome {
     let mut stack = vec![(*bx, *hint)];
     let mut lps = 0;
     let mut boxes = 0;
     let mut first_hint = None;
     while let Some((b, h)) = stack.pop() {
+        // A long inner run must not overshoot the time limit: past it, the box stays undecided.
+        if boxes % 64 == 63 && deadline.is_some_and(|d| Instant::now() >= d) {
+            return BoxOutcome { class: Class::Undecided, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes };
+        }
         boxes += 1;
         let o = test_box(p, &b, &h, opt);
         lps += o.lps;
