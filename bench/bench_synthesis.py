@@ -29,7 +29,19 @@ from synthesis import Spec, synthesize
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "synthesis"
 CASES = {"planar-4": EXAMPLES / "planar-4.yaml", "spatial-8": EXAMPLES / "spatial-8.yaml"}
-COLUMNS = ["case", "run", "certified", "iterations", "verifier calls", "Ipopt s", "NLP build s", "verifier s", "total s", "objective", "delta"]
+COLUMNS = [
+    "case",
+    "run",
+    "certified",
+    "iterations",
+    "verifier calls",
+    "Ipopt s",
+    "NLP build s",
+    "verifier s",
+    "total s",
+    "objective",
+    "delta",
+]
 
 
 def bench_case(name: str, run: int) -> dict:
@@ -57,7 +69,7 @@ def bench_case(name: str, run: int) -> dict:
 
 
 def markdown(rows: list[dict]) -> str:
-    fmt = lambda v: f"{v:.6g}" if isinstance(v, float) else str(v)  # noqa: E731
+    fmt = lambda v: f"{v:.6g}" if isinstance(v, float) else str(v)
     lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     lines += ["| " + " | ".join(fmt(r[c]) for c in COLUMNS) + " |" for r in rows]
     return "\n".join(lines)

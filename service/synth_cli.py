@@ -48,7 +48,13 @@ class _Display:
                 return
             if self._progress is None:
                 self._start()
-            what = {"nlp": "Ipopt proposing", "proposal": "proposal ready", "verify": "verifying", "verdict": "judged", "done": "done"}[p.phase]
+            what = {
+                "nlp": "Ipopt proposing",
+                "proposal": "proposal ready",
+                "verify": "verifying",
+                "verdict": "judged",
+                "done": "done",
+            }[p.phase]
             if p.phase == "verify" and p.verifier is not None:
                 v = p.verifier
                 what += f": {100 * v.volume_decided:.1f}% decided, {v.boxes:,} boxes, {v.undecided:,} undecided"
@@ -127,15 +133,34 @@ def _outdir(path: str) -> Path:
 
 @click.command("synth", short_help="Design a robot whose workspace is proven wrench-feasible.")
 @click.argument("spec_file", metavar="SPEC")
-@click.option("-o", "--output", "outdir", required=True, metavar="OUTDIR", help="Folder for design.yaml, result.json, history.json, geometry.png.")
+@click.option(
+    "-o",
+    "--output",
+    "outdir",
+    required=True,
+    metavar="OUTDIR",
+    help="Folder for design.yaml, result.json, history.json, geometry.png.",
+)
 @click.option("--max-iterations", type=click.IntRange(min=1), help="Override options.max_iterations.")
-@click.option("--time-limit", type=click.FloatRange(min=0, min_open=True), metavar="SECONDS", help="Override options.time_limit.")
+@click.option(
+    "--time-limit", type=click.FloatRange(min=0, min_open=True), metavar="SECONDS", help="Override options.time_limit."
+)
 @click.option("--seed", type=click.IntRange(min=0), help="Override options.seed (random starts).")
 @click.option("--threads", type=click.IntRange(min=0), help="Verifier threads (0: all cores).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result document (without history) as JSON.")
 @click.pass_context
-def synth_cmd(ctx: click.Context, spec_file: str, outdir: str, max_iterations: int | None, time_limit: float | None, seed: int | None, threads: int | None, quiet: bool, as_json: bool) -> None:
+def synth_cmd(
+    ctx: click.Context,
+    spec_file: str,
+    outdir: str,
+    max_iterations: int | None,
+    time_limit: float | None,
+    seed: int | None,
+    threads: int | None,
+    quiet: bool,
+    as_json: bool,
+) -> None:
     """Find the best design of SPEC whose workspace the verifier proves wrench-feasible.
 
     Ipopt proposes a geometry, the verifier judges it, witnesses become new samples, until a
@@ -148,7 +173,16 @@ def synth_cmd(ctx: click.Context, spec_file: str, outdir: str, max_iterations: i
     from synthesis.spec import Spec
 
     spec = Spec.load(spec_file)  # a ProblemError becomes "error: ..." and exit 2
-    overrides = {k: v for k, v in (("max_iterations", max_iterations), ("time_limit", time_limit), ("seed", seed), ("threads", threads)) if v is not None}
+    overrides = {
+        k: v
+        for k, v in (
+            ("max_iterations", max_iterations),
+            ("time_limit", time_limit),
+            ("seed", seed),
+            ("threads", threads),
+        )
+        if v is not None
+    }
     if overrides:
         spec = spec.with_options(**overrides)
     out = _outdir(outdir)
@@ -193,7 +227,14 @@ def _print_result(result: Any, paths: dict[str, Path]) -> None:
 
 @click.command("campaign", short_help="Run a grid of syntheses (specs x seeds x options) in parallel.")
 @click.argument("campaign_file", metavar="CAMPAIGN")
-@click.option("-o", "--output", "outdir", required=True, metavar="OUTDIR", help="Folder for runs/, summary.csv, summary.md and plots.")
+@click.option(
+    "-o",
+    "--output",
+    "outdir",
+    required=True,
+    metavar="OUTDIR",
+    help="Folder for runs/, summary.csv, summary.md and plots.",
+)
 @click.option("--workers", type=click.IntRange(min=1), help="Parallel processes (default: the campaign's workers).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
 @click.pass_context
@@ -234,7 +275,9 @@ def campaign_cmd(ctx: click.Context, campaign_file: str, outdir: str, workers: i
     certified = sum(bool(r["certified"]) for r in rows)
     total = len(plan(camp, Path(campaign_file).parent, out))
     click.echo(f"{certified} of {total} runs certified")
-    click.echo(f"wrote {out / 'summary.csv'}, {out / 'summary.md'}, {out / 'objective_vs_iteration.png'}, {out / 'objective_vs_margin.png'}")
+    click.echo(
+        f"wrote {out / 'summary.csv'}, {out / 'summary.md'}, {out / 'objective_vs_iteration.png'}, {out / 'objective_vs_margin.png'}"
+    )
     ctx.exit(EXIT_CERTIFIED if certified == total else EXIT_NOT_CERTIFIED)
 
 

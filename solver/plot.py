@@ -34,6 +34,8 @@ EDGES = {"inside": "#1b5e20", "outside": "#c62828", "undecided": "#e65100", "wit
 NAMES = {"inside": "inside", "outside": "outside", "undecided": "undecided", "witness": "witness (outside)"}
 #: Opacity of the boxes in 3-D pictures.
 ALPHA_3D = {"inside": 0.6, "outside": 0.12, "undecided": 0.10, "witness": 0.8}
+#: Opacity of the boxes in interactive (plotly) pages.
+ALPHA_HTML = {"inside": 0.9, "outside": 0.15, "undecided": 0.15, "witness": 0.9}
 FORMATS = (".png", ".svg", ".pdf", ".html")
 
 _SUPERSCRIPTS = {1: "", 2: "\u00b2", 3: "\u00b3", 4: "\u2074", 5: "\u2075", 6: "\u2076"}
@@ -254,7 +256,7 @@ class _Spec:
             lo_all = np.concatenate([arrays[c][0] for c in MAP_CLASSES] + [np.zeros((0, n))])
             hi_all = np.concatenate([arrays[c][1] for c in MAP_CLASSES] + [np.zeros((0, n))])
             if len(lo_all):
-                rng = ", ".join(f"{names[k]} in [{lo_all[:, k].min():.4g}, {hi_all[:, k].max():.4g}]" for k in angles)
+                rng = ", ".join(_range_text(names[k], lo_all[:, k].min(), hi_all[:, k].max()) for k in angles)
                 self.note = f"every orientation {rng}" + (f"\n{self.note}" if self.note else "")
         self.title = f"{name + ': ' if name else ''}{what}"
         if res.stats.status != "complete":
@@ -280,6 +282,10 @@ class _Spec:
             self.legend["inside"] = "workspace: proven inside"
         text = {"true": "proven wrench-feasible", "false": "not wrench-feasible", "unknown": "undecided"}
         self.title = f"{name + ': ' if name else ''}verification: {res.verdict} ({text[res.verdict]})"
+
+
+def _range_text(name: str, lo: float, hi: float) -> str:
+    return f"{name} = {lo:.4g}" if lo == hi else f"{name} in [{lo:.4g}, {hi:.4g}]"
 
 
 def _dimension(res: MapResult | VerifyResult, prob: Problem | None) -> int | None:
@@ -622,7 +628,7 @@ def _plotly(spec: _Spec, go: Any) -> Any:
             fig.add_trace(
                 go.Mesh3d(
                     x=v[:, 0], y=v[:, 1], z=v[:, 2], i=i, j=j, k=k,
-                    color=COLORS[c], opacity=min(1.0, ALPHA_3D[c] + 0.25), flatshading=True,
+                    color=COLORS[c], opacity=spec.alpha.get(c, ALPHA_HTML[c]), flatshading=True,
                     name=spec.legend.get(c, c), showlegend=True, hoverinfo="name",
                 )
             )  # fmt: skip

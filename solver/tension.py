@@ -92,7 +92,7 @@ class _QP:
                 warnings.simplefilter("ignore")  # "solution may be inaccurate": we check it ourselves
                 try:
                     self.problem.solve(solver="OSQP", warm_start=True, **OSQP_SETTINGS)
-                except Exception as exc:  # cvxpy.SolverError: reported as a status, not raised
+                except Exception as exc:  # noqa: BLE001 (cvxpy.SolverError and kin: a status, not an exception)
                     return f"solver_error: {exc}", None
             value = self.tau.value
             return self.problem.status, None if value is None else np.array(value, dtype=float)

@@ -25,7 +25,7 @@ __all__ = [
 ]
 
 
-def write_outputs(*args, **kwargs):  # noqa: D103 (see synthesis.output.write_outputs)
+def write_outputs(*args, **kwargs):
     from synthesis.output import write_outputs as _write
 
     return _write(*args, **kwargs)

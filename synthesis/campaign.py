@@ -32,9 +32,9 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from solver.errors import ProblemError
+from solver.problem import _format_of, _parse
 from synthesis.output import RESULT, write_outputs
 from synthesis.results import SynthesisResult
-from solver.problem import _format_of, _parse
 from synthesis.spec import Options, Spec, errors
 
 COLUMNS = [
@@ -62,7 +62,9 @@ class Campaign(BaseModel):
             raise ProblemError.single(f"cannot read file: {reason}", path=str(path)) from None
         data = _parse(text, _format_of(path), str(path))
         if not isinstance(data, dict):
-            raise ProblemError.single("expected a mapping with keys specs, seeds, grid, options, workers", path=str(path))
+            raise ProblemError.single(
+                "expected a mapping with keys specs, seeds, grid, options, workers", path=str(path)
+            )
         try:
             return cls.model_validate(data)
         except ValidationError as exc:
@@ -101,7 +103,9 @@ def plan(campaign: Campaign, base: Path, outdir: Path) -> list[Run]:
                 raise ProblemError(exc.errors, f"{spec_path} with {json.dumps(chosen)}") from None
             rid = _run_id(spec.name or spec_path.stem, seed, chosen)
             if rid in seen:
-                raise ProblemError.single(f"two runs would be called {rid!r}: give the specs distinct names", loc="specs")
+                raise ProblemError.single(
+                    f"two runs would be called {rid!r}: give the specs distinct names", loc="specs"
+                )
             seen.add(rid)
             runs.append(
                 Run(
@@ -210,7 +214,7 @@ def run_campaign(
                         try:
                             rows[r.id] = fut.result()
                             event, payload = "finished", rows[r.id]
-                        except Exception as exc:  # a crashed run: reported, the others go on
+                        except Exception as exc:  # noqa: BLE001 (a crashed run is reported; the others go on)
                             event, payload = "failed", f"{type(exc).__name__}: {exc}"
                         if report:
                             report(event, r, payload, count, len(runs))
@@ -228,7 +232,7 @@ def write_summary(rows: list[dict[str, Any]], out: Path, name: str | None = None
         writer = csv.DictWriter(fh, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
-    fmt = lambda v: f"{v:.6g}" if isinstance(v, float) else ("-" if v is None else str(v))  # noqa: E731
+    fmt = lambda v: f"{v:.6g}" if isinstance(v, float) else ("-" if v is None else str(v))
     lines = [f"# Campaign {name}" if name else "# Campaign", ""]
     certified = sum(bool(r["certified"]) for r in rows)
     lines += [f"{certified} of {len(rows)} runs certified.", ""]
@@ -260,7 +264,9 @@ def plot_campaign(runs: list[Run], rows: list[dict[str, Any]], out: Path) -> Non
         it, delta, obj = zip(*points)
         certified = bool(by_id[run.id]["certified"])
         line = figs["iteration"][1].plot(it, obj, marker="o", markersize=3, label=run.id)[0]
-        figs["iteration"][1].plot(it[-1], obj[-1], marker="*" if certified else "x", markersize=10, color=line.get_color())
+        figs["iteration"][1].plot(
+            it[-1], obj[-1], marker="*" if certified else "x", markersize=10, color=line.get_color()
+        )
         ax = figs["margin"][1]
         ax.scatter(delta, obj, s=10, color=line.get_color(), alpha=0.4)
         final = by_id[run.id]

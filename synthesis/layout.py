@@ -53,7 +53,9 @@ class Layout:
         robot, d = spec.robot, spec.robot.info.space_dim
         cnt = counts(robot)
         given = {("anchors", i, k): float(v) for i, p in enumerate(robot.anchors) for k, v in enumerate(p)}
-        given.update({("attachments", i, k): float(v) for i, p in enumerate(robot.attachments or []) for k, v in enumerate(p)})
+        given.update(
+            {("attachments", i, k): float(v) for i, p in enumerate(robot.attachments or []) for k, v in enumerate(p)}
+        )
         rules: dict[Slot, Rule] = {s: Fixed(v) for s, v in given.items()}
         names, lb, ub, start = [], [], [], []
         for var in spec.variables:
@@ -79,7 +81,9 @@ class Layout:
                 scale = per_axis(tie.scale, t, whole, d, "scale")
                 offset = per_axis(tie.offset, t, whole, d, "offset")
                 src = rules[s]
-                rules[t] = Tied(src.index, scale, offset) if isinstance(src, Free) else Fixed(scale * src.value + offset)
+                rules[t] = (
+                    Tied(src.index, scale, offset) if isinstance(src, Free) else Fixed(scale * src.value + offset)
+                )
         return cls(spec, rules, names, np.array(lb), np.array(ub), np.array(start))
 
     @property

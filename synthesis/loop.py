@@ -7,8 +7,9 @@ the tolerance box of the spec:
 - ``true``: the design is certified; the loop ends.
 - ``false``: the witness pose joins the samples with its failing wrench vertices.
 - ``unknown``: the centres of undecided boxes are point-tested and failing ones join the samples;
-  if none fails, the same design is verified again from its undecided boxes at a finer resolution,
-  and at the finest one the margin delta is raised.
+  if none fails, the same design is verified again from its undecided boxes at a finer resolution
+  (``refine_steps`` halvings, more while verifying costs less than solving the NLP, down to the
+  finest resolution), and then the margin delta is raised. Each proposal is verified coarse first: a proof at any resolution is a proof.
 
 After every proposal a coarse grid is point-tested too, and its failing poses join the samples
 (spread out, a few per iteration). If the NLP has no solution, delta is lowered; at the smallest
@@ -29,7 +30,14 @@ from solver.results import VerifyResult
 from synthesis import samples as S
 from synthesis.layout import Layout
 from synthesis.model import Nlp, Solution
-from synthesis.results import Iteration, NlpAttempt, SynthesisProgress, SynthesisResult, Timing, VerifierCall
+from synthesis.results import (
+    Iteration,
+    NlpAttempt,
+    SynthesisProgress,
+    SynthesisResult,
+    Timing,
+    VerifierCall,
+)
 from synthesis.spec import Spec, load_spec
 
 ProgressCallback = Callable[[SynthesisProgress], Any]
@@ -40,6 +48,12 @@ INITIAL_QP_PAIRS = 128
 
 #: Undecided boxes point-tested per verifier answer, at most.
 UNDECIDED_TESTS = 200
+
+#: Undecided boxes point-tested with perturbed geometries (tolerance > 0), at most.
+TOLERANCE_TESTS = 50
+
+#: A refinement that leaves more than this fraction of the undecided volume stops refining.
+STUCK_RATIO = 0.6
 
 #: Smallest positive margin when raising it from 0.
 DELTA_STEP = 0.01
@@ -75,7 +89,15 @@ class _Run:
     def remaining(self) -> float:
         return self.opt.time_limit - (time.monotonic() - self.started)
 
-    def report(self, phase: str, objective: float | None = None, verdict: str | None = None, verifier: Any = None, samples: int | None = None) -> None:
+    def report(
+        self,
+        phase: str,
+        objective: float | None = None,
+        verdict: str | None = None,
+        verifier: Any = None,
+        samples: int | None = None,
+        stats: Any = None,
+    ) -> None:
         if self.progress_cb is None:
             return
         self.progress_cb(
@@ -89,6 +111,7 @@ class _Run:
                 objective=objective,
                 verdict=verdict,
                 verifier=verifier,
+                stats=stats,
                 elapsed=time.monotonic() - self.started,
             )
         )
@@ -116,7 +139,7 @@ class _Run:
         nlp = Nlp(self.layout, self.samples, self.vertices, self.delta)
         self.timing.build_seconds += time.perf_counter() - t0
         record.pairs = nlp.size_t // self.spec.m
-        starts = [("warm" if self.history else self.opt.start, self.x, False)]
+        starts = [("warm" if len(self.history) > 1 else self.opt.start, self.x, False)]
         starts += [(f"random-{k}", self.layout.random(self.rng), True) for k in range(1, self.opt.starts)]
         for label, x0, fresh in starts:
             if self.remaining() <= 0:
@@ -127,7 +150,14 @@ class _Run:
             self.timing.ipopt_seconds += sol.seconds
             ok = sol.success
             record.attempts.append(
-                NlpAttempt(start=label, status=sol.status, success=ok, iterations=sol.iterations, seconds=sol.seconds, objective=sol.objective if ok else None)
+                NlpAttempt(
+                    start=label,
+                    status=sol.status,
+                    success=ok,
+                    iterations=sol.iterations,
+                    seconds=sol.seconds,
+                    objective=sol.objective if ok else None,
+                )
             )
             if ok:
                 return sol
@@ -152,7 +182,13 @@ class _Run:
         self.timing.verify_seconds += time.perf_counter() - t0
         self.calls += 1
         record.verifier.append(
-            VerifierCall(eps_position=self.eps[0], eps_orientation=self.eps[1], resumed=resume is not None, verdict=result.verdict, stats=result.stats)
+            VerifierCall(
+                eps_position=self.eps[0],
+                eps_orientation=self.eps[1],
+                resumed=resume is not None,
+                verdict=result.verdict,
+                stats=result.stats,
+            )
         )
         return result
 
@@ -187,12 +223,44 @@ class _Run:
         self.eps = new
         return True
 
+    def judge(self, problem: solver.Problem, sol: Solution, record: Iteration) -> VerifyResult:
+        """Verify a proposal (coarse first); on unknown without failing points, refine; add the
+        failing points found as samples. The verifier's last answer."""
+        self.eps = [float(self.opt.eps_position), float(self.opt.eps_orientation)]
+        result, steps, stuck = self.verify(problem, record), 0, False
+        while True:
+            self.keep(sol, result)
+            if result.verdict == "true" or self.cancel() or self.remaining() <= 0:
+                return result
+            added = [s.pose.tolist() for s in self.new_samples(problem, result) if S.merge(self.samples, s, self.scale)]
+            if added:
+                record.added, record.action = added, f"{len(added)} sample poses added"
+                return result
+            if result.verdict != "unknown":
+                return result  # a witness already among the samples: only more margin helps
+            if not stuck:
+                points = S.undecided_points(result.undecided, TOLERANCE_TESTS)
+                stuck = S.fails_within_tolerance(problem, points, self.rng)
+                if stuck:
+                    record.action = "a geometry within tolerance fails at an undecided box"
+            # Refine up to refine_steps times, and beyond while a verification costs less than a proposal.
+            cheap = result.stats.seconds < sol.seconds
+            if stuck or not (steps < self.opt.refine_steps or cheap) or not self.refine():
+                return result
+            steps += 1
+            record.action = f"resolution refined to {self.eps[0]:g} m, {self.eps[1]:g} rad"
+            before = _volume(result)
+            result = self.verify(problem, record, resume=result)
+            # A thin layer of undecided boxes shrinks as they are halved; one that does not is a
+            # region where some geometries within tolerance fail: more margin helps, not more boxes.
+            stuck = result.verdict == "unknown" and _volume(result) > STUCK_RATIO * before
+
     # --- the loop ----------------------------------------------------------------------------
     def run(self) -> SynthesisResult:
         self.seed_tensions()
         status, reason = "iteration_limit", f"{self.opt.max_iterations} iterations used"
-        final: VerifyResult | None = None
-        for self.iteration in range(1, self.opt.max_iterations + 1):
+        for iteration in range(1, self.opt.max_iterations + 1):
+            self.iteration = iteration
             if self.cancel():
                 status, reason = "cancelled", "cancelled"
                 break
@@ -207,7 +275,9 @@ class _Run:
             if sol is None:
                 record.seconds = time.perf_counter() - t_it
                 if self.delta > self.opt.min_delta:
-                    self.delta = max(self.opt.min_delta, self.delta / self.opt.delta_growth if self.delta > DELTA_STEP else 0.0)
+                    self.delta = max(
+                        self.opt.min_delta, self.delta / self.opt.delta_growth if self.delta > DELTA_STEP else 0.0
+                    )
                     record.action = f"no NLP solution: margin lowered to {self.delta:g}"
                     continue
                 status = "infeasible"
@@ -221,44 +291,33 @@ class _Run:
             record.max_tension, record.delta = sol.max_tension, sol.delta
             self.report("proposal", sol.objective)
             problem = self.layout.problem(sol.x)
-            result = self.verify(problem, record)
-            while True:
-                self.keep(sol, result)
-                if result.verdict == "true" or self.cancel() or self.remaining() <= 0:
-                    break
-                added = [s.pose.tolist() for s in self.new_samples(problem, result) if S.merge(self.samples, s, self.scale)]
-                if added:
-                    record.added, record.action = added, f"{len(added)} sample poses added"
-                    break
-                if result.verdict == "unknown" and self.refine():
-                    record.action = f"resolution refined to {self.eps[0]:g} m, {self.eps[1]:g} rad"
-                    result = self.verify(problem, record, resume=result)
-                    continue
-                break
-            record.verdict, final = result.verdict, result
-            self.report("verdict", sol.objective, verdict=result.verdict, samples=record.samples)
+            result = self.judge(problem, sol, record)
+            record.verdict = result.verdict
+            self.report("verdict", sol.objective, verdict=result.verdict, samples=record.samples, stats=result.stats)
             if result.verdict == "true":
                 record.action, status = "certified", "certified"
                 record.seconds = time.perf_counter() - t_it
                 break
-            if not record.added and not (self.cancel() or self.remaining() <= 0):
-                if self.delta >= self.opt.max_delta:
-                    record.action = "nothing to add, resolution and margin at their limits: stop"
-                    status, reason = "stalled", f"the margin reached max_delta = {self.opt.max_delta:g} and the resolution its minimum"
-                    record.seconds = time.perf_counter() - t_it
-                    break
-                self.delta = min(self.opt.max_delta, max(self.delta * self.opt.delta_growth, DELTA_STEP))
-                record.action = (record.action + "; " if record.action else "") + f"margin raised to {self.delta:g}"
             record.seconds = time.perf_counter() - t_it
-        else:
-            self.iteration = self.opt.max_iterations
+            if not record.added and not (self.cancel() or self.remaining() <= 0):
+                if max(self.delta, sol.delta) >= self.opt.max_delta:
+                    record.action = "nothing to add and the margin at max_delta: stop"
+                    status, reason = (
+                        "stalled",
+                        f"the margin reached max_delta = {self.opt.max_delta:g} and the verifier still cannot decide",
+                    )
+                    break
+                self.delta = min(
+                    self.opt.max_delta, max(max(self.delta, sol.delta) * self.opt.delta_growth, DELTA_STEP)
+                )
+                record.action = (record.action + "; " if record.action else "") + f"margin raised to {self.delta:g}"
         if status == "iteration_limit" and self.cancel():
             status, reason = "cancelled", "cancelled"
         elif status == "iteration_limit" and self.remaining() <= 0:
             status, reason = "time_limit", f"time limit of {self.opt.time_limit:g} s reached"
-        return self.result(status, reason, final)
+        return self.result(status, reason)
 
-    def result(self, status: str, reason: str, final: VerifyResult | None) -> SynthesisResult:
+    def result(self, status: str, reason: str) -> SynthesisResult:
         certified = status == "certified"
         x, sol, verification = self.best
         problem = self.layout.problem(x)
@@ -295,6 +354,11 @@ class _Run:
         )
 
 
+def _volume(result: VerifyResult) -> float:
+    """Volume of the undecided boxes (over the non-degenerate axes)."""
+    return sum(b.volume() for b in result.undecided)
+
+
 def _centre_tensions(problem: solver.Problem, vertices: np.ndarray) -> list[list[float] | None]:
     """Centred tensions at the workspace's centre, per wrench vertex (None where infeasible)."""
     centre = [0.5 * (a + b) for a, b in zip(problem.workspace.min, problem.workspace.max)]
@@ -316,7 +380,9 @@ def _cancel_check(cancel: Any) -> Callable[[], bool]:
     return lambda: bool(cancel())
 
 
-def synthesize(spec: Spec | dict | str, *, progress: ProgressCallback | None = None, cancel: Any = None) -> SynthesisResult:
+def synthesize(
+    spec: Spec | dict | str, *, progress: ProgressCallback | None = None, cancel: Any = None
+) -> SynthesisResult:
     """Run the exchange loop on a spec (a model, a dict or a file) until a design is certified
     or a budget runs out. ``progress`` receives :class:`SynthesisProgress` reports; ``cancel``
     is a callable returning True (or a threading.Event) to stop early."""

@@ -47,7 +47,10 @@ def write_outputs(result: SynthesisResult, outdir: str | Path) -> dict[str, Path
     """Write design.yaml, result.json, history.json and geometry.png into ``outdir``."""
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = {key: out / name for key, name in (("design", DESIGN), ("result", RESULT), ("history", HISTORY), ("picture", PICTURE))}
+    paths = {
+        key: out / name
+        for key, name in (("design", DESIGN), ("result", RESULT), ("history", HISTORY), ("picture", PICTURE))
+    }
     problem = Problem.from_dict(result.problem)
     problem.save(paths["design"], header=header(result, paths["design"]))
     history = [h.model_dump(mode="json") for h in result.history]
@@ -132,7 +135,9 @@ def plot_geometry(problem: Problem, path: str | Path, title: str = "", layout: L
 def _box(ax, lo: np.ndarray, hi: np.ndarray, d: int, **style) -> None:
     """The edges of an axis-aligned box (a rectangle in 2-D)."""
     label = style.pop("label", None)
-    corners = [np.array(c) for c in np.array(np.meshgrid(*[[lo[k], hi[k]] for k in range(d)], indexing="ij")).reshape(d, -1).T]
+    corners = [
+        np.array(c) for c in np.array(np.meshgrid(*[[lo[k], hi[k]] for k in range(d)], indexing="ij")).reshape(d, -1).T
+    ]
     for i, p in enumerate(corners):
         for q in corners[i + 1 :]:
             if np.count_nonzero(p != q) == 1:

@@ -66,7 +66,8 @@ class SynthesisProgress(_Model):
     eps_orientation: float
     objective: float | None = None
     verdict: Verdict | None = None
-    verifier: Progress | None = None
+    verifier: Progress | None = Field(None, description="the verifier's own report (phase verify)")
+    stats: Stats | None = Field(None, description="the verifier's statistics (phase verdict)")
     elapsed: float
 
 

@@ -104,3 +104,26 @@ def undecided_points(boxes: list[solver.Box], limit: int) -> list[np.ndarray]:
         return []
     step = max(1, len(boxes) // limit)
     return [0.5 * (np.array(b.min) + np.array(b.max)) for b in boxes[::step][:limit]]
+
+
+def fails_within_tolerance(
+    problem: Problem, points: list[np.ndarray], rng: np.random.Generator, geometries: int = 8
+) -> bool:
+    """Does some geometry within tolerance (a random corner of the tolerance box) fail the point
+    test at one of ``points``? Then the verifier can never answer true there, however fine its
+    resolution: the design needs more margin, not more boxes."""
+    tol = problem.robot.tolerance
+    if not points or (tol.anchors == 0 and tol.attachments == 0):
+        return False
+    base = problem.to_dict()
+    a = np.array(problem.robot.anchors, dtype=float)
+    b = None if problem.robot.attachments is None else np.array(problem.robot.attachments, dtype=float)
+    for _ in range(geometries):
+        d = dict(base, robot=dict(base["robot"]))
+        d["robot"]["anchors"] = (a + tol.anchors * rng.choice([-1.0, 1.0], size=a.shape)).tolist()
+        if b is not None:
+            d["robot"]["attachments"] = (b + tol.attachments * rng.choice([-1.0, 1.0], size=b.shape)).tolist()
+        perturbed = Problem.from_dict(d)
+        if any(not solver.point_check(perturbed, p.tolist()).feasible for p in points):
+            return True
+    return False

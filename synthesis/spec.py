@@ -38,8 +38,18 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from solver.errors import ProblemError
-from solver.problem import KINDS, BoxSpec, Kind, Num, ScalarOrList, Tensions, Tolerance
-from solver.problem import _format_of, _parse  # the strict YAML/JSON readers of problem files
+# _parse and _format_of: the strict YAML/JSON readers of problem files (duplicate keys, line numbers).
+from solver.problem import (
+    KINDS,
+    BoxSpec,
+    Kind,
+    Num,
+    ScalarOrList,
+    Tensions,
+    Tolerance,
+    _format_of,
+    _parse,
+)
 
 AXES = "xyz"
 Slot = tuple[str, int, int]  # ("anchors" | "attachments", point index, axis)
@@ -88,9 +98,18 @@ class RobotSpec(_Model):
         if self.cables is not None and self.cables != self.m:
             errs.append(("anchors", f"expected {self.cables} anchors (cables: {self.cables}), got {self.m}"))
         if self.m < info.n:
-            errs.append(("anchors", f"fewer cables than wrench components: {self.m} cables, kind {self.kind} needs at least {info.n}"))
+            errs.append(
+                (
+                    "anchors",
+                    f"fewer cables than wrench components: {self.m} cables, kind {self.kind} needs at least {info.n}",
+                )
+            )
         for group, points in (("anchors", self.anchors), ("attachments", self.attachments or [])):
-            errs += [(f"{group}[{i}]", f"expected {d} coordinates for kind {self.kind}, got {len(p)}") for i, p in enumerate(points) if len(p) != d]
+            errs += [
+                (f"{group}[{i}]", f"expected {d} coordinates for kind {self.kind}, got {len(p)}")
+                for i, p in enumerate(points)
+                if len(p) != d
+            ]
         if not info.has_attachments:
             if self.attachments is not None or self.pairing is not None:
                 errs.append(("attachments", f"not allowed for kind {self.kind}: its cables meet at the point P"))
@@ -100,9 +119,15 @@ class RobotSpec(_Model):
             errs.append(("pairing", f"required: {len(self.attachments)} attachments for {self.m} cables"))
         elif self.pairing is not None:
             if len(self.pairing) != self.m:
-                errs.append(("pairing", f"expected {self.m} attachment indices (one per cable), got {len(self.pairing)}"))
+                errs.append(
+                    ("pairing", f"expected {self.m} attachment indices (one per cable), got {len(self.pairing)}")
+                )
             k = len(self.attachments)
-            errs += [(f"pairing[{i}]", f"attachment {j} does not exist ({k} attachments)") for i, j in enumerate(self.pairing) if not 0 <= j < k]
+            errs += [
+                (f"pairing[{i}]", f"attachment {j} does not exist ({k} attachments)")
+                for i, j in enumerate(self.pairing)
+                if not 0 <= j < k
+            ]
             unused = sorted(set(range(k)) - set(self.pairing))
             if unused:
                 errs.append(("pairing", f"attachments {unused} are used by no cable"))
@@ -150,7 +175,9 @@ class Objective(_Model):
     anchor_distance: Num = Field(0.0, ge=0, description="sum of squared anchor distances to the workspace centre (m^2)")
     platform_size: Num = Field(0.0, ge=0, description="sum of squared attachment distances to P (m^2)")
     max_tension: Num = Field(0.0, ge=0, description="largest tension at the samples (N)")
-    margin: Num = Field(0.0, ge=0, description="reward for the tension margin delta (fraction of the range): -weight * delta")
+    margin: Num = Field(
+        0.0, ge=0, description="reward for the tension margin delta (fraction of the range): -weight * delta"
+    )
 
     def weights(self) -> dict[str, float]:
         return {k: float(v) for k, v in self.model_dump().items() if v > 0}
@@ -175,6 +202,9 @@ class Options(_Model):
     eps_orientation: Num = Field(0.05, gt=0, description="first resolution of the verifier (rad)")
     min_eps_position: Num = Field(0.005, gt=0, description="finest resolution when refining (m)")
     min_eps_orientation: Num = Field(0.005, gt=0, description="finest resolution when refining (rad)")
+    refine_steps: int = Field(
+        1, ge=0, description="halvings of the resolution per proposal before the margin is raised"
+    )
     delta: Num = Field(0.02, ge=0, lt=0.5, description="first tension margin, fraction of each cable's range")
     min_delta: Num = Field(0.0, ge=0, lt=0.5)
     max_delta: Num = Field(0.3, ge=0, lt=0.5)
@@ -237,7 +267,9 @@ class Spec(_Model):
         for field in ("workspace", "wrenches"):
             box = getattr(req, field)
             if len(box.min) != n:
-                errs.append((f"requirements.{field}.min", f"expected {n} values for kind {self.kind}, got {len(box.min)}"))
+                errs.append(
+                    (f"requirements.{field}.min", f"expected {n} values for kind {self.kind}, got {len(box.min)}")
+                )
         errs += _check_coordinates(self)
         _check(errs)
         return self
@@ -247,7 +279,9 @@ class Spec(_Model):
     def from_dict(cls, data: Any, path: str | None = None) -> Spec:
         if not isinstance(data, Mapping):
             got = "nothing (empty document)" if data is None else type(data).__name__
-            raise ProblemError.single(f"expected a mapping with keys robot, requirements, ... at the top level, got {got}", path=path)
+            raise ProblemError.single(
+                f"expected a mapping with keys robot, requirements, ... at the top level, got {got}", path=path
+            )
         try:
             return cls.model_validate(dict(data))
         except ValidationError as exc:
@@ -284,7 +318,9 @@ def resolve(ref: str, counts: Mapping[str, int], d: int) -> tuple[list[Slot], bo
     """``anchors[*].z`` -> its slots, and whether whole points were named; ValueError if invalid."""
     match = _REF.match(ref)
     if match is None:
-        raise ValueError(f"expected anchors[i], anchors[i].x, anchors[*] or anchors[*].z (or attachments...), got {ref!r}")
+        raise ValueError(
+            f"expected anchors[i], anchors[i].x, anchors[*] or anchors[*].z (or attachments...), got {ref!r}"
+        )
     group, index, axis = match.groups()
     if counts.get(group, 0) == 0:
         raise ValueError(f"this robot has no {group}")

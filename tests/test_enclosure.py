@@ -48,14 +48,14 @@ def assert_encloses(lower, upper, value, what: str, where: str) -> None:
     )
 
 
-def check_enclosure(problem, lo, hi, rng, poses=12, geometries=6) -> int:
+def check_enclosure(problem, lo, hi, rng, poses=12, geometries=6, extra_poses=()) -> int:
     """Sample and check; returns the number of (pose, geometry) pairs checked."""
     unit = _interval(problem, lo, hi, True)
     star = _interval(problem, lo, hi, False)
     # Both forms describe the same cables: the same length ranges.
     assert np.array_equal(unit[2], star[2]) and np.array_equal(unit[3], star[3])
     checked = 0
-    xs = ref.sample_poses(lo, hi, rng, poses, corners=8)
+    xs = list(ref.sample_poses(lo, hi, rng, poses, corners=8)) + list(extra_poses)
     for a, b in ref.sample_geometries(problem, rng, geometries):
         for x in xs:
             where = f"pose {x.tolist()}, box {list(lo)}..{list(hi)}"
@@ -89,7 +89,15 @@ def test_enclosure_holds_for_wide_orientation_ranges_with_interior_extrema_of_si
         lo, hi = np.array(problem.workspace.min), np.array(problem.workspace.max)
         for k in problem.orientation_indices:
             lo[k], hi[k] = lo[k] - 1.6, hi[k] + 1.6  # at least 3.2 rad wide: an extremum inside
-        check_enclosure(problem, lo, hi, rng, poses=16, geometries=3)
+        # Poses with their angles exactly at the interior extrema (multiples of pi/2).
+        extrema = []
+        for x in ref.sample_poses(lo, hi, rng, 6):
+            for k in problem.orientation_indices:
+                ks = np.arange(np.ceil(lo[k] / (np.pi / 2)), np.floor(hi[k] / (np.pi / 2)) + 1)
+                assert ks.size > 0
+                x[k] = np.clip(rng.choice(ks) * np.pi / 2, lo[k], hi[k])
+            extrema.append(x)
+        check_enclosure(problem, lo, hi, rng, poses=10, geometries=3, extra_poses=extrema)
 
     run()
 

@@ -422,7 +422,7 @@ def run(*args: str | Path):
 
 def test_wfw_plot_draws_a_planar_map_with_its_robot(planar_result_file):
     f = planar_result_file
-    proc = run("plot", f / "map.json", "-o", f / "map.png", "--problem", f / "problem.yaml")
+    proc = run("plot", f / "map.json", "-o", f / "map.png", "--problem", f / "problem.yaml", "--dpi", "90")
     assert proc.exit_code == 0, proc.output
     assert_picture(f / "map.png")
     proc = run("plot", f / "map.json", "-o", f / "map.svg", "--problem", f / "problem.yaml", "--pose", "0.1,0,0.7")
@@ -432,25 +432,31 @@ def test_wfw_plot_draws_a_planar_map_with_its_robot(planar_result_file):
 
 def test_wfw_plot_draws_a_spatial_map_in_3d_and_as_a_page(spatial_result_file):
     f = spatial_result_file
-    proc = run("plot", f / "map.json", "-o", f / "map.png", "--problem", f / "problem.yaml")
+    proc = run("plot", f / "map.json", "-o", f / "map.png", "--problem", f / "problem.yaml", "--dpi", "90")
     assert proc.exit_code == 0, proc.output
     assert_picture(f / "map.png", colours_present=("#43a047",))
     proc = run("plot", f / "map.json", "-o", f / "map.html", "--problem", f / "problem.yaml")
     assert proc.exit_code == 0, proc.output
     page = (f / "map.html").read_text()
-    assert page.lstrip().lower().startswith("<html") or page.lstrip().lower().startswith("<!doctype html")
-    assert "<script" in page and "http" not in page.split("<script", 1)[1][:200]  # plotly.js inline
-    assert len(page) > 100_000
+    assert page.lstrip().lower().startswith(("<html", "<!doctype html"))
+    try:
+        import plotly  # noqa: F401
+    except ImportError:  # the fallback: the SVG picture in a page
+        assert "<svg" in page and page.count("<path") > 100
+    else:  # interactive, self-contained: plotly.js inline, not fetched
+        assert "<script" in page and "src=\"http" not in page
+        assert "Mesh3d" in page or "mesh3d" in page
+        assert len(page) > 1_000_000
 
 
 def test_plot_draws_a_total_orientation_map_and_a_verification_result(tmp_path):
     problem = fig8_problem()
-    fig = solver.plot(solver.total_orientation(problem, eps=0.1), problem, tmp_path / "orient.png")
+    fig = solver.plot(solver.total_orientation(problem, eps=0.1), problem, tmp_path / "orient.png", dpi=90)
     assert fig is not None
     assert_picture(tmp_path / "orient.png")
     verdict = solver.verify(examples.planar(lp=0.2, hp=0.2), eps=0.02)
     assert verdict.verdict == "false"
-    solver.plot(verdict, examples.planar(lp=0.2, hp=0.2), tmp_path / "verify.png")
+    solver.plot(verdict, examples.planar(lp=0.2, hp=0.2), tmp_path / "verify.png", dpi=90)
     assert (tmp_path / "verify.png").stat().st_size > 20_000
 
 

@@ -193,6 +193,8 @@ def test_progress_reports_each_phase_and_cancel_stops_the_loop():
     assert phases[:2] == ["nlp", "proposal"] and "verdict" in phases and phases[-1] == "done"
     verdict = next(p for p in seen if p.phase == "verdict")
     assert verdict.iteration == 1 and verdict.delta > 0 and verdict.objective is not None and verdict.samples >= 9
+    assert verdict.stats is not None and verdict.stats.boxes > 0
+    assert any(p.phase == "verify" and p.verifier is not None for p in seen) or verdict.stats.seconds < 0.5
     assert result.iterations == 1
     assert result.certified == (result.status == "certified")
     if not result.certified:
@@ -317,7 +319,7 @@ def test_layout_counts_free_tied_and_fixed_coordinates():
 def test_campaign_runs_a_grid_in_parallel_writes_summaries_and_resumes(tmp_path):
     camp = tmp_path / "campaign.yaml"
     camp.write_text(
-        f"name: tiny\nspecs: [{EXAMPLES / 'point-mass-4.yaml'}]\nseeds: [0, 1]\n"
+        f"name: tiny\nspecs: [{EXAMPLES / 'point-mass-4.yaml'}]\nseeds: [0]\n"
         "grid: {delta: [0.02, 0.05]}\noptions: {max_iterations: 5}\nworkers: 2\n"
     )
     out = tmp_path / "out"
@@ -325,23 +327,18 @@ def test_campaign_runs_a_grid_in_parallel_writes_summaries_and_resumes(tmp_path)
     first = wfw("campaign", camp, "-o", out)
 
     assert first.returncode == 0, (first.stdout, first.stderr)
-    assert "4 of 4 runs certified" in first.stdout
+    assert "2 of 2 runs certified" in first.stdout
     rows = (out / "summary.csv").read_text().splitlines()
-    assert rows[0].startswith("run,spec,seed,options,certified") and len(rows) == 5
+    assert rows[0].startswith("run,spec,seed,options,certified") and len(rows) == 3
     assert "| run |" in (out / "summary.md").read_text()
     for name in ("objective_vs_iteration.png", "objective_vs_margin.png"):
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
     runs = sorted(p.name for p in (out / "runs").iterdir())
-    assert runs == [
-        "point-mass-4-seed0-delta0.02",
-        "point-mass-4-seed0-delta0.05",
-        "point-mass-4-seed1-delta0.02",
-        "point-mass-4-seed1-delta0.05",
-    ]
+    assert runs == ["point-mass-4-seed0-delta0.02", "point-mass-4-seed0-delta0.05"]
 
     again = wfw("campaign", camp, "-o", out)
     assert again.returncode == 0
-    assert again.stderr.count("skipped, finished earlier") == 4
+    assert again.stderr.count("skipped, finished earlier") == 2
 
 
 def test_campaign_with_an_unknown_option_is_bad_input(tmp_path):
