@@ -84,7 +84,10 @@ def resolution(
     """Per-coordinate resolution vector from one eps or separate position/orientation values."""
     ep = eps_position if eps_position is not None else (eps if eps is not None else DEFAULT_EPS_POSITION)
     eo = eps_orientation if eps_orientation is not None else (eps if eps is not None else DEFAULT_EPS_ORIENTATION)
-    for name, v in (("eps_position", ep), ("eps_orientation", eo)):
+    # Name the option the caller actually gave.
+    ep_name = "eps_position" if eps_position is not None else "eps"
+    eo_name = "eps_orientation" if eps_orientation is not None else "eps"
+    for name, v in ((ep_name, ep), (eo_name, eo)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise OptionError(name, f"must be a positive number, got {v!r}")
     angles = set(problem.orientation_indices)
