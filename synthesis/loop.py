@@ -9,7 +9,10 @@ the tolerance box of the spec:
 - ``unknown``: the centres of undecided boxes are point-tested and failing ones join the samples;
   if none fails, the same design is verified again from its undecided boxes at a finer resolution
   (``refine_steps`` halvings, more while verifying costs less than solving the NLP, down to the
-  finest resolution), and then the margin delta is raised. Each proposal is verified coarse first: a proof at any resolution is a proof.
+  finest resolution), and then the margin delta is raised. Refining stops early when a geometry
+  within tolerance fails at an undecided box, or when the undecided volume does not shrink.
+
+Each proposal is verified coarse first (a proof at any resolution is a proof).
 
 After every proposal a coarse grid is point-tested too, and its failing poses join the samples
 (spread out, a few per iteration). If the NLP has no solution, delta is lowered; at the smallest
@@ -36,6 +39,7 @@ from synthesis.results import (
     SynthesisProgress,
     SynthesisResult,
     Timing,
+    Verification,
     VerifierCall,
 )
 from synthesis.spec import Spec, load_spec
@@ -348,7 +352,7 @@ class _Run:
             verifier_calls=self.calls,
             samples=len(self.samples),
             timing=self.timing,
-            verification=verification,
+            verification=Verification.of(verification) if verification else None,
             centre_tensions=_centre_tensions(problem, self.vertices),
             history=self.history,
         )

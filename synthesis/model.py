@@ -200,7 +200,7 @@ class Nlp:
         parts = [x]
         a = np.array(self.layout.points(x)[0], dtype=float)
         if self.frame_axes:
-            parts.append(np.ravel([[a[:, k].min(), a[:, k].max()] for k in self.frame_axes], order="F"))
+            parts.append(np.ravel([[a[:, k].min(), a[:, k].max()] for k in self.frame_axes]))  # box[:, j] column-major
         ts = []
         for s in self.samples:
             ok = not fresh and s.tensions is not None and s.tensions.shape == (len(s.vertices), self.m)

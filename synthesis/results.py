@@ -7,7 +7,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from solver.results import Progress, Stats, Verdict, VerifyResult
+from solver.results import Progress, Stats, Verdict, VerifyResult, Witness
 
 Status = Literal["certified", "iteration_limit", "time_limit", "cancelled", "infeasible", "stalled"]
 Phase = Literal["nlp", "proposal", "verify", "verdict", "done"]
@@ -71,6 +71,21 @@ class SynthesisProgress(_Model):
     elapsed: float
 
 
+class Verification(_Model):
+    """The verifier's last answer on the design, without its undecided boxes (``stats.undecided``
+    counts them; ``wfw verify`` on design.yaml gives them again)."""
+
+    verdict: Verdict
+    witness: Witness | None = None
+    stats: Stats
+    eps_position: float | None = None
+    eps_orientation: float | None = None
+
+    @classmethod
+    def of(cls, result: VerifyResult) -> Verification:
+        return cls(**result.model_dump(include={"verdict", "witness", "stats", "eps_position", "eps_orientation"}))
+
+
 class Timing(_Model):
     ipopt_seconds: float = 0.0
     build_seconds: float = Field(0.0, description="building the casadi NLPs")
@@ -97,7 +112,7 @@ class SynthesisResult(_Model):
     verifier_calls: int
     samples: int
     timing: Timing
-    verification: VerifyResult | None = Field(None, description="the verifier's last answer on this design")
+    verification: Verification | None = Field(None, description="the verifier's last answer on this design")
     centre_tensions: list[list[float] | None] = Field(
         default_factory=list, description="centred tension distribution at the workspace centre, per wrench vertex"
     )

@@ -38,6 +38,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from solver.errors import ProblemError
+
 # _parse and _format_of: the strict YAML/JSON readers of problem files (duplicate keys, line numbers).
 from solver.problem import (
     KINDS,

@@ -347,3 +347,25 @@ def test_campaign_with_an_unknown_option_is_bad_input(tmp_path):
     proc = wfw("campaign", camp, "-o", tmp_path / "out")
     assert proc.returncode == 2
     assert any("grid.colour: unknown option" in line for line in proc.stderr.splitlines()), proc.stderr
+
+
+def test_nlp_start_point_is_consistent_with_its_design():
+    import casadi as ca
+
+    from synthesis import samples as S
+    from synthesis.model import Nlp
+
+    spec = Spec.from_dict(planar_spec(objective={"footprint": 1.0, "max_tension": 0.01}))
+    layout = Layout.of(spec)
+    req = spec.requirements
+    vertices = S.wrench_vertices(req.wrenches.min, req.wrenches.max)
+    samples = S.initial(np.array(req.workspace.min), np.array(req.workspace.max), len(vertices))
+    nlp = Nlp(layout, samples, vertices, delta=0.05)
+    z0 = nlp.initial(layout.start)
+    g = np.array(ca.Function("g", [nlp.z], [nlp.g])(z0)).ravel()
+
+    assert z0.shape == (nlp.size,) and np.all(z0 >= nlp.lbz) and np.all(z0 <= nlp.ubz)
+    ineq = np.isinf(nlp.ubg)
+    assert np.all(g[ineq] >= -1e-12)  # frame box around the anchors, largest tension above all
+    lifted = int(spec.n * spec.m * len(samples))
+    assert np.allclose(g[2 * 2 * spec.m : 2 * 2 * spec.m + lifted], 0.0)  # W variables = W(x, pose)
