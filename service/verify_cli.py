@@ -8,7 +8,6 @@ display goes to stderr, only when stderr is a terminal and the run lasts longer 
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -16,9 +15,8 @@ import click
 
 from service.cli import WRENCH_NAMES, CliError, load_problem_or_exit
 from service.progress import PROGRESS_DELAY  # noqa: F401 (re-exported)
-from service.progress import Cancel as _Cancel
-from service.progress import Display as _Display
 from service.progress import check_writable as _check_writable
+from service.progress import run_live
 
 EXIT_STATUS = {"true": 0, "false": 1, "unknown": 3}
 
@@ -127,31 +125,23 @@ def verify_cmd(
     except ImportError as exc:
         raise CliError(f"the solver core is not available ({exc}); build it with `pip install -e .`") from None
 
-    display = _Display(enabled=sys.stderr.isatty())
-    cancel = _Cancel(display.echo)
-    try:
-        with cancel.installed():
-            try:
-                result = solver.verify(
-                    problem,
-                    eps=eps,
-                    eps_position=eps_position,
-                    eps_orientation=eps_orientation,
-                    max_boxes=max_boxes,
-                    time_limit=time_limit,
-                    threads=threads,
-                    resume=resume,
-                    bisection=bisection,
-                    progress=display,
-                    cancel=cancel,
-                )
-            finally:
-                display.stop()
-    except KeyboardInterrupt:
-        click.echo("interrupted", err=True)
-        ctx.exit(130)
-    if cancel.requested:
-        click.echo("cancelled: partial result below", err=True)
+    result = run_live(
+        ctx,
+        "verify",
+        lambda display, cancel: solver.verify(
+            problem,
+            eps=eps,
+            eps_position=eps_position,
+            eps_orientation=eps_orientation,
+            max_boxes=max_boxes,
+            time_limit=time_limit,
+            threads=threads,
+            resume=resume,
+            bisection=bisection,
+            progress=display,
+            cancel=cancel,
+        ),
+    )
 
     document = result.model_dump_json(indent=2)
     if output is not None:
