@@ -11,6 +11,7 @@ fn main() {
     let p = if which == "cube8" { cube8(s, 0.0) } else { planar(0.2, s, 0.0) };
     let mut cfg = Config::new([eps; 6], Mode::Verify);
     cfg.threads = 1;
+    cfg.hull_rohn = args.get(4).map(String::as_str) != Some("no-rohn");
     let r = pave(&p, vec![p.workspace], &cfg, &mut |_| false);
     println!("witness {} undecided {} boxes {} lps {} seconds {:.4}", r.witness.is_some(), r.undecided.len(), r.boxes, r.lps, r.seconds);
 }
