@@ -107,10 +107,8 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
     let n = p.robot.n();
     let m = p.robot.m();
     let (mut w, _) = point_matrix(&p.robot, x);
-    let mut scale = [1.0; MAXN];
+    let scale = crate::point::row_scale(&w, n, m);
     for r in 0..n {
-        let mx = (0..m).fold(0.0f64, |a, j| a.max(w[r][j].abs()));
-        scale[r] = if mx > 0.0 { 1.0 / mx } else { 1.0 };
         for j in 0..m {
             w[r][j] *= scale[r];
         }

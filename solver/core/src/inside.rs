@@ -23,7 +23,6 @@ const LP_SHRINK: f64 = 1e-7;
 #[derive(Clone, Copy, Debug, Default)]
 pub struct InsideOutcome {
     pub proven: bool,
-    pub by_one_shot: bool,
     /// The vertex whose system could not be certified (tried first in the children).
     pub failed_vertex: Option<usize>,
     pub basis: Option<Basis>,
@@ -65,7 +64,6 @@ pub fn inside(a: &IMat, req: &Requirements, tb: &TensionBox, hint_basis: Option<
         out.basis = os.basis;
         if os.proven {
             out.proven = true;
-            out.by_one_shot = true;
             return out;
         }
     }
@@ -165,7 +163,6 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     };
     if proves(&fc, &fr) {
         out.proven = true;
-        out.by_one_shot = true;
         return out;
     }
     let zero = [0.0; MAXN];

@@ -45,7 +45,7 @@ pub fn equality_lp(w: &[[f64; crate::robot::MAXM]; MAXN], n: usize, m: usize, re
 }
 
 /// Row scaling so that force and moment rows weigh alike in the LP tolerances.
-fn row_scale(w: &[[f64; crate::robot::MAXM]; MAXN], n: usize, m: usize) -> [f64; MAXN] {
+pub fn row_scale(w: &[[f64; crate::robot::MAXM]; MAXN], n: usize, m: usize) -> [f64; MAXN] {
     let mut s = [1.0; MAXN];
     for r in 0..n {
         let mx = (0..m).fold(0.0f64, |a, j| a.max(w[r][j].abs()));
