@@ -13,18 +13,63 @@
 //!   angle j:   d(Rb)/dtheta_j = w_j x (Rb) with w_phi = e_x, w_theta = Rx e_y, w_psi = Rx Ry e_z
 //!              (planar: w = e_z), so dl/dtheta_j = -(w_j x Rb), dM/dtheta_j = (w_j x Rb) x (a - p).
 
-use crate::interval::{mag_affine, sin_cos, I};
+use crate::interval::{sin_cos, I};
 use crate::linalg::{invert, krawczyk_error, FMat};
 use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
 use crate::tensions::TensionBox;
 use crate::wrench::{box_matrices, rotated_attachment, trig_of, IMat};
 
 /// W*(x) in [A0] + sum_k [D_k] dx_k, dx_k in [-r_k, r_k], over the free coordinates of a box.
+/// Beside the intervals, their midpoints and error radii in floats (`MidRad`), for the bounds of
+/// the certificate.
 pub struct MeanValue {
     pub a0: IMat,
     pub k: usize,
     pub d: [IMat; MAXN],
     pub r: [f64; MAXN],
+    pub a0f: MidRad,
+    pub df: [MidRad; MAXN],
+}
+
+/// An interval matrix as floats: `mid` and `err = rad + gamma |mid|` with gamma = `dot_gamma(m)`.
+///
+/// Error model: for float vectors x and any A in [A], row r,
+///     |c0 - A_r . x| <= bound(c0 - mid_r . x, err_r . |x|, c0)   (see `dot_bound`),
+/// with both dot products evaluated in floats in any order, up to 2m + 2 terms: the radii cover
+/// A - mid, and gamma |mid| covers the rounding of the float dot product mid_r . x.
+#[derive(Clone, Copy)]
+pub struct MidRad {
+    pub mid: [[f64; MAXM]; MAXN],
+    pub err: [[f64; MAXM]; MAXN],
+}
+
+/// gamma for dot products of up to 2m + 2 terms: 2 gamma_(2m+2), comfortably.
+#[inline]
+fn dot_gamma(m: usize) -> f64 {
+    (2 * m + 6) as f64 * f64::EPSILON
+}
+
+impl MidRad {
+    fn of(a: &IMat) -> MidRad {
+        let g = dot_gamma(a.m);
+        let mut out = MidRad { mid: [[0.0; MAXM]; MAXN], err: [[0.0; MAXM]; MAXN] };
+        for r in 0..a.n {
+            for j in 0..a.m {
+                let mid = a.w[r][j].mid();
+                out.mid[r][j] = mid;
+                out.err[r][j] = (a.w[r][j].rad() + g * mid.abs()).next_up();
+            }
+        }
+        out
+    }
+}
+
+/// Upper bound of |c0 - A_r . x| from the float sums s = c0 - mid_r . x and a = err_r . |x|: the
+/// float error of s is below gamma (|c0| + |mid_r| . |x|), which a already holds but for |c0|,
+/// and the final factor covers the rounding of a and of this sum (underflow: the last term).
+#[inline]
+fn dot_bound(s: f64, a: f64, c0: f64, g: f64) -> f64 {
+    ((s.abs() + a + g * c0.abs()) * (1.0 + g)).next_up() + 1e-300
 }
 
 type V3 = [I; 3];
@@ -43,7 +88,8 @@ pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> MeanValue {
     let centre = PoseBox::point(&bx.mid()[..n]);
     let mut a0 = box_matrices(robot, &centre).star;
     a0.rho = whole.rho;
-    let mut mv = MeanValue { a0, k: 0, d: [IMat::zeros(n, m); MAXN], r: [0.0; MAXN] };
+    let a0f = MidRad::of(&a0);
+    let mut mv = MeanValue { a0, k: 0, d: [IMat::zeros(n, m); MAXN], r: [0.0; MAXN], a0f, df: [a0f; MAXN] };
     // Which coordinates vary, and their half-widths (rounded up).
     let mut coords = [0usize; MAXN];
     let mid = bx.mid();
@@ -127,6 +173,9 @@ pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> MeanValue {
             }
         }
     }
+    for k in 0..mv.k {
+        mv.df[k] = MidRad::of(&mv.d[k]);
+    }
     mv
 }
 
@@ -156,14 +205,14 @@ pub fn policy_weighted(mv: &MeanValue, w: &[f64; MAXM]) -> Option<Policy> {
     }
     for r in 0..n {
         for s in 0..n {
-            g[r][s] = (0..m).map(|j| mv.a0.w[r][j].mid() * h[j] * mv.a0.w[s][j].mid()).sum();
+            g[r][s] = (0..m).map(|j| mv.a0f.mid[r][j] * h[j] * mv.a0f.mid[s][j]).sum();
         }
     }
     let gi = invert(&g, n)?;
     let mut p = [[0.0; MAXN]; MAXM];
     for j in 0..m {
         for c in 0..n {
-            p[j][c] = h[j] * (0..n).map(|r| mv.a0.w[r][j].mid() * gi[r][c]).sum::<f64>();
+            p[j][c] = h[j] * (0..n).map(|r| mv.a0f.mid[r][j] * gi[r][c]).sum::<f64>();
         }
     }
     Some(Policy { p })
@@ -182,7 +231,7 @@ impl Policy {
         }
         let mut res = [0.0; MAXN];
         for r in 0..n {
-            res[r] = f[r] - (0..m).map(|j| mv.a0.w[r][j].mid() * c[j]).sum::<f64>();
+            res[r] = f[r] - (0..m).map(|j| mv.a0f.mid[r][j] * c[j]).sum::<f64>();
         }
         self.apply(m, n, &res, &mut c);
         c
@@ -194,40 +243,119 @@ impl Policy {
     }
 }
 
-/// The correction operator of the policy over the box: C = I - W(x) P for every pose and
-/// geometry, enclosed as (I - [A0] P) - sum_k ([D_k] P) [-r_k, r_k], and q = ||C||_inf.
+/// The correction operator over the box. The correction e is applied through the pose-dependent
+/// right inverse P(x) = P - sum_k G_k dx_k, G_k = P mid(D_k) P (the first-order update of
+/// W(x)^-1), so that C = I - W(x) P(x) is second order in the box width instead of first order:
+///     C in (I - [A0] P) - sum_k ([D_k] P - [A0] G_k) dx_k + (sum_k [D_k] dx_k)(sum_k G_k dx_k),
+/// and q = ||C||_inf. `gs` = sum_k r_k |G_k| bounds |P(x) - P| for the tension enclosure.
 pub struct Correction {
     pub c: [[I; MAXN]; MAXN],
     pub q: f64,
+    pub gs: [[f64; MAXN]; MAXM],
+}
+
+/// dp_k = mid(D_k) P and G_k = P dp_k, in floats (G_k defines P(x); it need not be exact).
+pub fn inverse_update(mv: &MeanValue, pol: &Policy, k: usize) -> ([[f64; MAXN]; MAXN], [[f64; MAXN]; MAXM]) {
+    let n = mv.a0.n;
+    let m = mv.a0.m;
+    let mut dp = [[0.0f64; MAXN]; MAXN];
+    for r in 0..n {
+        for col in 0..n {
+            dp[r][col] = (0..m).map(|j| mv.df[k].mid[r][j] * pol.p[j][col]).sum();
+        }
+    }
+    let mut gk = [[0.0f64; MAXN]; MAXM];
+    for j in 0..m {
+        for col in 0..n {
+            gk[j][col] = (0..n).map(|r| pol.p[j][r] * dp[r][col]).sum();
+        }
+    }
+    (dp, gk)
 }
 
 pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
     let n = mv.a0.n;
     let m = mv.a0.m;
+    let g = dot_gamma(m);
+    let a0 = &mv.a0f;
+    // Sums of nonnegative float products are within (1 + g) of the exact ones.
+    let up = |x: f64| (x * (1.0 + g)).next_up() + 1e-300;
+    // C = centre +- rad. rad gathers the deviation of I - [A0] P from centre, the first-order terms ([D_k] P - [A0] G_k) r_k. For the second-order term
+    // (sum_k [D_k] dx_k)(sum_q G_q dx_q), with G_q = P dp_q and dp_q = mid(D_q) P in floats:
+    // |[D_k] G_q| <= (|dp_k| + err_k) |dp_q| + rad(D_k) |G_q|, err_k = g |mid(D_k)| |P|,
+    // so it is bounded by s1 s2 + rd gs with s1 = sum_k r_k (|dp_k| + err_k), s2 = sum_q r_q |dp_q|,
+    // rd = sum_k r_k err(D_k) and gs = sum_q r_q |G_q|.
+    let mut centre = [[0.0f64; MAXN]; MAXN];
+    let mut rad = [[0.0f64; MAXN]; MAXN];
+    for i in 0..n {
+        for col in 0..n {
+            let c0 = if i == col { 1.0 } else { 0.0 };
+            let mut s = c0;
+            let mut a = 0.0;
+            for j in 0..m {
+                s -= a0.mid[i][j] * pol.p[j][col];
+                a += a0.err[i][j] * pol.p[j][col].abs();
+            }
+            // Every I - A0 P, A0 in [A0], is within dot_bound(0, a, c0) of s.
+            centre[i][col] = s;
+            rad[i][col] = dot_bound(0.0, a, c0, g);
+        }
+    }
+    let mut gs = [[0.0f64; MAXN]; MAXM];
+    let mut s1 = [[0.0f64; MAXN]; MAXN];
+    let mut s2 = [[0.0f64; MAXN]; MAXN];
+    let mut rd = [[0.0f64; MAXM]; MAXN];
+    for k in 0..mv.k {
+        let d = &mv.df[k];
+        let rk = mv.r[k];
+        let (dp, gk) = inverse_update(mv, pol, k);
+        for r in 0..n {
+            for col in 0..n {
+                let a: f64 = (0..m).map(|j| (d.mid[r][j] * pol.p[j][col]).abs()).sum();
+                s1[r][col] += rk * (dp[r][col].abs() + g * a);
+                s2[r][col] += rk * dp[r][col].abs();
+            }
+            for j in 0..m {
+                rd[r][j] += rk * d.err[r][j];
+            }
+        }
+        for j in 0..m {
+            for col in 0..n {
+                gs[j][col] += rk * gk[j][col].abs();
+            }
+        }
+        for i in 0..n {
+            for col in 0..n {
+                let mut s = 0.0f64;
+                let mut a = 0.0f64;
+                for j in 0..m {
+                    let (pj, gj) = (pol.p[j][col], gk[j][col]);
+                    s += d.mid[i][j] * pj - a0.mid[i][j] * gj;
+                    a += d.err[i][j] * pj.abs() + a0.err[i][j] * gj.abs();
+                }
+                rad[i][col] = (rad[i][col] + (dot_bound(s, a, 0.0, g) * rk).next_up()).next_up();
+            }
+        }
+    }
+    for row in gs.iter_mut().take(m) {
+        for x in row.iter_mut().take(n) {
+            *x = up(*x);
+        }
+    }
     let mut c = [[I::ZERO; MAXN]; MAXN];
     let mut q = 0.0f64;
     for i in 0..n {
         let mut rowsum = 0.0f64;
         for col in 0..n {
-            let mut s = if i == col { I::ONE } else { I::ZERO };
-            for j in 0..m {
-                s = s - mv.a0.w[i][j].scale(pol.p[j][col]);
-            }
-            for k in 0..mv.k {
-                let mut g = I::ZERO;
-                for j in 0..m {
-                    g = g + mv.d[k].w[i][j].scale(pol.p[j][col]);
-                }
-                let mg = (g.mag() * mv.r[k]).next_up();
-                s = s + I::new(-mg, mg);
-            }
-            c[i][col] = s;
-            rowsum = (rowsum + s.mag()).next_up();
+            let a: f64 = (0..n).map(|r| up(s1[i][r]) * up(s2[r][col])).sum::<f64>() + (0..m).map(|j| up(rd[i][j]) * gs[j][col]).sum::<f64>();
+            let r = (rad[i][col] + up(a)).next_up();
+            c[i][col] = I::new((centre[i][col] - r).next_down(), (centre[i][col] + r).next_up());
+            rowsum = ((rowsum + centre[i][col].abs()).next_up() + r).next_up();
         }
         q = q.max(rowsum);
     }
     if q < 1.0 {
-        Some(Correction { c, q })
+        Some(Correction { c, q, gs })
     } else {
         None
     }
@@ -235,15 +363,16 @@ pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
 
 /// Prove that for every pose of the box, every geometry within tolerance and every f in
 /// f_c +- f_r, the tensions
-///     tau = tau~ + sum_k dtau_k dx_k + sum_i dtau_i df_i + P e
+///     tau = tau~ + sum_k dtau_k dx_k + sum_i dtau_i df_i + P(x) e
 /// lie in the tension box, where the first terms are the policy's first-order response and the
-/// correction e solves (W(x) P) e = f - W(x) (tau~ + ...) exactly (so that W(x) tau = f). The
+/// correction e solves (W(x) P(x)) e = f - W(x) (tau~ + ...) exactly (so that W(x) tau = f). The
 /// residual is enclosed with the parameters kept apart, and e with Krawczyk's operator on the
-/// well-conditioned W(x) P ~ I.
+/// well-conditioned W(x) P(x) ~ I.
 pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tb: &TensionBox, tau: &[f64; MAXM]) -> bool {
     let n = mv.a0.n;
     let m = mv.a0.m;
     let kx = mv.k;
+    let g = dot_gamma(m);
     // Parameters: kx pose coordinates, then the wrench components with positive radius.
     let mut rad = [0.0; 2 * MAXN];
     let mut dtau = [[0.0; MAXM]; 2 * MAXN];
@@ -253,7 +382,7 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
         // dtau_k = -P mid(D_k) tau~
         let mut v = [0.0; MAXN];
         for r in 0..n {
-            v[r] = -(0..m).map(|j| mv.d[k].w[r][j].mid() * tau[j]).sum::<f64>();
+            v[r] = -(0..m).map(|j| mv.df[k].mid[r][j] * tau[j]).sum::<f64>();
         }
         pol.apply(m, n, &v, &mut dtau[np]);
         rad[np] = mv.r[k];
@@ -276,6 +405,16 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
             s = (s + (dtau[q][j].abs() * rad[q]).next_up()).next_up();
         }
         lin[j] = s;
+        // The first-order response alone leaves the tension box: nothing more can help.
+        if tau[j] - lin[j] < tb.lo[j] || tau[j] + lin[j] > tb.hi[j] {
+            return false;
+        }
+    }
+    let mut abs_dtau = [[0.0; MAXM]; 2 * MAXN];
+    for q in 0..np {
+        for j in 0..m {
+            abs_dtau[q][j] = dtau[q][j].abs();
+        }
     }
     // Residual r = f - W tau_policy: centre term, linear terms, products of two parameters.
     let mut z = [I::ZERO; MAXN];
@@ -287,22 +426,39 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
         }
         z[r] = s;
     }
+    let a0 = &mv.a0f;
     for q in 0..np {
         for r in 0..n {
             // |e_i - D_q tau~ - A0 dtau_q| (the midpoints cancel by the policy's construction)
             let c0 = if q >= kx && fidx[q] == r { 1.0 } else { 0.0 };
-            let d_terms = (0..if q < kx { m } else { 0 }).map(|j| (mv.d[q].w[r][j], tau[j]));
-            let a_terms = (0..m).map(|j| (mv.a0.w[r][j], dtau[q][j]));
-            let g = mag_affine(c0, d_terms.chain(a_terms));
-            acc[r] = (acc[r] + (g * rad[q]).next_up()).next_up();
+            let mut s = c0;
+            let mut a = 0.0;
+            if q < kx {
+                let d = &mv.df[q];
+                for j in 0..m {
+                    s -= d.mid[r][j] * tau[j];
+                    a += d.err[r][j] * tau[j].abs();
+                }
+            }
+            for j in 0..m {
+                s -= a0.mid[r][j] * dtau[q][j];
+                a += a0.err[r][j] * abs_dtau[q][j];
+            }
+            acc[r] = (acc[r] + (dot_bound(s, a, c0, g) * rad[q]).next_up()).next_up();
         }
     }
     for k in 0..kx {
+        let d = &mv.df[k];
         for q in 0..np {
             let rr = (rad[k] * rad[q]).next_up();
             for r in 0..n {
-                let g = mag_affine(0.0, (0..m).map(|j| (mv.d[k].w[r][j], dtau[q][j])));
-                acc[r] = (acc[r] + (g * rr).next_up()).next_up();
+                let mut s = 0.0;
+                let mut a = 0.0;
+                for j in 0..m {
+                    s += d.mid[r][j] * dtau[q][j];
+                    a += d.err[r][j] * abs_dtau[q][j];
+                }
+                acc[r] = (acc[r] + (dot_bound(s, a, 0.0, g) * rr).next_up()).next_up();
             }
         }
     }
@@ -311,7 +467,12 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
     }
     let Some(e) = krawczyk_error(&z, &cor.c, cor.q, n) else { return false };
     (0..m).all(|j| {
-        let mut x = I::point(tau[j]) + I::new(-lin[j], lin[j]);
+        // tau_policy + P(x) e, with |P(x) - P| <= gs.
+        let mut slack = lin[j];
+        for c in 0..n {
+            slack = (slack + (cor.gs[j][c] * e[c].mag()).next_up()).next_up();
+        }
+        let mut x = I::point(tau[j]) + I::new(-slack, slack);
         for c in 0..n {
             x = x + e[c].scale(pol.p[j][c]);
         }
@@ -330,6 +491,72 @@ mod tests {
         *seed ^= *seed >> 7;
         *seed ^= *seed << 17;
         (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// C must enclose I - W*(x) P(x) at sampled poses, P(x) = P - sum_k G_k dx_k, and q bound
+    /// its row sums: the correction's whole claim, first- and second-order terms included.
+    #[test]
+    fn correction_encloses_sampled_operators() {
+        let mut seed = 7u64;
+        let mut checked = 0;
+        for p in [planar(0.2, -0.2, 0.0), planar(0.3, 0.1, 0.002), cube8(0.3, 0.0), cube8(0.2, 0.001)] {
+            let n = p.robot.n();
+            let m = p.robot.m();
+            for _ in 0..200 {
+                let mut lo = [0.0; 6];
+                let mut hi = [0.0; 6];
+                for k in 0..n {
+                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    let w = 0.1 * rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    lo[k] = c - w;
+                    hi[k] = c + w;
+                }
+                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
+                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some(cor) = correction(&mv, &pol) else { continue };
+                let g: Vec<_> = (0..mv.k).map(|k| inverse_update(&mv, &pol, k).1).collect();
+                let coords: Vec<usize> = (0..n).filter(|&k| bx.width(k) > 0.0).collect();
+                let xc = bx.mid();
+                for _ in 0..10 {
+                    let mut x = [0.0; 6];
+                    for k in 0..n {
+                        x[k] = lo[k] + rnd(&mut seed) * (hi[k] - lo[k]);
+                    }
+                    let wx = box_matrices(&p.robot, &PoseBox::point(&x[..n])).star;
+                    let mut px = pol.p;
+                    for (slot, &k) in coords.iter().enumerate() {
+                        for j in 0..m {
+                            for c in 0..n {
+                                px[j][c] -= g[slot][j][c] * (x[k] - xc[k]);
+                            }
+                        }
+                    }
+                    for i in 0..n {
+                        let mut rowsum = 0.0;
+                        for c in 0..n {
+                            let mut lo_v = if i == c { 1.0 } else { 0.0 };
+                            let mut hi_v = lo_v;
+                            for j in 0..m {
+                                // W*(x) has interval entries only through the tolerances.
+                                let w = wx.w[i][j];
+                                let (a, b) = (w.lo * px[j][c], w.hi * px[j][c]);
+                                lo_v -= a.max(b);
+                                hi_v -= a.min(b);
+                            }
+                            let e = cor.c[i][c];
+                            assert!(e.lo <= lo_v + 1e-12 && hi_v - 1e-12 <= e.hi, "C[{i}][{c}] = {e:?} misses [{lo_v}, {hi_v}]");
+                            rowsum += lo_v.abs().max(hi_v.abs());
+                        }
+                        assert!(rowsum <= cor.q + 1e-12);
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 1000, "only {checked} operators checked");
     }
 
     /// W*(x) - W*(x_c) must lie in sum_k [D_k] (x_k - x_c,k) for the actual dx: this checks the
@@ -391,10 +618,10 @@ pub fn max_margin(mv: &MeanValue, tb: &TensionBox, f: &[f64; MAXN]) -> Option<[f
     let m = mv.a0.m;
     let mut lp = Lp::new(n + 2 * m, m + 1);
     for r in 0..n {
-        let mx = (0..m).fold(0.0f64, |a, j| a.max(mv.a0.w[r][j].mid().abs()));
+        let mx = (0..m).fold(0.0f64, |a, j| a.max(mv.a0f.mid[r][j].abs()));
         let sc = if mx > 0.0 { 1.0 / mx } else { 1.0 };
         for j in 0..m {
-            lp.set(r, j, mv.a0.w[r][j].mid() * sc);
+            lp.set(r, j, mv.a0f.mid[r][j] * sc);
         }
         lp.rl[r] = f[r] * sc;
         lp.ru[r] = f[r] * sc;
