@@ -11,9 +11,7 @@ use wfw_core::robot::{Kind, PoseBox, Problem, Requirements, Robot};
 
 fn item<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
     match d.get_item(key)? {
-        Some(v) => v
-            .extract::<T>()
-            .map_err(|e| PyValueError::new_err(format!("core argument {key}: {}", Into::<PyErr>::into(e)))),
+        Some(v) => v.extract::<T>().map_err(|e| PyValueError::new_err(format!("core argument {key}: {}", Into::<PyErr>::into(e)))),
         None => Err(PyValueError::new_err(format!("core argument {key} is missing"))),
     }
 }
@@ -23,28 +21,14 @@ fn problem_from(d: &Bound<'_, PyDict>) -> PyResult<Problem> {
     let kind = Kind::parse(&kind).ok_or_else(|| PyValueError::new_err(format!("unknown robot kind {kind}")))?;
     let anchors: Vec<[f64; 3]> = item(d, "anchors")?;
     let attachments: Vec<[f64; 3]> = item(d, "attachments")?;
-    let robot = Robot {
-        kind,
-        anchors,
-        attachments,
-        tol_anchor: item(d, "tol_anchor")?,
-        tol_attach: item(d, "tol_attach")?,
-    };
-    let req = Requirements {
-        tau_min: item(d, "tau_min")?,
-        tau_max: item(d, "tau_max")?,
-        f_min: item(d, "f_min")?,
-        f_max: item(d, "f_max")?,
-    };
+    let robot = Robot { kind, anchors, attachments, tol_anchor: item(d, "tol_anchor")?, tol_attach: item(d, "tol_attach")? };
+    let req = Requirements { tau_min: item(d, "tau_min")?, tau_max: item(d, "tau_max")?, f_min: item(d, "f_min")?, f_max: item(d, "f_max")? };
     let ws_min: Vec<f64> = item(d, "ws_min")?;
     let ws_max: Vec<f64> = item(d, "ws_max")?;
     let m = robot.m();
     let n = kind.n();
     if m > wfw_core::robot::MAXM || m < n || robot.attachments.len() != m || req.tau_min.len() != m {
-        return Err(PyValueError::new_err(format!(
-            "core supports n <= m <= {} cables with matching attachments and tensions",
-            wfw_core::robot::MAXM
-        )));
+        return Err(PyValueError::new_err(format!("core supports n <= m <= {} cables with matching attachments and tensions", wfw_core::robot::MAXM)));
     }
     if ws_min.len() != n || ws_max.len() != n || req.f_min.len() != n || req.f_max.len() != n {
         return Err(PyValueError::new_err("core arguments have wrong lengths"));
@@ -55,13 +39,7 @@ fn problem_from(d: &Bound<'_, PyDict>) -> PyResult<Problem> {
 /// Interval wrench matrix over a pose box: (lower, upper, rho_min, rho_max), n x m lists.
 #[pyfunction]
 #[pyo3(signature = (problem, box_min, box_max, denominators=true))]
-fn wrench_matrix(
-    py: Python<'_>,
-    problem: &Bound<'_, PyDict>,
-    box_min: Vec<f64>,
-    box_max: Vec<f64>,
-    denominators: bool,
-) -> PyResult<Py<PyDict>> {
+fn wrench_matrix(py: Python<'_>, problem: &Bound<'_, PyDict>, box_min: Vec<f64>, box_max: Vec<f64>, denominators: bool) -> PyResult<Py<PyDict>> {
     let p = problem_from(problem)?;
     let n = p.robot.n();
     if box_min.len() != n || box_max.len() != n {

@@ -14,8 +14,8 @@
 
 use crate::certify::Basis;
 use crate::inside::{inside, inside_mean_value, InsideOptions, InsideOutcome};
-use crate::meanvalue::mean_value;
 use crate::lp::LpStatus;
+use crate::meanvalue::mean_value;
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::gray;
 use crate::robot::{PoseBox, Problem, MAXN};
@@ -37,7 +37,10 @@ pub struct Hint {
 pub enum Class {
     Inside,
     /// Proven outside by direction g (vertex `vertex` of [f] cannot be produced).
-    Outside { g: [f64; MAXN], vertex: usize },
+    Outside {
+        g: [f64; MAXN],
+        vertex: usize,
+    },
     Undecided,
 }
 
@@ -157,8 +160,11 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
             // Cheapest first: Rohn for n <= 3, the mean-value form for spatial robots.
             let rohn = |vertex: Option<usize>| inside(&mats.star, &p.req, &tb, hint.basis, vertex, &iopt);
             let meanv = |vertex: Option<usize>| inside_mean_value(&mean_value(&p.robot, bx, &mats.star), &p.req, &tb, vertex);
-            let (first, second): (Option<&dyn Fn(Option<usize>) -> InsideOutcome>, Option<&dyn Fn(Option<usize>) -> InsideOutcome>) =
-                if p.robot.n() <= 1 { (opt.hull_rohn.then_some(&rohn as _), opt.mean_value.then_some(&meanv as _)) } else { (opt.mean_value.then_some(&meanv as _), opt.hull_rohn.then_some(&rohn as _)) };
+            let (first, second): (Option<&dyn Fn(Option<usize>) -> InsideOutcome>, Option<&dyn Fn(Option<usize>) -> InsideOutcome>) = if p.robot.n() <= 1 {
+                (opt.hull_rohn.then_some(&rohn as _), opt.mean_value.then_some(&meanv as _))
+            } else {
+                (opt.mean_value.then_some(&meanv as _), opt.hull_rohn.then_some(&rohn as _))
+            };
             let mut o = InsideOutcome::default();
             if let Some(t) = first {
                 o = t(hint.vertex);

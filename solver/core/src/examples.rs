@@ -16,11 +16,10 @@ pub fn planar(lp: f64, hp: f64, tol: f64) -> Problem {
 
 pub fn cube8(s: f64, tol: f64) -> Problem {
     let k = 0.2 / (2.0 * 2f64.sqrt());
-    let a = [
-        [-0.5, -0.5, 0.5], [-0.5, 0.5, -0.5], [-0.5, -0.5, -0.5], [0.5, 0.5, -0.5],
-        [0.5, -0.5, -0.5], [0.5, 0.5, 0.5], [-0.5, 0.5, 0.5], [0.5, -0.5, 0.5],
-    ];
-    let bb = [[1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0], [-1.0, -1.0, 1.0]];
+    let a =
+        [[-0.5, -0.5, 0.5], [-0.5, 0.5, -0.5], [-0.5, -0.5, -0.5], [0.5, 0.5, -0.5], [0.5, -0.5, -0.5], [0.5, 0.5, 0.5], [-0.5, 0.5, 0.5], [0.5, -0.5, 0.5]];
+    let bb =
+        [[1.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0], [-1.0, -1.0, 1.0]];
     let b: Vec<[f64; 3]> = bb.iter().map(|v| [k * v[0], k * v[1], k * v[2]]).collect();
     let t = std::f64::consts::PI / 12.0;
     let h = s / 2.0;
@@ -111,6 +110,9 @@ mod tests {
             });
             assert!(some_fail);
         }
-        println!("fig8 eps 0.05: boxes {} inside {:.4} outside {:.4} undecided {:.4} secs {:.3}", r.boxes, r.volume_inside, r.volume_outside, r.volume_undecided, r.seconds);
+        println!(
+            "fig8 eps 0.05: boxes {} inside {:.4} outside {:.4} undecided {:.4} secs {:.3}",
+            r.boxes, r.volume_inside, r.volume_outside, r.volume_undecided, r.seconds
+        );
     }
 }

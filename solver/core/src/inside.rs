@@ -8,9 +8,9 @@
 //! the soundness tests can show that they catch it.
 
 use crate::certify::{certify_basis, one_shot, roomiest_basis, Basis};
-use crate::meanvalue::{certify, correction, max_margin, policy, policy_weighted, MeanValue};
 use crate::interval::I;
 use crate::lp::{Lp, LpStatus};
+use crate::meanvalue::{certify, correction, max_margin, policy, policy_weighted, MeanValue};
 use crate::point::gray;
 use crate::robot::{Requirements, MAXM, MAXN};
 use crate::tensions::TensionBox;

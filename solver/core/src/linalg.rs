@@ -16,9 +16,7 @@ pub fn invert(a: &FMat, n: usize) -> Option<FMat> {
     for i in 0..n {
         inv[i][i] = 1.0;
     }
-    let scale = (0..n)
-        .flat_map(|i| (0..n).map(move |j| (i, j)))
-        .fold(0.0f64, |s, (i, j)| s.max(a[i][j].abs()));
+    let scale = (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).fold(0.0f64, |s, (i, j)| s.max(a[i][j].abs()));
     if !(scale > 0.0) || !scale.is_finite() {
         return None;
     }

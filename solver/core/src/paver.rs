@@ -171,7 +171,13 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
     let threads = pool.current_num_threads();
     // Total-orientation maps measure position space; the others the whole pose box.
     let npos = p.robot.kind.npos();
-    let vol = |b: &PoseBox| -> f64 { if cfg.mode == Mode::Orient { (0..npos).map(|k| b.width(k)).filter(|w| *w > 0.0).product() } else { b.volume() } };
+    let vol = |b: &PoseBox| -> f64 {
+        if cfg.mode == Mode::Orient {
+            (0..npos).map(|k| b.width(k)).filter(|w| *w > 0.0).product()
+        } else {
+            b.volume()
+        }
+    };
     let volume_total: f64 = start.iter().map(vol).sum();
     let mut res = PaveResult {
         status: Status::Complete,
@@ -217,7 +223,8 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
     let all: u32 = (1 << p.robot.n()) - 1;
     let outer_mask = if cfg.mode == Mode::Orient { (1 << npos) - 1 } else { all };
     let inner_mask = all & !((1 << npos) - 1);
-    let opt = TestOptions { one_shot: cfg.one_shot, flip_for_testing: cfg.flip_for_testing, hunt: verify, mean_value: cfg.mean_value, hull_rohn: cfg.hull_rohn };
+    let opt =
+        TestOptions { one_shot: cfg.one_shot, flip_for_testing: cfg.flip_for_testing, hunt: verify, mean_value: cfg.mean_value, hull_rohn: cfg.hull_rohn };
     let deadline = cfg.time_limit.map(|t| t0 + std::time::Duration::from_secs_f64(t));
     let mut stack: Vec<(PoseBox, Hint)> = start.into_iter().rev().map(|b| (b, Hint::default())).collect();
     let mut last_report = 0.0f64;

@@ -84,12 +84,7 @@ pub fn point_check(robot: &Robot, req: &Requirements, x: &[f64], stop_at_first: 
         let st = lp.solve();
         let ok = st == LpStatus::Optimal;
         feasible &= ok;
-        vertices.push(VertexOutcome {
-            vertex: y,
-            wrench: f[..n].to_vec(),
-            feasible: ok,
-            tensions: if ok { Some(lp.x().to_vec()) } else { None },
-        });
+        vertices.push(VertexOutcome { vertex: y, wrench: f[..n].to_vec(), feasible: ok, tensions: if ok { Some(lp.x().to_vec()) } else { None } });
         if !ok && stop_at_first {
             break;
         }
