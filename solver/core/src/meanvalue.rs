@@ -25,9 +25,9 @@ use crate::wrench::{box_matrices, rotated_attachment, trig_of, IMat};
 pub struct MeanValue {
     pub a0: IMat,
     pub k: usize,
-    pub d: [IMat; MAXN],
     pub r: [f64; MAXN],
     pub a0f: MidRad,
+    /// [D_k] as midpoints and error radii.
     pub df: [MidRad; MAXN],
 }
 
@@ -50,17 +50,21 @@ fn dot_gamma(m: usize) -> f64 {
 }
 
 impl MidRad {
-    fn of(a: &IMat) -> MidRad {
-        let g = dot_gamma(a.m);
-        let mut out = MidRad { mid: [[0.0; MAXM]; MAXN], err: [[0.0; MAXM]; MAXN] };
+    const ZERO: MidRad = MidRad { mid: [[0.0; MAXM]; MAXN], err: [[0.0; MAXM]; MAXN] };
+
+    fn fill(&mut self, a: &IMat) {
         for r in 0..a.n {
             for j in 0..a.m {
-                let mid = a.w[r][j].mid();
-                out.mid[r][j] = mid;
-                out.err[r][j] = (a.w[r][j].rad() + g * mid.abs()).next_up();
+                self.set(r, j, a.w[r][j], a.m);
             }
         }
-        out
+    }
+
+    #[inline]
+    fn set(&mut self, r: usize, j: usize, x: I, m: usize) {
+        let mid = x.mid();
+        self.mid[r][j] = mid;
+        self.err[r][j] = (x.rad() + dot_gamma(m) * mid.abs()).next_up();
     }
 }
 
@@ -79,104 +83,110 @@ fn cross(a: &V3, b: &V3) -> V3 {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
-/// The mean-value form of W* over the box (rho in `a0` is the range over the whole box).
-pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> MeanValue {
-    let kind = robot.kind;
-    let n = kind.n();
-    let m = robot.m();
-    let np = kind.npos();
-    let centre = PoseBox::point(&bx.mid()[..n]);
-    let mut a0 = box_matrices(robot, &centre).star;
-    a0.rho = whole.rho;
-    let a0f = MidRad::of(&a0);
-    let mut mv = MeanValue { a0, k: 0, d: [IMat::zeros(n, m); MAXN], r: [0.0; MAXN], a0f, df: [a0f; MAXN] };
-    // Which coordinates vary, and their half-widths (rounded up).
-    let mut coords = [0usize; MAXN];
-    let mid = bx.mid();
-    for c in 0..n {
-        if bx.width(c) > 0.0 {
-            coords[mv.k] = c;
-            mv.r[mv.k] = (bx.hi[c] - mid[c]).max(mid[c] - bx.lo[c]).next_up();
-            mv.k += 1;
+/// The mean-value form of W* over the box (rho in `a0` is the range over the whole box). On the
+/// heap and filled in place: the form is large, and moving it costs more than building it.
+pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> Box<MeanValue> {
+    let n = robot.kind.n();
+    let mut mv = Box::new(MeanValue { a0: IMat::zeros(n, robot.m()), k: 0, r: [0.0; MAXN], a0f: MidRad::ZERO, df: [MidRad::ZERO; MAXN] });
+    mv.fill(robot, bx, whole);
+    mv
+}
+
+impl MeanValue {
+    fn fill(&mut self, robot: &Robot, bx: &PoseBox, whole: &IMat) {
+        let mv = self;
+        let kind = robot.kind;
+        let n = kind.n();
+        let m = robot.m();
+        let np = kind.npos();
+        let centre = PoseBox::point(&bx.mid()[..n]);
+        mv.a0 = box_matrices(robot, &centre).star;
+        mv.a0.rho = whole.rho;
+        mv.a0f.fill(&mv.a0);
+        // Which coordinates vary, and their half-widths (rounded up).
+        let mut coords = [0usize; MAXN];
+        let mid = bx.mid();
+        for c in 0..n {
+            if bx.width(c) > 0.0 {
+                coords[mv.k] = c;
+                mv.r[mv.k] = (bx.hi[c] - mid[c]).max(mid[c] - bx.lo[c]).next_up();
+                mv.k += 1;
+            }
         }
-    }
-    if mv.k == 0 {
-        return mv;
-    }
-    let mut p: V3 = [I::ZERO; 3];
-    for c in 0..np {
-        p[c] = I::new(bx.lo[c], bx.hi[c]);
-    }
-    // Angular velocity axes over the box.
-    let mut omega: [V3; 3] = [[I::ZERO; 3]; 3];
-    match kind {
-        Kind::Planar => omega[0] = [I::ZERO, I::ZERO, I::ONE],
-        Kind::Spatial => {
-            let (s1, c1) = sin_cos(I::new(bx.lo[3], bx.hi[3]));
-            let (s2, c2) = sin_cos(I::new(bx.lo[4], bx.hi[4]));
-            omega[0] = [I::ONE, I::ZERO, I::ZERO];
-            omega[1] = [I::ZERO, c1, s1];
-            omega[2] = [s2, -(s1 * c2), c1 * c2];
+        if mv.k == 0 {
+            return;
         }
-        _ => {}
-    }
-    let ta = robot.tol_anchor;
-    let trig = trig_of(kind, bx);
-    for i in 0..m {
-        let mut q: V3 = [I::ZERO; 3];
+        let mut p: V3 = [I::ZERO; 3];
         for c in 0..np {
-            q[c] = I::around(robot.anchors[i][c], ta) - p[c];
+            p[c] = I::new(bx.lo[c], bx.hi[c]);
         }
-        let mut bi: V3 = [I::ZERO; 3];
-        for c in 0..np {
-            bi[c] = I::around(robot.attachments[i][c], robot.tol_attach);
+        // Angular velocity axes over the box.
+        let mut omega: [V3; 3] = [[I::ZERO; 3]; 3];
+        match kind {
+            Kind::Planar => omega[0] = [I::ZERO, I::ZERO, I::ONE],
+            Kind::Spatial => {
+                let (s1, c1) = sin_cos(I::new(bx.lo[3], bx.hi[3]));
+                let (s2, c2) = sin_cos(I::new(bx.lo[4], bx.hi[4]));
+                omega[0] = [I::ONE, I::ZERO, I::ZERO];
+                omega[1] = [I::ZERO, c1, s1];
+                omega[2] = [s2, -(s1 * c2), c1 * c2];
+            }
+            _ => {}
         }
-        let rb = rotated_attachment(kind, &bi, bx, &trig);
-        for (slot, &c) in coords[..mv.k].iter().enumerate() {
-            let col = &mut mv.d[slot];
-            if c < np {
-                // dl/dp_c = -e_c
-                for row in 0..np {
-                    col.w[row][i] = if row == c { I::point(-1.0) } else { I::ZERO };
-                }
-                match kind {
-                    Kind::Planar => {
-                        // M = Rb_x q_y - Rb_y q_x
-                        col.w[2][i] = if c == 0 { rb[1] } else { -rb[0] };
+        let ta = robot.tol_anchor;
+        let trig = trig_of(kind, bx);
+        for i in 0..m {
+            let mut q: V3 = [I::ZERO; 3];
+            for c in 0..np {
+                q[c] = I::around(robot.anchors[i][c], ta) - p[c];
+            }
+            let mut bi: V3 = [I::ZERO; 3];
+            for c in 0..np {
+                bi[c] = I::around(robot.attachments[i][c], robot.tol_attach);
+            }
+            let rb = rotated_attachment(kind, &bi, bx, &trig);
+            for (slot, &c) in coords[..mv.k].iter().enumerate() {
+                let col = &mut mv.df[slot];
+                if c < np {
+                    // dl/dp_c = -e_c
+                    for row in 0..np {
+                        col.set(row, i, if row == c { I::point(-1.0) } else { I::ZERO }, m);
                     }
-                    Kind::Spatial => {
-                        let mut e: V3 = [I::ZERO; 3];
-                        e[c] = I::ONE;
-                        let t = cross(&rb, &e);
-                        for row in 0..3 {
-                            col.w[3 + row][i] = -t[row];
+                    match kind {
+                        Kind::Planar => {
+                            // M = Rb_x q_y - Rb_y q_x
+                            col.set(2, i, if c == 0 { rb[1] } else { -rb[0] }, m);
                         }
-                    }
-                    _ => {}
-                }
-            } else {
-                let j = c - np;
-                let v = cross(&omega[j], &rb);
-                for row in 0..np {
-                    col.w[row][i] = -v[row];
-                }
-                match kind {
-                    Kind::Planar => col.w[2][i] = v[0] * q[1] - v[1] * q[0],
-                    Kind::Spatial => {
-                        let t = cross(&v, &q);
-                        for row in 0..3 {
-                            col.w[3 + row][i] = t[row];
+                        Kind::Spatial => {
+                            let mut e: V3 = [I::ZERO; 3];
+                            e[c] = I::ONE;
+                            let t = cross(&rb, &e);
+                            for row in 0..3 {
+                                col.set(3 + row, i, -t[row], m);
+                            }
                         }
+                        _ => {}
                     }
-                    _ => {}
+                } else {
+                    let j = c - np;
+                    let v = cross(&omega[j], &rb);
+                    for row in 0..np {
+                        col.set(row, i, -v[row], m);
+                    }
+                    match kind {
+                        Kind::Planar => col.set(2, i, v[0] * q[1] - v[1] * q[0], m),
+                        Kind::Spatial => {
+                            let t = cross(&v, &q);
+                            for row in 0..3 {
+                                col.set(3 + row, i, t[row], m);
+                            }
+                        }
+                        _ => {}
+                    }
                 }
             }
         }
     }
-    for k in 0..mv.k {
-        mv.df[k] = MidRad::of(&mv.d[k]);
-    }
-    mv
 }
 
 /// The weighted right inverse P = H A^T (A H A^T)^-1 of the centre matrix (H = squared tension
@@ -465,7 +475,9 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
     for r in 0..n {
         z[r] = z[r] + I::new(-acc[r], acc[r]);
     }
-    let Some(e) = krawczyk_error(&z, &cor.c, cor.q, n) else { return false };
+    let Some(e) = krawczyk_error(&z, &cor.c, cor.q, n) else {
+        return false;
+    };
     (0..m).all(|j| {
         // tau_policy + P(x) e, with |P(x) - P| <= gs.
         let mut slack = lin[j];
@@ -514,9 +526,15 @@ mod tests {
                 let bx = PoseBox::new(&lo[..n], &hi[..n]);
                 let whole = box_matrices(&p.robot, &bx).star;
                 let mv = mean_value(&p.robot, &bx, &whole);
-                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
-                let Some(pol) = policy(&mv, &tb) else { continue };
-                let Some(cor) = correction(&mv, &pol) else { continue };
+                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else {
+                    continue;
+                };
+                let Some(pol) = policy(&mv, &tb) else {
+                    continue;
+                };
+                let Some(cor) = correction(&mv, &pol) else {
+                    continue;
+                };
                 let g: Vec<_> = (0..mv.k).map(|k| inverse_update(&mv, &pol, k).1).collect();
                 let coords: Vec<usize> = (0..n).filter(|&k| bx.width(k) > 0.0).collect();
                 let xc = bx.mid();
@@ -597,7 +615,8 @@ mod tests {
                         for j in 0..m {
                             let mut s = wc.w[r][j];
                             for (slot, &k) in coords.iter().enumerate() {
-                                s = s + mv.d[slot].w[r][j] * I::point(x[k] - xc[k]);
+                                let (mid, err) = (mv.df[slot].mid[r][j], mv.df[slot].err[r][j]);
+                                s = s + I::new(mid - err, mid + err) * I::point(x[k] - xc[k]);
                             }
                             let v = wx.w[r][j];
                             assert!(s.lo <= v.hi + 1e-12 && v.lo - 1e-12 <= s.hi, "entry {r},{j}: {v:?} not in {s:?}");
