@@ -10,7 +10,7 @@
 use crate::certify::{certify_basis, one_shot, roomiest_basis, Basis};
 use crate::interval::I;
 use crate::lp::{Lp, LpStatus};
-use crate::meanvalue::{certify, correction, max_margin, policy, policy_weighted, MeanValue};
+use crate::meanvalue::{certify, correction, policy, policy_weighted, MarginLp, MeanValue};
 use crate::point::gray;
 use crate::robot::{Requirements, MAXM, MAXN};
 use crate::tensions::TensionBox;
@@ -136,7 +136,8 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
         fc[i] = 0.5 * (req.f_min[i] + req.f_max[i]);
         fr[i] = (0.5 * (req.f_max[i] - req.f_min[i])).next_up();
     }
-    let proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
+    let mut margin: Option<MarginLp> = None;
+    let mut proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
         let whole_box = r.iter().any(|&x| x > 0.0);
         if let Some(cor) = &cor {
             // The lower tension level and the largest-margin tensions help single wrenches,
@@ -150,7 +151,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
             return false;
         }
         // Tensions with the most room, and a policy that loads the cables with room.
-        let Some(t) = max_margin(mv, tb, f) else { return false };
+        let Some(t) = margin.get_or_insert_with(|| MarginLp::new(mv, tb)).solve(f) else { return false };
         if cor.as_ref().is_some_and(|c| certify(mv, c, &pol, f, r, tb, &t)) {
             return true;
         }

@@ -15,6 +15,7 @@
 
 use crate::interval::{sin_cos, I};
 use crate::linalg::{invert, krawczyk_error, FMat};
+use crate::lp::{Lp, LpStatus};
 use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
 use crate::tensions::TensionBox;
 use crate::wrench::{box_matrices, rotated_attachment, trig_of, IMat};
@@ -628,44 +629,59 @@ mod tests {
     }
 }
 
-/// Tensions for wrench f at the centre matrix with the largest relative margin to the tension
-/// bounds (an LP: maximise t with tau_j in [lo_j + t h_j, hi_j - t h_j], h the half-ranges);
-/// None when no tensions with positive margin exist.
-pub fn max_margin(mv: &MeanValue, tb: &TensionBox, f: &[f64; MAXN]) -> Option<[f64; MAXM]> {
-    use crate::lp::{Lp, LpStatus};
-    let n = mv.a0.n;
-    let m = mv.a0.m;
-    let mut lp = Lp::new(n + 2 * m, m + 1);
-    for r in 0..n {
-        let mx = (0..m).fold(0.0f64, |a, j| a.max(mv.a0f.mid[r][j].abs()));
-        let sc = if mx > 0.0 { 1.0 / mx } else { 1.0 };
-        for j in 0..m {
-            lp.set(r, j, mv.a0f.mid[r][j] * sc);
+/// Tensions for a wrench f at the centre matrix with the largest relative margin to the tension
+/// bounds (an LP: maximise t with tau_j in [lo_j + t h_j, hi_j - t h_j], h the half-ranges). One
+/// LP per box, re-solved from its last basis for each wrench (only the right-hand side changes).
+pub struct MarginLp {
+    lp: Lp,
+    scale: [f64; MAXN],
+}
+
+impl MarginLp {
+    pub fn new(mv: &MeanValue, tb: &TensionBox) -> MarginLp {
+        let n = mv.a0.n;
+        let m = mv.a0.m;
+        let mut lp = Lp::new(n + 2 * m, m + 1);
+        let mut scale = [1.0; MAXN];
+        for r in 0..n {
+            let mx = (0..m).fold(0.0f64, |a, j| a.max(mv.a0f.mid[r][j].abs()));
+            scale[r] = if mx > 0.0 { 1.0 / mx } else { 1.0 };
+            for j in 0..m {
+                lp.set(r, j, mv.a0f.mid[r][j] * scale[r]);
+            }
         }
-        lp.rl[r] = f[r] * sc;
-        lp.ru[r] = f[r] * sc;
+        for j in 0..m {
+            let h = 0.5 * (tb.hi[j] - tb.lo[j]);
+            // (tau_j - lo_j) / h - t >= 0  and  (hi_j - tau_j) / h - t >= 0, rows scaled by 1/h
+            lp.set(n + j, j, 1.0 / h);
+            lp.set(n + j, m, -1.0);
+            lp.rl[n + j] = tb.lo[j] / h;
+            lp.ru[n + j] = f64::INFINITY;
+            lp.set(n + m + j, j, 1.0 / h);
+            lp.set(n + m + j, m, 1.0);
+            lp.rl[n + m + j] = f64::NEG_INFINITY;
+            lp.ru[n + m + j] = tb.hi[j] / h;
+            lp.xl[j] = tb.lo[j];
+            lp.xu[j] = tb.hi[j];
+        }
+        lp.xl[m] = 0.0;
+        lp.xu[m] = 1.0;
+        lp.c[m] = -1.0;
+        MarginLp { lp, scale }
     }
-    for j in 0..m {
-        let h = 0.5 * (tb.hi[j] - tb.lo[j]);
-        // (tau_j - lo_j) / h - t >= 0  and  (hi_j - tau_j) / h - t >= 0, rows scaled by 1/h
-        lp.set(n + j, j, 1.0 / h);
-        lp.set(n + j, m, -1.0);
-        lp.rl[n + j] = tb.lo[j] / h;
-        lp.ru[n + j] = f64::INFINITY;
-        lp.set(n + m + j, j, 1.0 / h);
-        lp.set(n + m + j, m, 1.0);
-        lp.rl[n + m + j] = f64::NEG_INFINITY;
-        lp.ru[n + m + j] = tb.hi[j] / h;
-        lp.xl[j] = tb.lo[j];
-        lp.xu[j] = tb.hi[j];
+
+    /// None when no tensions with positive margin exist (or the LP gives no answer).
+    pub fn solve(&mut self, f: &[f64; MAXN]) -> Option<[f64; MAXM]> {
+        let m = self.lp.nc - 1;
+        for r in 0..self.lp.nr - 2 * m {
+            self.lp.rl[r] = f[r] * self.scale[r];
+            self.lp.ru[r] = f[r] * self.scale[r];
+        }
+        if self.lp.solve() != LpStatus::Optimal || !(self.lp.x()[m] > 1e-9) {
+            return None;
+        }
+        let mut t = [0.0; MAXM];
+        t[..m].copy_from_slice(&self.lp.x()[..m]);
+        Some(t)
     }
-    lp.xl[m] = 0.0;
-    lp.xu[m] = 1.0;
-    lp.c[m] = -1.0;
-    if lp.solve() != LpStatus::Optimal || !(lp.x()[m] > 1e-9) {
-        return None;
-    }
-    let mut t = [0.0; MAXM];
-    t[..m].copy_from_slice(&lp.x()[..m]);
-    Some(t)
 }
