@@ -15,7 +15,7 @@
 use crate::certify::Basis;
 use crate::inside::{inside, inside_mean_value, InsideOptions, InsideOutcome};
 use crate::lp::LpStatus;
-use crate::meanvalue::mean_value;
+use crate::meanvalue::{feasible_at_centre, mean_value};
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::gray;
 use crate::robot::{PoseBox, Problem, MAXN};
@@ -104,9 +104,10 @@ fn prove_outside(mats: &BoxMatrices, p: &Problem, candidates: &[[f64; MAXN]], ve
     g
 }
 
-/// The point test at x for the vertices of [f], hinted vertex first; on the first failure, the
-/// vertex and the Farkas candidates of its LP.
-pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: bool, lps: &mut usize) -> Option<(usize, [[f64; MAXN]; 2])> {
+/// The point test at x for the vertices of [f], hinted vertex first, except those in `known`
+/// (bit y: vertex y is known to be feasible at x); on the first failure, the vertex and the Farkas
+/// candidates of its LP.
+pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: bool, known: u64, lps: &mut usize) -> Option<(usize, [[f64; MAXN]; 2])> {
     let n = p.robot.n();
     let m = p.robot.m();
     let (mut w, _) = point_matrix(&p.robot, x);
@@ -123,7 +124,7 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
     let order = first.into_iter().chain((0..rest).map(gray).filter(|&y| Some(y) != first));
     let mut f = [0.0; MAXN];
     for y in order {
-        if p.req.vertex_is_duplicate(y) {
+        if p.req.vertex_is_duplicate(y) || (y < 64 && (known >> y) & 1 == 1) {
             continue;
         }
         p.req.wrench_vertex(y, &mut f);
@@ -153,27 +154,20 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         }
     }
     let iopt = InsideOptions { one_shot: opt.one_shot, flip_for_testing: opt.flip_for_testing };
-    let ins = match TensionBox::star_inside(&p.req, &mats.star) {
+    let tb_inside = TensionBox::star_inside(&p.req, &mats.star);
+    let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value(&p.robot, bx, &mats.star));
+    let ins = match tb_inside {
         Some(tb) => {
-            // Rohn on the hull costs 2^n LPs and is strong on larger boxes; the mean-value
-            // certificate costs no LP and wins on small boxes with large internal tensions.
-            // Cheapest first: Rohn for n <= 3, the mean-value form for spatial robots.
-            let rohn = |vertex: Option<usize>| inside(&mats.star, &p.req, &tb, hint.basis, vertex, &iopt);
-            let meanv = |vertex: Option<usize>| inside_mean_value(&mean_value(&p.robot, bx, &mats.star), &p.req, &tb, vertex);
-            let (first, second): (Option<&dyn Fn(Option<usize>) -> InsideOutcome>, Option<&dyn Fn(Option<usize>) -> InsideOutcome>) = if p.robot.n() <= 1 {
-                (opt.hull_rohn.then_some(&rohn as _), opt.mean_value.then_some(&meanv as _))
-            } else {
-                (opt.mean_value.then_some(&meanv as _), opt.hull_rohn.then_some(&rohn as _))
-            };
+            // The mean-value certificate first: it needs no LP and wins wherever its correction
+            // contracts. Rohn on the hull (2^n certified LPs) where it does not (large boxes),
+            // or always when a test asks for the deliberately broken Rohn convention.
             let mut o = InsideOutcome::default();
-            if let Some(t) = first {
-                o = t(hint.vertex);
+            if let Some(mv) = &mv {
+                o = inside_mean_value(mv, &p.req, &tb, hint.vertex);
             }
-            if !o.proven {
-                if let Some(t) = second {
-                    let h = t(o.failed_vertex.or(hint.vertex));
-                    o = InsideOutcome { lps: o.lps + h.lps, failed_vertex: h.failed_vertex.or(o.failed_vertex), basis: h.basis.or(o.basis), ..h };
-                }
+            if !o.proven && opt.hull_rohn && (o.form_unusable || !opt.mean_value || opt.flip_for_testing) {
+                let h = inside(&mats.star, &p.req, &tb, hint.basis, o.failed_vertex.or(hint.vertex), &iopt);
+                o = InsideOutcome { lps: o.lps + h.lps, failed_vertex: h.failed_vertex.or(o.failed_vertex), basis: h.basis.or(o.basis), ..h };
             }
             o
         }
@@ -191,7 +185,11 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     // mostly meets boxes that are inside but not yet proven: there it checks the vertex the
     // inside test failed on, and all vertices only every third level of depth (maps always).
     let only_first = opt.hunt && hint.depth % 3 != 0;
-    let Some((v, cands)) = first_failure(p, &mid[..n], ins.failed_vertex.or(hint.vertex), only_first, &mut lps) else {
+    let known = match (&mv, &tb_inside) {
+        (Some(mv), Some(tb)) if !only_first => feasible_at_centre(mv, tb, &p.req),
+        _ => 0,
+    };
+    let Some((v, cands)) = first_failure(p, &mid[..n], ins.failed_vertex.or(hint.vertex), only_first, known, &mut lps) else {
         return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1 };
     };
     child.vertex = Some(v);

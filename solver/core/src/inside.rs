@@ -27,6 +27,8 @@ pub struct InsideOutcome {
     pub failed_vertex: Option<usize>,
     pub basis: Option<Basis>,
     pub lps: usize,
+    /// The mean-value form's correction does not contract over this box (too large for it).
+    pub form_unusable: bool,
 }
 
 pub fn wrench_box(req: &Requirements) -> [I; MAXN] {
@@ -128,8 +130,12 @@ const ALPHAS: [f64; 2] = [0.5, 0.15];
 pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hint_vertex: Option<usize>) -> InsideOutcome {
     let n = mv.a0.n;
     let mut out = InsideOutcome::default();
-    let Some(pol) = policy(mv, tb) else { return out };
+    let Some(pol) = policy(mv, tb) else {
+        out.form_unusable = true;
+        return out;
+    };
     let cor = correction(mv, &pol);
+    out.form_unusable = cor.is_none();
     let mut fc = [0.0; MAXN];
     let mut fr = [0.0; MAXN];
     for i in 0..n {

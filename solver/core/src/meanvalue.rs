@@ -16,7 +16,7 @@
 use crate::interval::{sin_cos, I};
 use crate::linalg::{invert, krawczyk_error, FMat};
 use crate::lp::{Lp, LpStatus};
-use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
+use crate::robot::{Kind, PoseBox, Requirements, Robot, MAXM, MAXN};
 use crate::tensions::TensionBox;
 use crate::wrench::{box_matrices, rotated_attachment, trig_of, IMat};
 
@@ -627,6 +627,24 @@ mod tests {
             }
         }
     }
+}
+
+/// The vertices of [f] (bit y: vertex y) that the policy's centred tensions produce at the box
+/// centre within the tension box. Floats only: it spares the midpoint test LPs whose answer is
+/// known, and no verdict rests on it.
+pub fn feasible_at_centre(mv: &MeanValue, tb: &TensionBox, req: &Requirements) -> u64 {
+    let Some(pol) = policy(mv, tb) else { return 0 };
+    let m = mv.a0.m;
+    let mut f = [0.0; MAXN];
+    let mut mask = 0u64;
+    for y in 0..req.vertex_count().min(64) {
+        req.wrench_vertex(y, &mut f);
+        let t = pol.centred(mv, tb, &f, 0.5);
+        if (0..m).all(|j| tb.lo[j] <= t[j] && t[j] <= tb.hi[j]) {
+            mask |= 1 << y;
+        }
+    }
+    mask
 }
 
 /// Tensions for a wrench f at the centre matrix with the largest relative margin to the tension

@@ -156,7 +156,7 @@ fn corner_witness(p: &Problem, b: &PoseBox, lps: &mut usize) -> Option<Witness> 
         points.push(x);
     }
     for x in points {
-        if let Some((v, cands)) = first_failure(p, &x[..n], None, false, lps) {
+        if let Some((v, cands)) = first_failure(p, &x[..n], None, false, 0, lps) {
             if let Some(w) = hunt(p, b, &x, v, &cands, lps) {
                 return Some(w);
             }
