@@ -10,7 +10,7 @@
 use crate::certify::{certify_basis, one_shot, roomiest_basis, Basis};
 use crate::interval::I;
 use crate::lp::{Lp, LpStatus};
-use crate::meanvalue::{certify, correction, policy, policy_weighted, MarginLp, MeanValue};
+use crate::meanvalue::{certify, correction, policy, policy_weighted, Correction, MarginLp, MeanValue, Policy};
 use crate::point::gray;
 use crate::robot::{Requirements, MAXM, MAXN};
 use crate::tensions::TensionBox;
@@ -136,12 +136,6 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     };
     let cor = correction(mv, &pol);
     out.form_unusable = cor.is_none();
-    let mut fc = [0.0; MAXN];
-    let mut fr = [0.0; MAXN];
-    for i in 0..n {
-        fc[i] = 0.5 * (req.f_min[i] + req.f_max[i]);
-        fr[i] = (0.5 * (req.f_max[i] - req.f_min[i])).next_up();
-    }
     let mut margin: Option<MarginLp> = None;
     let mut proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
         let whole_box = r.iter().any(|&x| x > 0.0);
@@ -168,26 +162,124 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
         let Some(p2) = policy_weighted(mv, &w) else { return false };
         correction(mv, &p2).is_some_and(|c2| certify(mv, &c2, &p2, f, r, tb, &t))
     };
+    let whole = WrenchBox::whole(req);
+    let (fc, fr) = whole.centre_radius();
     if proves(&fc, &fr) {
         out.proven = true;
         return out;
     }
     let zero = [0.0; MAXN];
     let count = 1usize << n;
-    let first = hint_vertex.filter(|&v| v < count);
-    let order = first.into_iter().chain((0..count).map(gray).filter(|&y| Some(y) != first));
     let mut fy = [0.0; MAXN];
-    for y in order {
-        if req.vertex_is_duplicate(y) {
-            continue;
-        }
+    let mut vertex = |y: usize, out: &mut InsideOutcome| -> bool {
         req.wrench_vertex(y, &mut fy);
         out.lps += 1;
-        if !proves(&fy, &zero) {
+        let ok = proves(&fy, &zero);
+        if !ok {
             out.failed_vertex = Some(y);
+        }
+        ok
+    };
+    // The vertex the parent failed on first: a box that fails usually fails there.
+    let first = hint_vertex.filter(|&v| v < count && !req.vertex_is_duplicate(v));
+    if let Some(y) = first {
+        if !vertex(y, &mut out) {
+            return out;
+        }
+    }
+    // Parts of [f] at once, halving the component that spreads the tensions most, then the
+    // vertices no certified part covers (each part's corners that are corners of [f]).
+    let covered = cover(mv, &pol, tb, cor.as_ref(), req, &whole, SPLIT_BUDGET) | first.map_or(0, |y| 1u64 << y);
+    for y in (0..count).map(gray) {
+        if req.vertex_is_duplicate(y) || (covered >> y) & 1 == 1 {
+            continue;
+        }
+        if !vertex(y, &mut out) {
             return out;
         }
     }
     out.proven = true;
     out
+}
+
+/// Certificate attempts spent on parts of [f] before the remaining vertices go one by one.
+const SPLIT_BUDGET: usize = 8;
+
+/// A part of the wrench box [f] from bisections, with which of its bounds are bounds of [f].
+#[derive(Clone, Copy)]
+struct WrenchBox {
+    lo: [f64; MAXN],
+    hi: [f64; MAXN],
+    /// Bit i: lo_i = f_min,i (resp. hi_i = f_max,i).
+    at_min: u32,
+    at_max: u32,
+    n: usize,
+}
+
+impl WrenchBox {
+    fn whole(req: &Requirements) -> WrenchBox {
+        let n = req.f_min.len();
+        let mut b = WrenchBox { lo: [0.0; MAXN], hi: [0.0; MAXN], at_min: (1 << n) - 1, at_max: (1 << n) - 1, n };
+        b.lo[..n].copy_from_slice(&req.f_min);
+        b.hi[..n].copy_from_slice(&req.f_max);
+        b
+    }
+    /// Centre and radius with c +- r enclosing [lo, hi] (radius rounded up from both ends).
+    fn centre_radius(&self) -> ([f64; MAXN], [f64; MAXN]) {
+        let mut c = [0.0; MAXN];
+        let mut r = [0.0; MAXN];
+        for i in 0..self.n {
+            c[i] = 0.5 * (self.lo[i] + self.hi[i]);
+            r[i] = (self.hi[i] - c[i]).next_up().max((c[i] - self.lo[i]).next_up()).max(0.0);
+        }
+        (c, r)
+    }
+    fn halves(&self, i: usize) -> (WrenchBox, WrenchBox) {
+        let t = 0.5 * (self.lo[i] + self.hi[i]);
+        let (mut a, mut b) = (*self, *self);
+        a.hi[i] = t;
+        a.at_max &= !(1 << i);
+        b.lo[i] = t;
+        b.at_min &= !(1 << i);
+        (a, b)
+    }
+    /// The vertices of [f] that are corners of this part.
+    fn vertex_mask(&self, count: usize) -> u64 {
+        (0..count.min(64)).filter(|&y| (0..self.n).all(|i| if (y >> i) & 1 == 1 { (self.at_max >> i) & 1 == 1 } else { (self.at_min >> i) & 1 == 1 })).fold(0, |m, y| m | 1 << y)
+    }
+}
+
+/// Certify parts of [f] depth first (each half of a failed part in turn, within the budget);
+/// the mask of the vertices of [f] covered by certified parts.
+fn cover(mv: &MeanValue, pol: &Policy, tb: &TensionBox, cor: Option<&Correction>, req: &Requirements, whole: &WrenchBox, budget: usize) -> u64 {
+    let Some(cor) = cor else { return 0 };
+    let count = req.vertex_count();
+    let m = mv.a0.m;
+    // Tension spread per unit of wrench component i, relative to each cable's room.
+    let spread = |i: usize| (0..m).map(|j| pol.p[j][i].abs() / (tb.hi[j] - tb.lo[j])).sum::<f64>();
+    let mut stack = vec![*whole];
+    let mut covered = 0u64;
+    let mut spent = 0;
+    while let Some(b) = stack.pop() {
+        let (_, r) = b.centre_radius();
+        let Some(i) = (0..b.n).filter(|&i| r[i] > 0.0).max_by(|&a, &c| (r[a] * spread(a)).total_cmp(&(r[c] * spread(c)))) else { continue };
+        let (lo, hi) = b.halves(i);
+        for h in [hi, lo] {
+            if spent >= budget {
+                return covered;
+            }
+            let mask = h.vertex_mask(count);
+            if mask & !covered == 0 {
+                continue;
+            }
+            spent += 1;
+            let (c, r) = h.centre_radius();
+            if certify(mv, cor, pol, &c, &r, tb, &pol.centred(mv, tb, &c, ALPHAS[0])) {
+                covered |= mask;
+            } else {
+                stack.push(h);
+            }
+        }
+    }
+    covered
 }
