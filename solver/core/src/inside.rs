@@ -136,7 +136,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     };
     let cor = correction(mv, &pol);
     out.form_unusable = cor.is_none();
-    let mut margin: Option<MarginLp> = None;
+    let mut margin: Option<Option<MarginLp>> = None;
     let mut proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
         let whole_box = r.iter().any(|&x| x > 0.0);
         if let Some(cor) = &cor {
@@ -151,7 +151,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
             return false;
         }
         // Tensions with the most room, and a policy that loads the cables with room.
-        let Some(t) = margin.get_or_insert_with(|| MarginLp::new(mv, tb)).solve(f) else { return false };
+        let Some(t) = margin.get_or_insert_with(|| MarginLp::new(mv, tb)).as_mut().and_then(|lp| lp.solve(f)) else { return false };
         if cor.as_ref().is_some_and(|c| certify(mv, c, &pol, f, r, tb, &t)) {
             return true;
         }
