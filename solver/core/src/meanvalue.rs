@@ -372,6 +372,9 @@ pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
     }
 }
 
+/// Most parameters of the certificate: pose coordinates and wrench components.
+const NPAR: usize = 2 * MAXN;
+
 /// Prove that for every pose of the box, every geometry within tolerance and every f in
 /// f_c +- f_r, the tensions
 ///     tau = tau~ + sum_k dtau_k dx_k + sum_i dtau_i df_i + P(x) e
@@ -385,17 +388,17 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
     let kx = mv.k;
     let g = dot_gamma(m);
     // Parameters: kx pose coordinates, then the wrench components with positive radius.
-    let mut rad = [0.0; 2 * MAXN];
-    let mut dtau = [[0.0; MAXM]; 2 * MAXN];
-    let mut fidx = [0usize; 2 * MAXN];
+    let mut rad = [0.0; NPAR];
+    let mut dtau = [[0.0; MAXM]; NPAR];
+    let mut fidx = [0usize; NPAR];
     let mut np = 0;
+    // dtv_k = -mid(D_k) tau~ (in floats) and dtau_k = P dtv_k.
+    let mut dtv = [[0.0; MAXN]; MAXN];
     for k in 0..kx {
-        // dtau_k = -P mid(D_k) tau~
-        let mut v = [0.0; MAXN];
         for r in 0..n {
-            v[r] = -(0..m).map(|j| mv.df[k].mid[r][j] * tau[j]).sum::<f64>();
+            dtv[k][r] = -(0..m).map(|j| mv.df[k].mid[r][j] * tau[j]).sum::<f64>();
         }
-        pol.apply(m, n, &v, &mut dtau[np]);
+        pol.apply(m, n, &dtv[k], &mut dtau[np]);
         rad[np] = mv.r[k];
         np += 1;
     }
@@ -421,15 +424,8 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
             return false;
         }
     }
-    let mut abs_dtau = [[0.0; MAXM]; 2 * MAXN];
-    for q in 0..np {
-        for j in 0..m {
-            abs_dtau[q][j] = dtau[q][j].abs();
-        }
-    }
     // Residual r = f - W tau_policy: centre term, linear terms, products of two parameters.
     let mut z = [I::ZERO; MAXN];
-    let mut acc = [0.0f64; MAXN];
     for r in 0..n {
         let mut s = I::point(f_c[r]);
         for j in 0..m {
@@ -437,43 +433,61 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
         }
         z[r] = s;
     }
-    let a0 = &mv.a0f;
+    // The other terms' bounds are nonnegative: summed in floats and inflated once by (1 + h),
+    // h covering the rounding of every product and sum on the way (depth below m + np + kx + 8).
+    // The dot products inside them carry their own error term (`MidRad`): g |c0| for the
+    // constant, err . |x| for the rest. Parameter-major copies, fixed width, for vectorisation.
+    let h = (m + np + kx + 8) as f64 * f64::EPSILON;
+    let mut dt = [[0.0f64; NPAR]; MAXM];
+    let mut adt = [[0.0f64; NPAR]; MAXM];
     for q in 0..np {
-        for r in 0..n {
-            // |e_i - D_q tau~ - A0 dtau_q| (the midpoints cancel by the policy's construction)
-            let c0 = if q >= kx && fidx[q] == r { 1.0 } else { 0.0 };
-            let mut s = c0;
-            let mut a = 0.0;
-            if q < kx {
-                let d = &mv.df[q];
-                for j in 0..m {
-                    s -= d.mid[r][j] * tau[j];
-                    a += d.err[r][j] * tau[j].abs();
-                }
-            }
-            for j in 0..m {
-                s -= a0.mid[r][j] * dtau[q][j];
-                a += a0.err[r][j] * abs_dtau[q][j];
-            }
-            acc[r] = (acc[r] + (dot_bound(s, a, c0, g) * rad[q]).next_up()).next_up();
+        for j in 0..m {
+            dt[j][q] = dtau[q][j];
+            adt[j][q] = dtau[q][j].abs();
         }
     }
-    for k in 0..kx {
-        let d = &mv.df[k];
-        for q in 0..np {
-            let rr = (rad[k] * rad[q]).next_up();
-            for r in 0..n {
-                let mut s = 0.0;
-                let mut a = 0.0;
-                for j in 0..m {
-                    s += d.mid[r][j] * dtau[q][j];
-                    a += d.err[r][j] * abs_dtau[q][j];
-                }
-                acc[r] = (acc[r] + (dot_bound(s, a, 0.0, g) * rr).next_up()).next_up();
-            }
-        }
-    }
+    let mut radv = [0.0f64; NPAR];
+    radv[..np].copy_from_slice(&rad[..np]);
+    let a0 = &mv.a0f;
+    let mut acc = [0.0f64; MAXN];
     for r in 0..n {
+        // Linear terms, all parameters at once: |e_r [wrench q] - D_q tau~ [pose q] - A0 dtau_q|
+        // (the midpoints cancel by the policy's construction).
+        let mut s = [0.0f64; NPAR];
+        let mut a = [0.0f64; NPAR];
+        for j in 0..m {
+            let (am, ae) = (a0.mid[r][j], a0.err[r][j]);
+            for q in 0..NPAR {
+                s[q] -= am * dt[j][q];
+                a[q] += ae * adt[j][q];
+            }
+        }
+        for q in 0..kx {
+            s[q] += dtv[q][r];
+            a[q] += (0..m).map(|j| mv.df[q].err[r][j] * tau[j].abs()).sum::<f64>();
+        }
+        for q in kx..np {
+            if fidx[q] == r {
+                s[q] += 1.0;
+                a[q] += g;
+            }
+        }
+        let mut sum: f64 = (0..np).map(|q| (s[q].abs() + a[q]) * radv[q]).sum();
+        // Products of pose coordinate k and parameter q: |D_k dtau_q| r_k r_q.
+        for k in 0..kx {
+            let d = &mv.df[k];
+            let mut s = [0.0f64; NPAR];
+            let mut a = [0.0f64; NPAR];
+            for j in 0..m {
+                let (dm, de) = (d.mid[r][j], d.err[r][j]);
+                for q in 0..NPAR {
+                    s[q] += dm * dt[j][q];
+                    a[q] += de * adt[j][q];
+                }
+            }
+            sum += rad[k] * (0..np).map(|q| (s[q].abs() + a[q]) * radv[q]).sum::<f64>();
+        }
+        acc[r] = (sum * (1.0 + h)).next_up() + 1e-300;
         z[r] = z[r] + I::new(-acc[r], acc[r]);
     }
     let Some(e) = krawczyk_error(&z, &cor.c, cor.q, n) else {
