@@ -383,6 +383,23 @@ const NPAR: usize = 2 * MAXN;
 /// residual is enclosed with the parameters kept apart, and e with Krawczyk's operator on the
 /// well-conditioned W(x) P(x) ~ I.
 pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tb: &TensionBox, tau: &[f64; MAXM]) -> bool {
+    enclose(mv, cor, pol, f_c, f_r, tau, Some(tb)).is_some_and(|enc| (0..mv.a0.m).all(|j| tb.lo[j] <= enc.tension[j].lo && enc.tension[j].hi <= tb.hi[j]))
+}
+
+/// What the certificate encloses, for all poses of the box and all f in f_c +- f_r: the
+/// correction e and the tensions; with the policy's parameters (dtau_q for parameter q: the
+/// first kx are pose coordinates, the others wrench components `fidx`).
+pub struct Enclosure {
+    pub e: [I; MAXN],
+    pub tension: [I; MAXM],
+    pub dtau: [[f64; MAXM]; NPAR],
+    pub fidx: [usize; NPAR],
+    pub np: usize,
+}
+
+/// The enclosures behind `certify`; None when Krawczyk's operator does not contract, or, given
+/// `reject`, as soon as the first-order response alone leaves that tension box.
+pub fn enclose(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tau: &[f64; MAXM], reject: Option<&TensionBox>) -> Option<Enclosure> {
     let n = mv.a0.n;
     let m = mv.a0.m;
     let kx = mv.k;
@@ -420,8 +437,8 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
         }
         lin[j] = s;
         // The first-order response alone leaves the tension box: nothing more can help.
-        if tau[j] - lin[j] < tb.lo[j] || tau[j] + lin[j] > tb.hi[j] {
-            return false;
+        if reject.is_some_and(|tb| tau[j] - lin[j] < tb.lo[j] || tau[j] + lin[j] > tb.hi[j]) {
+            return None;
         }
     }
     // Residual r = f - W tau_policy: centre term, linear terms, products of two parameters.
@@ -490,10 +507,9 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
         acc[r] = (sum * (1.0 + h)).next_up() + 1e-300;
         z[r] = z[r] + I::new(-acc[r], acc[r]);
     }
-    let Some(e) = krawczyk_error(&z, &cor.c, cor.q, n) else {
-        return false;
-    };
-    (0..m).all(|j| {
+    let e = krawczyk_error(&z, &cor.c, cor.q, n)?;
+    let mut tension = [I::ZERO; MAXM];
+    for j in 0..m {
         // tau_policy + P(x) e, with |P(x) - P| <= gs.
         let mut slack = lin[j];
         for c in 0..n {
@@ -503,8 +519,9 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
         for c in 0..n {
             x = x + e[c].scale(pol.p[j][c]);
         }
-        tb.lo[j] <= x.lo && x.hi <= tb.hi[j]
-    })
+        tension[j] = x;
+    }
+    Some(Enclosure { e, tension, dtau, fidx, np })
 }
 
 #[cfg(test)]
@@ -518,6 +535,104 @@ mod tests {
         *seed ^= *seed >> 7;
         *seed ^= *seed << 17;
         (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The certificate's claim itself, at sampled poses (corners included, where the second-order
+    /// terms peak) and wrenches: the exact correction e(x) = (W(x) P(x))^-1 (f - W(x) tau_pol(x))
+    /// lies in the enclosure of e, and tau_pol(x) + P(x) e(x) in that of the tensions.
+    #[test]
+    fn enclosure_holds_at_sampled_poses_and_wrenches() {
+        let mut seed = 11u64;
+        let mut checked = 0;
+        for p in [planar(0.2, -0.2, 0.0), planar(0.3, 0.1, 0.0), cube8(0.3, 0.0), cube8(0.2, 0.0)] {
+            let n = p.robot.n();
+            let m = p.robot.m();
+            for trial in 0..150 {
+                let mut lo = [0.0; 6];
+                let mut hi = [0.0; 6];
+                for k in 0..n {
+                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    let w = 0.1 * rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    lo[k] = c - w;
+                    hi[k] = c + w;
+                }
+                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
+                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some(cor) = correction(&mv, &pol) else { continue };
+                // Odd trials: one wrench vertex; even ones: the whole wrench box.
+                let mut fc = [0.0; MAXN];
+                let mut fr = [0.0; MAXN];
+                if trial % 2 == 1 {
+                    p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut fc);
+                } else {
+                    for i in 0..n {
+                        fc[i] = 0.5 * (p.req.f_min[i] + p.req.f_max[i]);
+                        fr[i] = 0.5 * (p.req.f_max[i] - p.req.f_min[i]);
+                    }
+                }
+                let tau0 = pol.centred(&mv, &tb, &fc, 0.5);
+                let Some(enc) = enclose(&mv, &cor, &pol, &fc, &fr, &tau0, None) else { continue };
+                let g: Vec<_> = (0..mv.k).map(|k| inverse_update(&mv, &pol, k).1).collect();
+                let coords: Vec<usize> = (0..n).filter(|&k| bx.width(k) > 0.0).collect();
+                let xc = bx.mid();
+                for sample in 0..12 {
+                    // Corners first, then interior points; wrenches likewise.
+                    let corner = sample < 6;
+                    let mut x = [0.0; 6];
+                    let mut f = fc;
+                    for k in 0..n {
+                        let t = if corner { (rnd(&mut seed) < 0.5) as u8 as f64 } else { rnd(&mut seed) };
+                        x[k] = lo[k] + t * (hi[k] - lo[k]);
+                        if fr[k] > 0.0 {
+                            let t = if corner { (rnd(&mut seed) < 0.5) as u8 as f64 } else { rnd(&mut seed) };
+                            f[k] = fc[k] - fr[k] + 2.0 * t * fr[k];
+                        }
+                    }
+                    let w = box_matrices(&p.robot, &PoseBox::point(&x[..n])).star;
+                    let mut px = pol.p;
+                    let mut tp = tau0;
+                    for (slot, &k) in coords.iter().enumerate() {
+                        let dx = x[k] - xc[k];
+                        for j in 0..m {
+                            tp[j] += enc.dtau[slot][j] * dx;
+                            for c in 0..n {
+                                px[j][c] -= g[slot][j][c] * dx;
+                            }
+                        }
+                    }
+                    for q in mv.k..enc.np {
+                        let df = f[enc.fidx[q]] - fc[enc.fidx[q]];
+                        for j in 0..m {
+                            tp[j] += enc.dtau[q][j] * df;
+                        }
+                    }
+                    let mut mm: FMat = [[0.0; MAXN]; MAXN];
+                    let mut z = [0.0; MAXN];
+                    for r in 0..n {
+                        z[r] = f[r] - (0..m).map(|j| w.w[r][j].mid() * tp[j]).sum::<f64>();
+                        for c in 0..n {
+                            mm[r][c] = (0..m).map(|j| w.w[r][j].mid() * px[j][c]).sum();
+                        }
+                    }
+                    let inv = invert(&mm, n).unwrap();
+                    let e: Vec<f64> = (0..n).map(|r| (0..n).map(|c| inv[r][c] * z[c]).sum()).collect();
+                    for c in 0..n {
+                        let tol = 1e-9 * (1.0 + enc.e[c].mag());
+                        assert!(enc.e[c].lo - tol <= e[c] && e[c] <= enc.e[c].hi + tol, "e[{c}] = {} not in {:?}", e[c], enc.e[c]);
+                    }
+                    for j in 0..m {
+                        let t = tp[j] + (0..n).map(|c| px[j][c] * e[c]).sum::<f64>();
+                        let tol = 1e-9 * (1.0 + t.abs());
+                        assert!(enc.tension[j].lo - tol <= t && t <= enc.tension[j].hi + tol, "tau[{j}] = {t} not in {:?}", enc.tension[j]);
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 2000, "only {checked} samples checked");
     }
 
     /// The dual margin LP against the primal one (maximise t over tau directly, 2m rows more):
@@ -633,6 +748,11 @@ mod tests {
                             for c in 0..n {
                                 px[j][c] -= g[slot][j][c] * (x[k] - xc[k]);
                             }
+                        }
+                    }
+                    for j in 0..m {
+                        for c in 0..n {
+                            assert!((px[j][c] - pol.p[j][c]).abs() <= cor.gs[j][c] * (1.0 + 1e-12), "|P(x) - P| exceeds gs at {j},{c}");
                         }
                     }
                     for i in 0..n {
