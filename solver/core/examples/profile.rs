@@ -1,7 +1,7 @@
 //! Run one verification for profiling, e.g. under `valgrind --tool=callgrind`:
-//!     cargo build --release --example profile && valgrind --tool=callgrind target/release/examples/profile cube8 0.2 0.05
+//!     cargo build --release --example profile && valgrind --tool=callgrind target/release/examples/profile cube8 0.2 0.05 [rohn|no-rohn] [largest|round-robin]
 use wfw_core::examples::{cube8, planar};
-use wfw_core::paver::{pave, Config, Mode};
+use wfw_core::paver::{pave, Bisection, Config, Mode};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -12,6 +12,12 @@ fn main() {
     let mut cfg = Config::new([eps; 6], Mode::Verify);
     cfg.threads = 1;
     cfg.hull_rohn = args.get(4).map(String::as_str) != Some("no-rohn");
+    if let Some(rule) = args.get(5) {
+        cfg.bisection = match rule.as_str() {
+            "round-robin" => Bisection::RoundRobin,
+            _ => Bisection::LargestScaled,
+        };
+    }
     let r = pave(&p, vec![p.workspace], &cfg, &mut |_| false);
     println!("witness {} undecided {} boxes {} lps {} seconds {:.4}", r.witness.is_some(), r.undecided.len(), r.boxes, r.lps, r.seconds);
 }
