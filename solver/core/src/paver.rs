@@ -226,9 +226,11 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
     let opt =
         TestOptions { one_shot: cfg.one_shot, flip_for_testing: cfg.flip_for_testing, hunt: verify, mean_value: cfg.mean_value, hull_rohn: cfg.hull_rohn };
     let deadline = cfg.time_limit.map(|t| t0 + std::time::Duration::from_secs_f64(t));
-    let mut stack: Vec<(PoseBox, Hint)> = start.into_iter().rev().map(|b| (b, Hint::default())).collect();
+    // Each pending box carries, in total-orientation maps, the orientation parts its parent left
+    // unresolved (empty: the whole orientation range).
+    let mut stack: Vec<(PoseBox, Hint, Vec<(PoseBox, Hint)>)> = start.into_iter().rev().map(|b| (b, Hint::default(), vec![])).collect();
     let mut last_report = 0.0f64;
-    let report = |res: &PaveResult, pending: &[(PoseBox, Hint)], secs: f64| Progress {
+    let report = |res: &PaveResult, pending: &[(PoseBox, Hint, Vec<(PoseBox, Hint)>)], secs: f64| Progress {
         boxes: res.boxes,
         inside: res.n_inside,
         outside: res.n_outside,
@@ -258,15 +260,15 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
                 break;
             }
         }
-        let batch: Vec<(PoseBox, Hint)> = stack.split_off(stack.len() - take);
-        let outcomes: Vec<BoxOutcome> = pool.install(|| {
+        let batch: Vec<(PoseBox, Hint, Vec<(PoseBox, Hint)>)> = stack.split_off(stack.len() - take);
+        let outcomes: Vec<(BoxOutcome, Vec<(PoseBox, Hint)>)> = pool.install(|| {
             batch
                 .par_iter()
-                .map(|(b, h)| if cfg.mode == Mode::Orient { orientation_test(p, b, h, &opt, cfg, inner_mask, deadline) } else { test_box(p, b, h, &opt) })
+                .map(|(b, h, parts)| if cfg.mode == Mode::Orient { orientation_test(p, b, h, parts, &opt, cfg, inner_mask, deadline) } else { (test_box(p, b, h, &opt), vec![]) })
                 .collect()
         });
-        let mut children: Vec<(PoseBox, Hint)> = Vec::new();
-        for ((b, h), o) in batch.iter().zip(outcomes) {
+        let mut children: Vec<(PoseBox, Hint, Vec<(PoseBox, Hint)>)> = Vec::new();
+        for ((b, h, _), (o, parts)) in batch.iter().zip(outcomes) {
             res.boxes += o.boxes;
             res.lps += o.lps as u64;
             match o.class {
@@ -302,9 +304,13 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
                             let (l, r) = b.split(k, t);
                             let mut hint = o.hint;
                             hint.last_dim = Some(k);
+                            // Orientation parts left unresolved here, cut down to each half's
+                            // positions (parts proven inside for this box are inside for both).
+                            let restrict = |c: &PoseBox| parts.iter().map(|(ob, oh)| (ob.with_position_of(c, npos as usize), *oh)).collect::<Vec<_>>();
+                            let (pl, pr) = (restrict(&l), restrict(&r));
                             // The right half goes below the left one: left is processed first.
-                            children.push((r, hint));
-                            children.push((l, hint));
+                            children.push((r, hint, pr));
+                            children.push((l, hint, pl));
                         }
                     }
                 }
@@ -316,7 +322,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
         stack.extend(children);
     }
     if res.witness.is_none() {
-        for (b, _) in stack.into_iter().rev() {
+        for (b, _, _) in stack.into_iter().rev() {
             res.volume_undecided += vol(&b);
             res.undecided.push(b);
         }
@@ -330,16 +336,24 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
 /// FullyInside of the paper's Fig. 6: a Fig. 5 run over the orientation part of a pose box, the
 /// position part kept whole. Inside when every orientation sub-box is proven inside; outside as
 /// soon as one sub-box (whole in position) is proven outside; undecided at the first sub-box
-/// that cannot be split further.
-fn orientation_test(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions, cfg: &Config, mask: u32, deadline: Option<Instant>) -> BoxOutcome {
-    let mut stack = vec![(*bx, *hint)];
+/// that cannot be split further. `parts`, when not empty, are the orientation sub-boxes still to
+/// prove (the parent's unresolved ones); an undecided outcome returns those left, the failed one
+/// first, for the children.
+#[allow(clippy::too_many_arguments)]
+fn orientation_test(p: &Problem, bx: &PoseBox, hint: &Hint, parts: &[(PoseBox, Hint)], opt: &TestOptions, cfg: &Config, mask: u32, deadline: Option<Instant>) -> (BoxOutcome, Vec<(PoseBox, Hint)>) {
+    let mut stack: Vec<(PoseBox, Hint)> = if parts.is_empty() { vec![(*bx, *hint)] } else { parts.iter().rev().copied().collect() };
     let mut lps = 0;
     let mut boxes = 0;
     let mut first_hint = None;
+    let undecided = |b: PoseBox, h: Hint, mut rest: Vec<(PoseBox, Hint)>, first_hint: Option<Hint>, lps, boxes| {
+        rest.reverse();
+        rest.insert(0, (b, h));
+        (BoxOutcome { class: Class::Undecided, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes }, rest)
+    };
     while let Some((b, h)) = stack.pop() {
         // A long inner run must not overshoot the time limit: past it, the box stays undecided.
         if boxes % 64 == 63 && deadline.is_some_and(|d| Instant::now() >= d) {
-            return BoxOutcome { class: Class::Undecided, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes };
+            return undecided(b, h, stack, first_hint, lps, boxes);
         }
         boxes += 1;
         let o = test_box(p, &b, &h, opt);
@@ -347,9 +361,9 @@ fn orientation_test(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions, c
         let child = *first_hint.get_or_insert(o.hint);
         match o.class {
             Class::Inside => {}
-            Class::Outside { .. } => return BoxOutcome { class: o.class, hint: child, lps, witness: None, boxes },
+            Class::Outside { .. } => return (BoxOutcome { class: o.class, hint: child, lps, witness: None, boxes }, vec![]),
             Class::Undecided => match choose_dim(&b, &cfg.eps, cfg.bisection, h.last_dim, mask) {
-                None => return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes },
+                None => return undecided(b, o.hint, stack, first_hint, lps, boxes),
                 Some(k) => {
                     let (l, r) = b.split(k, 0.5 * (b.lo[k] + b.hi[k]));
                     let mut hh = o.hint;
@@ -360,5 +374,5 @@ fn orientation_test(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions, c
             },
         }
     }
-    BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes }
+    (BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes }, vec![])
 }

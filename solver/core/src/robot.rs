@@ -99,6 +99,14 @@ pub struct PoseBox {
 }
 
 impl PoseBox {
+    /// This box with its first `npos` coordinates (the position part) taken from `other`.
+    pub fn with_position_of(&self, other: &PoseBox, npos: usize) -> PoseBox {
+        let mut b = *self;
+        b.lo[..npos].copy_from_slice(&other.lo[..npos]);
+        b.hi[..npos].copy_from_slice(&other.hi[..npos]);
+        b
+    }
+
     pub fn new(lo: &[f64], hi: &[f64]) -> PoseBox {
         let n = lo.len();
         let mut b = PoseBox { n, lo: [0.0; MAXN], hi: [0.0; MAXN] };
