@@ -8,8 +8,17 @@ fn main() {
     let which = args.get(1).map(String::as_str).unwrap_or("planar");
     let s: f64 = args.get(2).and_then(|x| x.parse().ok()).unwrap_or(-0.1);
     let eps: f64 = args.get(3).and_then(|x| x.parse().ok()).unwrap_or(0.01);
-    let p = if which == "cube8" { cube8(s, 0.0) } else { planar(0.2, s, 0.0) };
-    let mut cfg = Config::new([eps; 6], Mode::Verify);
+    let mut p = if which.starts_with("cube8") { cube8(s, 0.0) } else { planar(0.2, s, 0.0) };
+    // "cube8frame": the total-orientation map over the whole frame (s: seconds allowed).
+    let orient = which == "cube8frame";
+    if orient {
+        let a = std::f64::consts::PI / 12.0;
+        p.workspace = wfw_core::robot::PoseBox::new(&[-0.5, -0.5, -0.5, -a, -a, 0.0], &[0.5, 0.5, 0.5, a, a, 0.0]);
+    }
+    let mut cfg = Config::new([eps; 6], if orient { Mode::Orient } else { Mode::Verify });
+    if orient {
+        cfg.time_limit = Some(s);
+    }
     cfg.threads = 1;
     cfg.hull_rohn = args.get(4).map(String::as_str) != Some("no-rohn");
     if let Some(rule) = args.get(5) {
@@ -20,4 +29,7 @@ fn main() {
     }
     let r = pave(&p, vec![p.workspace], &cfg, &mut |_| false);
     println!("witness {} undecided {} boxes {} lps {} seconds {:.4}", r.witness.is_some(), r.undecided.len(), r.boxes, r.lps, r.seconds);
+    if orient {
+        println!("inside {} outside {} volumes {:.4} / {:.4} / {:.4}", r.n_inside, r.n_outside, r.volume_inside, r.volume_outside, r.volume_undecided);
+    }
 }

@@ -15,7 +15,7 @@
 use crate::certify::Basis;
 use crate::inside::{inside, inside_mean_value, InsideOptions, InsideOutcome};
 use crate::lp::LpStatus;
-use crate::meanvalue::{feasible_at_centre, mean_value};
+use crate::meanvalue::{feasible_at_centre, mean_value, MeanValue};
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::gray;
 use crate::robot::{PoseBox, Problem, MAXN};
@@ -144,6 +144,12 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
 }
 
 /// Classify one box.
+///
+/// A failing midpoint rules out inside (the box holds a pose that misses a wrench) and a feasible
+/// one rules out outside, so at most one of the two expensive tests is needed once the midpoint
+/// test has run. Maps meet many outside boxes: they run it first. A verification mostly meets
+/// boxes that are inside but not yet proven: it tries the inside test first, then checks the
+/// midpoint at the vertex the inside test failed on, all vertices only every third level.
 pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> BoxOutcome {
     let mut lps = 0usize;
     let mats = box_matrices(&p.robot, bx);
@@ -153,43 +159,33 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
             return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1 };
         }
     }
-    let iopt = InsideOptions { one_shot: opt.one_shot, flip_for_testing: opt.flip_for_testing };
     let tb_inside = TensionBox::star_inside(&p.req, &mats.star);
     let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value(&p.robot, bx, &mats.star));
-    let ins = match tb_inside {
-        Some(tb) => {
-            // The mean-value certificate first: it needs no LP and wins wherever its correction
-            // contracts. Rohn on the hull (2^n certified LPs) where it does not (large boxes),
-            // or always when a test asks for the deliberately broken Rohn convention.
-            let mut o = InsideOutcome::default();
-            if let Some(mv) = &mv {
-                o = inside_mean_value(mv, &p.req, &tb, hint.vertex);
-            }
-            if !o.proven && opt.hull_rohn && (o.form_unusable || !opt.mean_value || opt.flip_for_testing) {
-                let h = inside(&mats.star, &p.req, &tb, hint.basis, o.failed_vertex.or(hint.vertex), &iopt);
-                o = InsideOutcome { lps: o.lps + h.lps, failed_vertex: h.failed_vertex.or(o.failed_vertex), basis: h.basis.or(o.basis), ..h };
-            }
-            o
-        }
-        None => inside(&mats.unit, &p.req, &TensionBox::plain(&p.req), hint.basis, hint.vertex, &iopt),
-    };
-    lps += ins.lps;
-    child.basis = ins.basis;
-    child.vertex = ins.failed_vertex;
-    if ins.proven {
-        return BoxOutcome { class: Class::Inside, hint: child, lps, witness: None, boxes: 1 };
-    }
-    let mid = bx.mid();
-    let n = p.robot.n();
-    // The midpoint test decides whether an outside proof is worth looking for. A verification
-    // mostly meets boxes that are inside but not yet proven: there it checks the vertex the
-    // inside test failed on, and all vertices only every third level of depth (maps always).
-    let only_first = opt.hunt && hint.depth % 3 != 0;
-    let known = match (&mv, &tb_inside) {
+    let known = |only_first: bool| match (&mv, &tb_inside) {
         (Some(mv), Some(tb)) if !only_first => feasible_at_centre(mv, tb, &p.req),
         _ => 0,
     };
-    let Some((v, cands)) = first_failure(p, &mid[..n], ins.failed_vertex.or(hint.vertex), only_first, known, &mut lps) else {
+    let mid = bx.mid();
+    let n = p.robot.n();
+    let mut failure = None;
+    if !opt.hunt {
+        failure = first_failure(p, &mid[..n], hint.vertex, false, known(false), &mut lps);
+    }
+    if opt.hunt || failure.is_none() {
+        let ins = inside_test(p, hint, opt, &mats, tb_inside.as_ref(), mv.as_deref());
+        lps += ins.lps;
+        child.basis = ins.basis;
+        child.vertex = ins.failed_vertex;
+        if ins.proven {
+            return BoxOutcome { class: Class::Inside, hint: child, lps, witness: None, boxes: 1 };
+        }
+        if !opt.hunt {
+            return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1 };
+        }
+        let only_first = hint.depth % 3 != 0;
+        failure = first_failure(p, &mid[..n], ins.failed_vertex.or(hint.vertex), only_first, known(only_first), &mut lps);
+    }
+    let Some((v, cands)) = failure else {
         return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1 };
     };
     child.vertex = Some(v);
@@ -202,6 +198,25 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         witness = hunt(p, bx, &mid, v, &cands, &mut lps);
     }
     BoxOutcome { class: Class::Undecided, hint: child, lps, witness, boxes: 1 }
+}
+
+/// The inside test: the mean-value certificate first (no LP; it wins wherever its correction
+/// contracts), Rohn on the hull (2^n certified LPs) where it does not (large boxes), or always
+/// when a test asks for the deliberately broken Rohn convention.
+fn inside_test(p: &Problem, hint: &Hint, opt: &TestOptions, mats: &BoxMatrices, tb: Option<&TensionBox>, mv: Option<&MeanValue>) -> InsideOutcome {
+    let iopt = InsideOptions { one_shot: opt.one_shot, flip_for_testing: opt.flip_for_testing };
+    let Some(tb) = tb else {
+        return inside(&mats.unit, &p.req, &TensionBox::plain(&p.req), hint.basis, hint.vertex, &iopt);
+    };
+    let mut o = InsideOutcome::default();
+    if let Some(mv) = mv {
+        o = inside_mean_value(mv, &p.req, tb, hint.vertex);
+    }
+    if !o.proven && opt.hull_rohn && (o.form_unusable || !opt.mean_value || opt.flip_for_testing) {
+        let h = inside(&mats.star, &p.req, tb, hint.basis, o.failed_vertex.or(hint.vertex), &iopt);
+        o = InsideOutcome { lps: o.lps + h.lps, failed_vertex: h.failed_vertex.or(o.failed_vertex), basis: h.basis.or(o.basis), ..h };
+    }
+    o
 }
 
 /// Small boxes around a failing point, shrinking by 8 each time: the first one proven outside.

@@ -190,10 +190,20 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     // Parts of [f] at once, halving the component that spreads the tensions most, then the
     // vertices no certified part covers (each part's corners that are corners of [f]).
     let covered = cover(mv, &pol, tb, cor.as_ref(), req, &whole, SPLIT_BUDGET) | first.map_or(0, |y| 1u64 << y);
-    for y in (0..count).map(gray) {
-        if req.vertex_is_duplicate(y) || (covered >> y) & 1 == 1 {
-            continue;
-        }
+    // Hardest first (least room for the centred tensions at the box centre): a box that fails
+    // usually fails there, and early.
+    let mut order: Vec<(f64, usize)> = (0..count)
+        .filter(|&y| !req.vertex_is_duplicate(y) && (covered >> y) & 1 == 0)
+        .map(|y| {
+            let mut f = [0.0; MAXN];
+            req.wrench_vertex(y, &mut f);
+            let t = pol.centred(mv, tb, &f, ALPHAS[0]);
+            let room = (0..mv.a0.m).map(|j| (t[j] - tb.lo[j]).min(tb.hi[j] - t[j]) / (tb.hi[j] - tb.lo[j])).fold(f64::INFINITY, f64::min);
+            (room, y)
+        })
+        .collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (_, y) in order {
         if !vertex(y, &mut out) {
             return out;
         }
