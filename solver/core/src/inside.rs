@@ -180,20 +180,11 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
         }
         ok
     };
-    // The vertex the parent failed on first: a box that fails usually fails there.
+    // Vertices hardest first (the parent's failed one, then least room for the centred tensions
+    // at the box centre): a box that fails usually fails there, and early.
     let first = hint_vertex.filter(|&v| v < count && !req.vertex_is_duplicate(v));
-    if let Some(y) = first {
-        if !vertex(y, &mut out) {
-            return out;
-        }
-    }
-    // Parts of [f] at once, halving the component that spreads the tensions most, then the
-    // vertices no certified part covers (each part's corners that are corners of [f]).
-    let covered = cover(mv, &pol, tb, cor.as_ref(), req, &whole, SPLIT_BUDGET) | first.map_or(0, |y| 1u64 << y);
-    // Hardest first (least room for the centred tensions at the box centre): a box that fails
-    // usually fails there, and early.
     let mut order: Vec<(f64, usize)> = (0..count)
-        .filter(|&y| !req.vertex_is_duplicate(y) && (covered >> y) & 1 == 0)
+        .filter(|&y| !req.vertex_is_duplicate(y) && Some(y) != first)
         .map(|y| {
             let mut f = [0.0; MAXN];
             req.wrench_vertex(y, &mut f);
@@ -203,8 +194,19 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
         })
         .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for (_, y) in order {
+    let mut order = first.into_iter().chain(order.into_iter().map(|(_, y)| y));
+    let mut covered = 0u64;
+    for y in order.by_ref().take(2) {
         if !vertex(y, &mut out) {
+            return out;
+        }
+        covered |= 1 << y;
+    }
+    // Then parts of [f] at once, halving the component that spreads the tensions most, and the
+    // vertices no certified part covers (each part's corners that are corners of [f]).
+    covered |= cover(mv, &pol, tb, cor.as_ref(), req, &whole, SPLIT_BUDGET);
+    for y in order {
+        if (covered >> y) & 1 == 0 && !vertex(y, &mut out) {
             return out;
         }
     }
