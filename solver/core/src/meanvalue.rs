@@ -353,12 +353,21 @@ pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
             *x = up(*x);
         }
     }
+    for i in 0..n {
+        for r in 0..n {
+            s1[i][r] = up(s1[i][r]);
+            s2[i][r] = up(s2[i][r]);
+        }
+        for j in 0..m {
+            rd[i][j] = up(rd[i][j]);
+        }
+    }
     let mut c = [[I::ZERO; MAXN]; MAXN];
     let mut q = 0.0f64;
     for i in 0..n {
         let mut rowsum = 0.0f64;
         for col in 0..n {
-            let a: f64 = (0..n).map(|r| up(s1[i][r]) * up(s2[r][col])).sum::<f64>() + (0..m).map(|j| up(rd[i][j]) * gs[j][col]).sum::<f64>();
+            let a: f64 = (0..n).map(|r| s1[i][r] * s2[r][col]).sum::<f64>() + (0..m).map(|j| rd[i][j] * gs[j][col]).sum::<f64>();
             let r = (rad[i][col] + up(a)).next_up();
             c[i][col] = I::new((centre[i][col] - r).next_down(), (centre[i][col] + r).next_up());
             rowsum = ((rowsum + centre[i][col].abs()).next_up() + r).next_up();
