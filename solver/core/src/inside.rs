@@ -8,7 +8,7 @@
 //! the soundness tests can show that they catch it.
 
 use crate::certify::{certify_basis, one_shot, roomiest_basis, Basis};
-use crate::interval::I;
+use crate::interval::{Outward, I};
 use crate::lp::{Lp, LpStatus};
 use crate::meanvalue::{certify, correction, policy, policy_weighted, Correction, MarginLp, MeanValue, Policy};
 use crate::point::gray;
@@ -242,7 +242,7 @@ impl WrenchBox {
         let mut r = [0.0; MAXN];
         for i in 0..self.n {
             c[i] = 0.5 * (self.lo[i] + self.hi[i]);
-            r[i] = (self.hi[i] - c[i]).next_up().max((c[i] - self.lo[i]).next_up()).max(0.0);
+            r[i] = (self.hi[i] - c[i]).up().max((c[i] - self.lo[i]).up()).max(0.0);
         }
         (c, r)
     }
@@ -257,7 +257,9 @@ impl WrenchBox {
     }
     /// The vertices of [f] that are corners of this part.
     fn vertex_mask(&self, count: usize) -> u64 {
-        (0..count.min(64)).filter(|&y| (0..self.n).all(|i| if (y >> i) & 1 == 1 { (self.at_max >> i) & 1 == 1 } else { (self.at_min >> i) & 1 == 1 })).fold(0, |m, y| m | 1 << y)
+        (0..count.min(64))
+            .filter(|&y| (0..self.n).all(|i| if (y >> i) & 1 == 1 { (self.at_max >> i) & 1 == 1 } else { (self.at_min >> i) & 1 == 1 }))
+            .fold(0, |m, y| m | 1 << y)
     }
 }
 

@@ -13,13 +13,50 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
+/// u (1 + 2u), u = 2^-53: the factor of Rump, Zimmermann, Boldo and Melquiond, "Computing
+/// predecessor and successor in rounding to nearest", BIT Numer. Math. 49 (2009), Algorithm 2:
+/// for every finite c, fl(c + fl(PHI |c| + ETA)) is succ(c) or the float after it, and
+/// symmetrically for the predecessor. Branch-free, and so cheaper than `next_up`.
+const PHI: f64 = 1.1102230246251568e-16;
+/// The smallest positive subnormal.
+const ETA: f64 = 5e-324;
+
+/// A float at or above the successor of x (x itself when x = +inf; NaN stays NaN).
 #[inline(always)]
-fn dn(x: f64) -> f64 {
-    x.next_down()
+pub fn up(x: f64) -> f64 {
+    if x.is_finite() {
+        x + (PHI * x.abs() + ETA)
+    } else {
+        x.next_up()
+    }
 }
+/// Directed rounding steps as methods, for bounds computed outside interval arithmetic.
+pub trait Outward {
+    /// At or above the successor (see [`up`]).
+    fn up(self) -> f64;
+    /// At or below the predecessor (see [`dn`]).
+    fn dn(self) -> f64;
+}
+
+impl Outward for f64 {
+    #[inline(always)]
+    fn up(self) -> f64 {
+        up(self)
+    }
+    #[inline(always)]
+    fn dn(self) -> f64 {
+        dn(self)
+    }
+}
+
+/// A float at or below the predecessor of x.
 #[inline(always)]
-fn up(x: f64) -> f64 {
-    x.next_up()
+pub fn dn(x: f64) -> f64 {
+    if x.is_finite() {
+        x - (PHI * x.abs() + ETA)
+    } else {
+        x.next_down()
+    }
 }
 
 /// A closed interval [lo, hi] of reals, lo <= hi. NaN never appears in a valid interval.
@@ -345,6 +382,38 @@ pub fn cos(x: I) -> I {
 
 #[cfg(test)]
 mod tests {
+    /// up and dn against next_up and next_down over every binade, its edges, subnormals and
+    /// random bit patterns: at least one step outward, at most two.
+    #[test]
+    fn fast_rounding_steps_outward() {
+        let mut xs: Vec<f64> = vec![0.0, -0.0, 5e-324, -5e-324, f64::MIN_POSITIVE, f64::MAX, -f64::MAX, 1.0, -1.0];
+        for e in 0..2047u64 {
+            for mant in [0u64, 1, 2, 3, (1 << 51) - 1, 1 << 51, (1 << 52) - 2, (1 << 52) - 1] {
+                for sign in [0u64, 1 << 63] {
+                    xs.push(f64::from_bits(sign | (e << 52) | mant));
+                }
+            }
+        }
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        for _ in 0..2_000_000 {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            let x = f64::from_bits(seed);
+            if x.is_finite() {
+                xs.push(x);
+            }
+        }
+        for x in xs {
+            assert!(up(x) >= x.next_up() && up(x) <= x.next_up().next_up(), "up({x:e}) = {:e}", up(x));
+            assert!(dn(x) <= x.next_down() && dn(x) >= x.next_down().next_down(), "dn({x:e}) = {:e}", dn(x));
+        }
+        assert_eq!(up(f64::INFINITY), f64::INFINITY);
+        assert_eq!(dn(f64::NEG_INFINITY), f64::NEG_INFINITY);
+        assert_eq!(up(f64::NEG_INFINITY), -f64::MAX);
+        assert_eq!(dn(f64::INFINITY), f64::MAX);
+    }
+
     use super::*;
 
     fn sample(x: I, k: usize, n: usize) -> f64 {

@@ -2,7 +2,7 @@
 //! interval linear system [A] x = [b] (Krawczyk's operator with a midpoint inverse; Rump's
 //! verifylss and Neumaier 1990, ch. 4), n <= MAXN.
 
-use crate::interval::I;
+use crate::interval::{Outward, I};
 use crate::robot::MAXN;
 
 pub type FMat = [[f64; MAXN]; MAXN];
@@ -108,7 +108,7 @@ pub fn verified_solve_with(a: &[[I; MAXN]; MAXN], b: &IVec, n: usize, r: &FMat) 
                 s = s - a[k][j].scale(r[i][k]);
             }
             c[i][j] = s;
-            rowsum = (rowsum + s.mag()).next_up();
+            rowsum = (rowsum + s.mag()).up();
         }
         q = q.max(rowsum);
     }
@@ -128,7 +128,7 @@ pub fn verified_solve_with(a: &[[I; MAXN]; MAXN], b: &IVec, n: usize, r: &FMat) 
 pub fn krawczyk_error(z: &IVec, c: &[[I; MAXN]; MAXN], q: f64, n: usize) -> Option<IVec> {
     let zn = (0..n).fold(0.0f64, |m, i| m.max(z[i].mag()));
     // beta = ||z|| / (1 - q), rounded up: the denominator rounded down.
-    let beta = (zn / (1.0 - q).next_down()).next_up();
+    let beta = (zn / (1.0 - q).dn()).up();
     if !beta.is_finite() {
         return None;
     }

@@ -13,7 +13,7 @@
 //!   angle j:   d(Rb)/dtheta_j = w_j x (Rb) with w_phi = e_x, w_theta = Rx e_y, w_psi = Rx Ry e_z
 //!              (planar: w = e_z), so dl/dtheta_j = -(w_j x Rb), dM/dtheta_j = (w_j x Rb) x (a - p).
 
-use crate::interval::{sin_cos, I};
+use crate::interval::{sin_cos, Outward, I};
 use crate::linalg::{invert, krawczyk_error, FMat};
 use crate::lp::{Lp, LpStatus};
 use crate::robot::{Kind, PoseBox, Requirements, Robot, MAXM, MAXN};
@@ -65,7 +65,7 @@ impl MidRad {
     fn set(&mut self, r: usize, j: usize, x: I, m: usize) {
         let mid = x.mid();
         self.mid[r][j] = mid;
-        self.err[r][j] = (x.rad() + dot_gamma(m) * mid.abs()).next_up();
+        self.err[r][j] = (x.rad() + dot_gamma(m) * mid.abs()).up();
     }
 }
 
@@ -74,7 +74,7 @@ impl MidRad {
 /// and the final factor covers the rounding of a and of this sum (underflow: the last term).
 #[inline]
 fn dot_bound(s: f64, a: f64, c0: f64, g: f64) -> f64 {
-    ((s.abs() + a + g * c0.abs()) * (1.0 + g)).next_up() + 1e-300
+    ((s.abs() + a + g * c0.abs()) * (1.0 + g)).up() + 1e-300
 }
 
 type V3 = [I; 3];
@@ -110,7 +110,7 @@ impl MeanValue {
         for c in 0..n {
             if bx.width(c) > 0.0 {
                 coords[mv.k] = c;
-                mv.r[mv.k] = (bx.hi[c] - mid[c]).max(mid[c] - bx.lo[c]).next_up();
+                mv.r[mv.k] = (bx.hi[c] - mid[c]).max(mid[c] - bx.lo[c]).up();
                 mv.k += 1;
             }
         }
@@ -290,7 +290,7 @@ pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
     let g = dot_gamma(m);
     let a0 = &mv.a0f;
     // Sums of nonnegative float products are within (1 + g) of the exact ones.
-    let up = |x: f64| (x * (1.0 + g)).next_up() + 1e-300;
+    let up = |x: f64| (x * (1.0 + g)).up() + 1e-300;
     // C = centre +- rad. rad gathers the deviation of I - [A0] P from centre, the first-order terms ([D_k] P - [A0] G_k) r_k. For the second-order term
     // (sum_k [D_k] dx_k)(sum_q G_q dx_q), with G_q = P dp_q and dp_q = mid(D_q) P in floats:
     // |[D_k] G_q| <= (|dp_k| + err_k) |dp_q| + rad(D_k) |G_q|, err_k = g |mid(D_k)| |P|,
@@ -344,7 +344,7 @@ pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
                     s += d.mid[i][j] * pj - a0.mid[i][j] * gj;
                     a += d.err[i][j] * pj.abs() + a0.err[i][j] * gj.abs();
                 }
-                rad[i][col] = (rad[i][col] + (dot_bound(s, a, 0.0, g) * rk).next_up()).next_up();
+                rad[i][col] = (rad[i][col] + (dot_bound(s, a, 0.0, g) * rk).up()).up();
             }
         }
     }
@@ -368,9 +368,9 @@ pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
         let mut rowsum = 0.0f64;
         for col in 0..n {
             let a: f64 = (0..n).map(|r| s1[i][r] * s2[r][col]).sum::<f64>() + (0..m).map(|j| rd[i][j] * gs[j][col]).sum::<f64>();
-            let r = (rad[i][col] + up(a)).next_up();
-            c[i][col] = I::new((centre[i][col] - r).next_down(), (centre[i][col] + r).next_up());
-            rowsum = ((rowsum + centre[i][col].abs()).next_up() + r).next_up();
+            let r = (rad[i][col] + up(a)).up();
+            c[i][col] = I::new((centre[i][col] - r).dn(), (centre[i][col] + r).up());
+            rowsum = ((rowsum + centre[i][col].abs()).up() + r).up();
         }
         q = q.max(rowsum);
     }
@@ -408,7 +408,15 @@ pub struct Enclosure {
 
 /// The enclosures behind `certify`; None when Krawczyk's operator does not contract, or, given
 /// `reject`, as soon as the first-order response alone leaves that tension box.
-pub fn enclose(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tau: &[f64; MAXM], reject: Option<&TensionBox>) -> Option<Enclosure> {
+pub fn enclose(
+    mv: &MeanValue,
+    cor: &Correction,
+    pol: &Policy,
+    f_c: &[f64; MAXN],
+    f_r: &[f64; MAXN],
+    tau: &[f64; MAXM],
+    reject: Option<&TensionBox>,
+) -> Option<Enclosure> {
     let n = mv.a0.n;
     let m = mv.a0.m;
     let kx = mv.k;
@@ -442,7 +450,7 @@ pub fn enclose(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
     for j in 0..m {
         let mut s = 0.0f64;
         for q in 0..np {
-            s = (s + (dtau[q][j].abs() * rad[q]).next_up()).next_up();
+            s = (s + (dtau[q][j].abs() * rad[q]).up()).up();
         }
         lin[j] = s;
         // The first-order response alone leaves the tension box: nothing more can help.
@@ -513,7 +521,7 @@ pub fn enclose(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
             }
             sum += rad[k] * (0..np).map(|q| (s[q].abs() + a[q]) * radv[q]).sum::<f64>();
         }
-        acc[r] = (sum * (1.0 + h)).next_up() + 1e-300;
+        acc[r] = (sum * (1.0 + h)).up() + 1e-300;
         z[r] = z[r] + I::new(-acc[r], acc[r]);
     }
     let e = krawczyk_error(&z, &cor.c, cor.q, n)?;
@@ -522,7 +530,7 @@ pub fn enclose(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
         // tau_policy + P(x) e, with |P(x) - P| <= gs.
         let mut slack = lin[j];
         for c in 0..n {
-            slack = (slack + (cor.gs[j][c] * e[c].mag()).next_up()).next_up();
+            slack = (slack + (cor.gs[j][c] * e[c].mag()).up()).up();
         }
         let mut x = I::point(tau[j]) + I::new(-slack, slack);
         for c in 0..n {
@@ -884,7 +892,8 @@ impl MarginLp {
     pub fn new(mv: &MeanValue, tb: &TensionBox) -> Option<MarginLp> {
         let n = mv.a0.n;
         let m = mv.a0.m;
-        let mut out = MarginLp { lp: None, ginv: [[0.0; MAXN]; MAXM], null: [[0.0; MAXM]; MAXM], d: 0, centre: [0.0; MAXM], half: [0.0; MAXM], a: mv.a0f.mid, n, m };
+        let mut out =
+            MarginLp { lp: None, ginv: [[0.0; MAXN]; MAXM], null: [[0.0; MAXM]; MAXM], d: 0, centre: [0.0; MAXM], half: [0.0; MAXM], a: mv.a0f.mid, n, m };
         for j in 0..m {
             out.centre[j] = 0.5 * (tb.lo[j] + tb.hi[j]);
             out.half[j] = 0.5 * (tb.hi[j] - tb.lo[j]);

@@ -12,7 +12,7 @@
 //! the box midpoint, or the Oettli-Prager LP  W_lo tau <= f_y <= W_hi tau, tau in [l, u], whose
 //! feasibility is exactly "[W] tau = f_y has a solution" (rows of [W] vary independently).
 
-use crate::interval::I;
+use crate::interval::{Outward, I};
 use crate::lp::{Lp, LpStatus};
 use crate::robot::{Requirements, MAXN};
 use crate::tensions::TensionBox;
@@ -42,7 +42,7 @@ pub fn proves_outside(g: &[f64; MAXN], a: &IMat, tb: &TensionBox, req: &Requirem
             let w = a.w[i][j];
             let p1 = (I::point(g[i]) * I::point(w.lo)).hi;
             let p2 = (I::point(g[i]) * I::point(w.hi)).hi;
-            s = (s + p1.max(p2)).next_up();
+            s = (s + p1.max(p2)).up();
         }
         let term = if s > 0.0 {
             if tb.hi[j].is_finite() {
@@ -55,7 +55,7 @@ pub fn proves_outside(g: &[f64; MAXN], a: &IMat, tb: &TensionBox, req: &Requirem
         } else {
             0.0
         };
-        right = (right + term).next_up();
+        right = (right + term).up();
     }
     left.lo > right
 }

@@ -264,7 +264,13 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
         let outcomes: Vec<(BoxOutcome, Vec<(PoseBox, Hint)>)> = pool.install(|| {
             batch
                 .par_iter()
-                .map(|(b, h, parts)| if cfg.mode == Mode::Orient { orientation_test(p, b, h, parts, &opt, cfg, inner_mask, deadline) } else { (test_box(p, b, h, &opt), vec![]) })
+                .map(|(b, h, parts)| {
+                    if cfg.mode == Mode::Orient {
+                        orientation_test(p, b, h, parts, &opt, cfg, inner_mask, deadline)
+                    } else {
+                        (test_box(p, b, h, &opt), vec![])
+                    }
+                })
                 .collect()
         });
         let mut children: Vec<(PoseBox, Hint, Vec<(PoseBox, Hint)>)> = Vec::new();
@@ -340,7 +346,16 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
 /// prove (the parent's unresolved ones); an undecided outcome returns those left, the failed one
 /// first, for the children.
 #[allow(clippy::too_many_arguments)]
-fn orientation_test(p: &Problem, bx: &PoseBox, hint: &Hint, parts: &[(PoseBox, Hint)], opt: &TestOptions, cfg: &Config, mask: u32, deadline: Option<Instant>) -> (BoxOutcome, Vec<(PoseBox, Hint)>) {
+fn orientation_test(
+    p: &Problem,
+    bx: &PoseBox,
+    hint: &Hint,
+    parts: &[(PoseBox, Hint)],
+    opt: &TestOptions,
+    cfg: &Config,
+    mask: u32,
+    deadline: Option<Instant>,
+) -> (BoxOutcome, Vec<(PoseBox, Hint)>) {
     let mut stack: Vec<(PoseBox, Hint)> = if parts.is_empty() { vec![(*bx, *hint)] } else { parts.iter().rev().copied().collect() };
     let mut lps = 0;
     let mut boxes = 0;
