@@ -18,7 +18,9 @@ use crate::linalg::{invert, krawczyk_error, FMat};
 use crate::lp::{Lp, LpStatus};
 use crate::robot::{Kind, PoseBox, Requirements, Robot, MAXM, MAXN};
 use crate::tensions::TensionBox;
-use crate::wrench::{box_matrices, rotated_attachment, trig_of, IMat};
+use crate::wrench::{rotated_attachment, star_matrix, trig_of, IMat};
+#[cfg(test)]
+use crate::wrench::box_matrices;
 
 /// W*(x) in [A0] + sum_k [D_k] dx_k, dx_k in [-r_k, r_k], over the free coordinates of a box.
 /// Beside the intervals, their midpoints and error radii in floats (`MidRad`), for the bounds of
@@ -101,7 +103,7 @@ impl MeanValue {
         let m = robot.m();
         let np = kind.npos();
         let centre = PoseBox::point(&bx.mid()[..n]);
-        mv.a0 = box_matrices(robot, &centre).star;
+        mv.a0 = star_matrix(robot, &centre);
         mv.a0.rho = whole.rho;
         mv.a0f.fill(&mv.a0);
         // Which coordinates vary, and their half-widths (rounded up).

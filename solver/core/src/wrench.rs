@@ -128,6 +128,15 @@ fn unit_component(x: I, others: I) -> I {
 
 /// [W*] and [W] for a pose box and the robot's tolerance box.
 pub fn box_matrices(robot: &Robot, pose: &PoseBox) -> BoxMatrices {
+    matrices(robot, pose, true)
+}
+
+/// [W*] alone (its `rho` holds the cable lengths too): what the mean-value form needs.
+pub fn star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
+    matrices(robot, pose, false).star
+}
+
+fn matrices(robot: &Robot, pose: &PoseBox, with_unit: bool) -> BoxMatrices {
     let kind = robot.kind;
     let n = kind.n();
     let m = robot.m();
@@ -161,16 +170,8 @@ pub fn box_matrices(robot: &Robot, pose: &PoseBox) -> BoxMatrices {
         let rho = (sq[0] + sq[1] + sq[2]).sqrt();
         star.rho[i] = rho;
         unit.rho[i] = rho;
-        let mut d: V3 = [I::ZERO; 3];
         for k in 0..np {
-            let others = (0..np).filter(|&j| j != k).fold(I::ZERO, |acc, j| acc + sq[j]);
-            d[k] = unit_component(l[k], others);
-            // Second enclosure l_k / rho where it is defined.
-            if rho.lo > 0.0 {
-                d[k] = d[k].meet(l[k] / rho);
-            }
             star.w[k][i] = l[k];
-            unit.w[k][i] = d[k];
         }
         match kind {
             Kind::Point2 | Kind::Point3 => {}
@@ -180,18 +181,36 @@ pub fn box_matrices(robot: &Robot, pose: &PoseBox) -> BoxMatrices {
                 let (s, c) = (trig[0].s, trig[0].c);
                 let k1 = bi[0] * q[1] - bi[1] * q[0];
                 let k2 = bi[0] * q[0] + bi[1] * q[1];
-                let m2 = c * k1 - s * k2;
-                let ms = m1.meet(m2);
-                star.w[2][i] = ms;
-                let mu = rb[0] * d[1] - rb[1] * d[0];
-                unit.w[2][i] = if rho.lo > 0.0 { mu.meet(ms / rho) } else { mu };
+                star.w[2][i] = m1.meet(c * k1 - s * k2);
             }
             Kind::Spatial => {
                 let ms = cross(&rb, &q);
-                let mu = cross(&rb, &d);
                 for k in 0..3 {
                     star.w[3 + k][i] = ms[k];
-                    unit.w[3 + k][i] = if rho.lo > 0.0 { mu[k].meet(ms[k] / rho) } else { mu[k] };
+                }
+            }
+        }
+        if !with_unit {
+            continue;
+        }
+        let mut d: V3 = [I::ZERO; 3];
+        for k in 0..np {
+            let others = (0..np).filter(|&j| j != k).fold(I::ZERO, |acc, j| acc + sq[j]);
+            d[k] = unit_component(l[k], others);
+            // Second enclosure l_k / rho where it is defined.
+            if rho.lo > 0.0 {
+                d[k] = d[k].meet(l[k] / rho);
+            }
+            unit.w[k][i] = d[k];
+        }
+        let moment = |mu: I, ms: I| if rho.lo > 0.0 { mu.meet(ms / rho) } else { mu };
+        match kind {
+            Kind::Point2 | Kind::Point3 => {}
+            Kind::Planar => unit.w[2][i] = moment(rb[0] * d[1] - rb[1] * d[0], star.w[2][i]),
+            Kind::Spatial => {
+                let mu = cross(&rb, &d);
+                for k in 0..3 {
+                    unit.w[3 + k][i] = moment(mu[k], star.w[3 + k][i]);
                 }
             }
         }
