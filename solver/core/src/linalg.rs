@@ -97,8 +97,8 @@ pub fn verified_solve_with(a: &[[I; MAXN]; MAXN], b: &IVec, n: usize, r: &FMat) 
         }
         z[i] = s;
     }
-    // C = I - R [A]
-    let mut c = [[I::ZERO; MAXN]; MAXN];
+    // |C| for C = I - R [A]
+    let mut cmag: FMat = [[0.0; MAXN]; MAXN];
     let mut q = 0.0f64;
     for i in 0..n {
         let mut rowsum = 0.0f64;
@@ -107,7 +107,7 @@ pub fn verified_solve_with(a: &[[I; MAXN]; MAXN], b: &IVec, n: usize, r: &FMat) 
             for k in 0..n {
                 s = s - a[k][j].scale(r[i][k]);
             }
-            c[i][j] = s;
+            cmag[i][j] = s.mag();
             rowsum = (rowsum + s.mag()).up();
         }
         q = q.max(rowsum);
@@ -115,7 +115,7 @@ pub fn verified_solve_with(a: &[[I; MAXN]; MAXN], b: &IVec, n: usize, r: &FMat) 
     if !(q < 1.0) {
         return None;
     }
-    let e = krawczyk_error(&z, &c, q, n)?;
+    let e = krawczyk_error(&z, &cmag, q, n)?;
     let mut x = [I::ZERO; MAXN];
     for i in 0..n {
         x[i] = I::point(xt[i]) + e[i];
@@ -123,24 +123,24 @@ pub fn verified_solve_with(a: &[[I; MAXN]; MAXN], b: &IVec, n: usize, r: &FMat) 
     Some(x)
 }
 
-/// The enclosure of e = z + C e given ||C||_inf <= q < 1: the ball ||e|| <= ||z|| / (1 - q),
-/// refined twice by e := e meet (z + C e). None when the bound overflows.
-pub fn krawczyk_error(z: &IVec, c: &[[I; MAXN]; MAXN], q: f64, n: usize) -> Option<IVec> {
+/// The enclosure of e = z + C e given |C_ij| <= cmag_ij with row sums of cmag at most q < 1: the
+/// ball ||e|| <= ||z|| / (1 - q), refined twice by e_i := e_i meet (z_i +- sum_j cmag_ij |e_j|).
+/// None when the bound overflows.
+pub fn krawczyk_error(z: &IVec, cmag: &FMat, q: f64, n: usize) -> Option<IVec> {
     let zn = (0..n).fold(0.0f64, |m, i| m.max(z[i].mag()));
     // beta = ||z|| / (1 - q), rounded up: the denominator rounded down.
     let beta = (zn / (1.0 - q).dn()).up();
     if !beta.is_finite() {
         return None;
     }
+    // Sums of n nonnegative products are within (1 + g) of the exact ones.
+    let g = (n + 2) as f64 * f64::EPSILON;
     let mut e = [I::new(-beta, beta); MAXN];
     for _ in 0..2 {
         let mut ne = [I::ZERO; MAXN];
         for i in 0..n {
-            let mut s = z[i];
-            for j in 0..n {
-                s = s + c[i][j] * e[j];
-            }
-            ne[i] = s.meet(e[i]);
+            let t = ((0..n).map(|j| cmag[i][j] * e[j].mag()).sum::<f64>() * (1.0 + g)).up();
+            ne[i] = I::new((z[i].lo - t).dn(), (z[i].hi + t).up()).meet(e[i]);
         }
         e = ne;
     }

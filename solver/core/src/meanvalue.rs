@@ -18,9 +18,9 @@ use crate::linalg::{invert, krawczyk_error, FMat};
 use crate::lp::{Lp, LpStatus};
 use crate::robot::{Kind, PoseBox, Requirements, Robot, MAXM, MAXN};
 use crate::tensions::TensionBox;
-use crate::wrench::{rotated_attachment, star_matrix, trig_of, IMat};
 #[cfg(test)]
 use crate::wrench::box_matrices;
+use crate::wrench::{rotated_attachment, star_matrix, trig_of, IMat};
 
 /// W*(x) in [A0] + sum_k [D_k] dx_k, dx_k in [-r_k, r_k], over the free coordinates of a box.
 /// Beside the intervals, their midpoints and error radii in floats (`MidRad`), for the bounds of
@@ -262,7 +262,8 @@ impl Policy {
 ///     C in (I - [A0] P) - sum_k ([D_k] P - [A0] G_k) dx_k + (sum_k [D_k] dx_k)(sum_k G_k dx_k),
 /// and q = ||C||_inf. `gs` = sum_k r_k |G_k| bounds |P(x) - P| for the tension enclosure.
 pub struct Correction {
-    pub c: [[I; MAXN]; MAXN],
+    /// Bounds of |C_ij| over the box.
+    pub cmag: FMat,
     pub q: f64,
     pub gs: [[f64; MAXN]; MAXM],
 }
@@ -364,20 +365,20 @@ pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
             rd[i][j] = up(rd[i][j]);
         }
     }
-    let mut c = [[I::ZERO; MAXN]; MAXN];
+    let mut cmag: FMat = [[0.0; MAXN]; MAXN];
     let mut q = 0.0f64;
     for i in 0..n {
         let mut rowsum = 0.0f64;
         for col in 0..n {
             let a: f64 = (0..n).map(|r| s1[i][r] * s2[r][col]).sum::<f64>() + (0..m).map(|j| rd[i][j] * gs[j][col]).sum::<f64>();
             let r = (rad[i][col] + up(a)).up();
-            c[i][col] = I::new((centre[i][col] - r).dn(), (centre[i][col] + r).up());
-            rowsum = ((rowsum + centre[i][col].abs()).up() + r).up();
+            cmag[i][col] = (centre[i][col].abs() + r).up();
+            rowsum = (rowsum + cmag[i][col]).up();
         }
         q = q.max(rowsum);
     }
     if q < 1.0 {
-        Some(Correction { c, q, gs })
+        Some(Correction { cmag, q, gs })
     } else {
         None
     }
@@ -526,7 +527,7 @@ pub fn enclose(
         acc[r] = (sum * (1.0 + h)).up() + 1e-300;
         z[r] = z[r] + I::new(-acc[r], acc[r]);
     }
-    let e = krawczyk_error(&z, &cor.c, cor.q, n)?;
+    let e = krawczyk_error(&z, &cor.cmag, cor.q, n)?;
     let mut tension = [I::ZERO; MAXM];
     for j in 0..m {
         // tau_policy + P(x) e, with |P(x) - P| <= gs.
@@ -722,7 +723,7 @@ mod tests {
         assert!(compared > 100, "only {compared} margins compared");
     }
 
-    /// C must enclose I - W*(x) P(x) at sampled poses, P(x) = P - sum_k G_k dx_k, and q bound
+    /// |C| must bound I - W*(x) P(x) at sampled poses, P(x) = P - sum_k G_k dx_k, and q bound
     /// its row sums: the correction's whole claim, first- and second-order terms included.
     #[test]
     fn correction_encloses_sampled_operators() {
@@ -786,8 +787,8 @@ mod tests {
                                 lo_v -= a.max(b);
                                 hi_v -= a.min(b);
                             }
-                            let e = cor.c[i][c];
-                            assert!(e.lo <= lo_v + 1e-12 && hi_v - 1e-12 <= e.hi, "C[{i}][{c}] = {e:?} misses [{lo_v}, {hi_v}]");
+                            let e = cor.cmag[i][c];
+                            assert!(lo_v.abs().max(hi_v.abs()) <= e + 1e-12, "|C[{i}][{c}]| <= {e} misses [{lo_v}, {hi_v}]");
                             rowsum += lo_v.abs().max(hi_v.abs());
                         }
                         assert!(rowsum <= cor.q + 1e-12);
