@@ -124,8 +124,9 @@ fn certify_vertex(wy: &[[f64; MAXM]; MAXN], fy: &[f64; MAXN], n: usize, m: usize
 const ALPHAS: [f64; 2] = [0.5, 0.15];
 
 /// The inside test with the mean-value form of W*: first all of [f] at once (an affine tension
-/// policy in the pose and the wrench), then vertex by vertex (tensions for that vertex, affine in
-/// the pose); every vertex producible at every pose proves the box inside, by convexity of the
+/// policy in the pose and the wrench), then the hardest vertices one by one (tensions for that
+/// vertex, affine in the pose), then parts of [f] at once, then the vertices no certified part
+/// covers. Every vertex producible at every pose proves the box inside, by convexity of the
 /// available wrench set.
 pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hint_vertex: Option<usize>) -> InsideOutcome {
     let n = mv.a0.n;
