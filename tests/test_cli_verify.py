@@ -15,11 +15,20 @@ from pathlib import Path
 
 import pytest
 
+from solver import examples
+
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 TRUE_FILE = EXAMPLES / "planar-hp-0.1.yaml"  # true at eps 0.01 (the paper's Section VIII-A)
 FALSE_FILE = EXAMPLES / "planar-hp0.2.yaml"  # false
-BIG_FILE = EXAMPLES / "cube8-s0.3.yaml"  # far from decided within a few boxes or seconds
+
+
+@pytest.fixture(scope="module")
+def big_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A verification far from decided within a few boxes or seconds: cube8 s=0.3 built to 1 cm."""
+    path = tmp_path_factory.mktemp("big") / "cube8-s0.3-tol0.01.yaml"
+    examples.cube8(0.3, tolerance=0.01).save(path)
+    return path
 
 
 def wfw(*args: str | Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
@@ -77,15 +86,15 @@ def test_false_verdict_exits_1_and_prints_the_witness_box_pose_and_wrench():
     assert "confirmed" in proc.stdout and "NOT confirmed" not in proc.stdout
 
 
-def test_tiny_box_budget_gives_unknown_exit_3_with_the_undecided_count():
-    proc = wfw(BIG_FILE, "--max-boxes", "20")
+def test_tiny_box_budget_gives_unknown_exit_3_with_the_undecided_count(big_file: Path):
+    proc = wfw(big_file, "--max-boxes", "20")
     assert proc.returncode == 3, proc.stderr
     assert "verdict: unknown" in proc.stdout
     assert "undecided:" in proc.stdout and "box_limit" in proc.stdout
 
 
-def test_time_limit_gives_unknown_exit_3():
-    proc = wfw(BIG_FILE, "--time-limit", "0.2", "--json")
+def test_time_limit_gives_unknown_exit_3(big_file: Path):
+    proc = wfw(big_file, "--time-limit", "0.2", "--json")
     assert proc.returncode == 3, proc.stderr
     doc = document(proc)
     assert doc["verdict"] == "unknown"
@@ -131,9 +140,9 @@ def test_resume_file_that_is_not_a_result_exits_2(tmp_path):
     assert_clean_error(wfw(TRUE_FILE, "--resume", path), "resume")
 
 
-def test_resume_file_of_another_dimension_exits_2(tmp_path):
+def test_resume_file_of_another_dimension_exits_2(tmp_path, big_file: Path):
     result = tmp_path / "cube.json"
-    assert wfw(BIG_FILE, "--max-boxes", "5", "--output", result).returncode == 3
+    assert wfw(big_file, "--max-boxes", "5", "--output", result).returncode == 3
     assert_clean_error(wfw(TRUE_FILE, "--resume", result), "resume")
 
 
@@ -171,8 +180,8 @@ def test_json_document_of_a_true_verdict_has_the_stats_fields():
     assert stats["status"] == "complete"
 
 
-def test_json_document_of_an_unknown_verdict_lists_the_undecided_boxes():
-    proc = wfw(BIG_FILE, "--max-boxes", "20", "--json")
+def test_json_document_of_an_unknown_verdict_lists_the_undecided_boxes(big_file: Path):
+    proc = wfw(big_file, "--max-boxes", "20", "--json")
     assert proc.returncode == 3, proc.stderr
     doc = document(proc)
     assert doc["verdict"] == "unknown" and doc["witness"] is None
@@ -289,8 +298,8 @@ def _run_with_terminal_stderr(args: list[str], until: str | None = None, then_si
     return proc.returncode, stdout, seen.decode(errors="replace")
 
 
-def test_long_run_on_a_terminal_shows_progress_on_stderr_and_only_json_on_stdout():
-    code, stdout, terminal = _run_with_terminal_stderr([str(BIG_FILE), "--time-limit", "2.5", "--json"])
+def test_long_run_on_a_terminal_shows_progress_on_stderr_and_only_json_on_stdout(big_file: Path):
+    code, stdout, terminal = _run_with_terminal_stderr([str(big_file), "--time-limit", "2.5", "--json"])
     assert code == 3
     assert json.loads(stdout)["verdict"] == "unknown"  # stdout is the document alone
     assert "% decided" in terminal and "boxes" in terminal and "pending" in terminal
@@ -304,17 +313,17 @@ def test_short_run_on_a_terminal_shows_no_progress():
     assert "% decided" not in terminal
 
 
-def test_long_run_without_a_terminal_writes_nothing_to_stderr():
-    proc = wfw(BIG_FILE, "--time-limit", "1.5", "--json")
+def test_long_run_without_a_terminal_writes_nothing_to_stderr(big_file: Path):
+    proc = wfw(big_file, "--time-limit", "1.5", "--json")
     assert proc.returncode == 3
     assert proc.stderr == ""
     assert document(proc)["verdict"] == "unknown"
 
 
-def test_ctrl_c_cancels_and_prints_the_partial_result_with_exit_3():
+def test_ctrl_c_cancels_and_prints_the_partial_result_with_exit_3(big_file: Path):
     start = time.monotonic()
     code, stdout, terminal = _run_with_terminal_stderr(
-        [str(BIG_FILE), "--time-limit", "60", "--json"], until="% decided", then_signal=signal.SIGINT
+        [str(big_file), "--time-limit", "60", "--json"], until="% decided", then_signal=signal.SIGINT
     )
     assert code == 3, terminal
     assert time.monotonic() - start < 30  # it stopped at the signal, not at the time limit

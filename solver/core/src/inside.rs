@@ -120,8 +120,10 @@ fn certify_vertex(wy: &[[f64; MAXM]; MAXN], fy: &[f64; MAXN], n: usize, m: usize
     certify_basis(&a, &f, tb, &tau, basis)
 }
 
-/// Tension levels tried by the mean-value certificate, as fractions of each tension range.
-const ALPHAS: [f64; 2] = [0.5, 0.15];
+/// The tension level of the centred policy, as a fraction of each tension range: the middle keeps
+/// the most room. (A lower level, 0.15, proved a few more vertices but cost more than it saved:
+/// cube8 s=0.3, 5 % more instructions for 8 boxes fewer.)
+const ALPHA: f64 = 0.5;
 
 /// The inside test with the mean-value form of W*: first all of [f] at once (an affine tension
 /// policy in the pose and the wrench), then the hardest vertices one by one (tensions for that
@@ -140,14 +142,11 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     let mut margin: Option<Option<MarginLp>> = None;
     let mut proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
         let whole_box = r.iter().any(|&x| x > 0.0);
-        if let Some(cor) = &cor {
-            // The lower tension level and the largest-margin tensions help single wrenches,
-            // rarely (measured: under 1 % of successes) the whole wrench box at once.
-            let alphas = if whole_box { &ALPHAS[..1] } else { &ALPHAS[..] };
-            if alphas.iter().any(|&a| certify(mv, cor, &pol, f, r, tb, &pol.centred(mv, tb, f, a))) {
-                return true;
-            }
+        if cor.as_ref().is_some_and(|cor| certify(mv, cor, &pol, f, r, tb, &pol.centred(mv, tb, f, ALPHA))) {
+            return true;
         }
+        // The largest-margin tensions help single wrenches, rarely (measured: under 1 % of
+        // successes) the whole wrench box at once.
         if whole_box {
             return false;
         }
@@ -189,7 +188,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
         .map(|y| {
             let mut f = [0.0; MAXN];
             req.wrench_vertex(y, &mut f);
-            let t = pol.centred(mv, tb, &f, ALPHAS[0]);
+            let t = pol.centred(mv, tb, &f, ALPHA);
             let room = (0..mv.a0.m).map(|j| (t[j] - tb.lo[j]).min(tb.hi[j] - t[j]) / (tb.hi[j] - tb.lo[j])).fold(f64::INFINITY, f64::min);
             (room, y)
         })
@@ -289,7 +288,7 @@ fn cover(mv: &MeanValue, pol: &Policy, tb: &TensionBox, cor: Option<&Correction>
             }
             spent += 1;
             let (c, r) = h.centre_radius();
-            if certify(mv, cor, pol, &c, &r, tb, &pol.centred(mv, tb, &c, ALPHAS[0])) {
+            if certify(mv, cor, pol, &c, &r, tb, &pol.centred(mv, tb, &c, ALPHA)) {
                 covered |= mask;
             } else {
                 stack.push(h);
