@@ -272,16 +272,23 @@ pub struct Correction {
 pub fn inverse_update(mv: &MeanValue, pol: &Policy, k: usize) -> ([[f64; MAXN]; MAXN], [[f64; MAXN]; MAXM]) {
     let n = mv.a0.n;
     let m = mv.a0.m;
+    // Column-major inner loops of fixed width (the columns past n are zero): vectorised.
     let mut dp = [[0.0f64; MAXN]; MAXN];
     for r in 0..n {
-        for col in 0..n {
-            dp[r][col] = (0..m).map(|j| mv.df[k].mid[r][j] * pol.p[j][col]).sum();
+        for j in 0..m {
+            let d = mv.df[k].mid[r][j];
+            for col in 0..MAXN {
+                dp[r][col] += d * pol.p[j][col];
+            }
         }
     }
     let mut gk = [[0.0f64; MAXN]; MAXM];
     for j in 0..m {
-        for col in 0..n {
-            gk[j][col] = (0..n).map(|r| pol.p[j][r] * dp[r][col]).sum();
+        for r in 0..n {
+            let pr = pol.p[j][r];
+            for col in 0..MAXN {
+                gk[j][col] += pr * dp[r][col];
+            }
         }
     }
     (dp, gk)
@@ -299,20 +306,28 @@ pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
     // |[D_k] G_q| <= (|dp_k| + err_k) |dp_q| + rad(D_k) |G_q|, err_k = g |mid(D_k)| |P|,
     // so it is bounded by s1 s2 + rd gs with s1 = sum_k r_k (|dp_k| + err_k), s2 = sum_q r_q |dp_q|,
     // rd = sum_k r_k err(D_k) and gs = sum_q r_q |G_q|.
+    // Inner loops over the columns, of fixed width (the columns past n are zero): vectorised.
+    let mut pabs = [[0.0f64; MAXN]; MAXM];
+    for j in 0..m {
+        for col in 0..MAXN {
+            pabs[j][col] = pol.p[j][col].abs();
+        }
+    }
     let mut centre = [[0.0f64; MAXN]; MAXN];
     let mut rad = [[0.0f64; MAXN]; MAXN];
     for i in 0..n {
-        for col in 0..n {
-            let c0 = if i == col { 1.0 } else { 0.0 };
-            let mut s = c0;
-            let mut a = 0.0;
-            for j in 0..m {
-                s -= a0.mid[i][j] * pol.p[j][col];
-                a += a0.err[i][j] * pol.p[j][col].abs();
+        let mut a = [0.0f64; MAXN];
+        centre[i][i] = 1.0;
+        for j in 0..m {
+            let (am, ae) = (a0.mid[i][j], a0.err[i][j]);
+            for col in 0..MAXN {
+                centre[i][col] -= am * pol.p[j][col];
+                a[col] += ae * pabs[j][col];
             }
-            // Every I - A0 P, A0 in [A0], is within dot_bound(0, a, c0) of s.
-            centre[i][col] = s;
-            rad[i][col] = dot_bound(0.0, a, c0, g);
+        }
+        // Every I - A0 P, A0 in [A0], is within dot_bound(0, a, c0) of the centre.
+        for col in 0..n {
+            rad[i][col] = dot_bound(0.0, a[col], if i == col { 1.0 } else { 0.0 }, g);
         }
     }
     let mut gs = [[0.0f64; MAXN]; MAXM];
@@ -323,31 +338,31 @@ pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
         let d = &mv.df[k];
         let rk = mv.r[k];
         let (dp, gk) = inverse_update(mv, pol, k);
-        for r in 0..n {
-            for col in 0..n {
-                let a: f64 = (0..m).map(|j| (d.mid[r][j] * pol.p[j][col]).abs()).sum();
-                s1[r][col] += rk * (dp[r][col].abs() + g * a);
-                s2[r][col] += rk * dp[r][col].abs();
-            }
-            for j in 0..m {
-                rd[r][j] += rk * d.err[r][j];
-            }
-        }
+        let mut gabs = [[0.0f64; MAXN]; MAXM];
         for j in 0..m {
-            for col in 0..n {
-                gs[j][col] += rk * gk[j][col].abs();
+            for col in 0..MAXN {
+                gabs[j][col] = gk[j][col].abs();
+                gs[j][col] += rk * gabs[j][col];
             }
         }
-        for i in 0..n {
-            for col in 0..n {
-                let mut s = 0.0f64;
-                let mut a = 0.0f64;
-                for j in 0..m {
-                    let (pj, gj) = (pol.p[j][col], gk[j][col]);
-                    s += d.mid[i][j] * pj - a0.mid[i][j] * gj;
-                    a += d.err[i][j] * pj.abs() + a0.err[i][j] * gj.abs();
+        for r in 0..n {
+            // |mid(D_k)| |P| (the rounding of dp), and the terms of ([D_k] P - [A0] G_k).
+            let mut a = [0.0f64; MAXN];
+            let mut s = [0.0f64; MAXN];
+            let mut e = [0.0f64; MAXN];
+            for j in 0..m {
+                let (dm, de, am, ae) = (d.mid[r][j], d.err[r][j], a0.mid[r][j], a0.err[r][j]);
+                for col in 0..MAXN {
+                    a[col] += dm.abs() * pabs[j][col];
+                    s[col] += dm * pol.p[j][col] - am * gk[j][col];
+                    e[col] += de * pabs[j][col] + ae * gabs[j][col];
                 }
-                rad[i][col] = (rad[i][col] + (dot_bound(s, a, 0.0, g) * rk).up()).up();
+                rd[r][j] += rk * de;
+            }
+            for col in 0..n {
+                s1[r][col] += rk * (dp[r][col].abs() + g * a[col]);
+                s2[r][col] += rk * dp[r][col].abs();
+                rad[r][col] = (rad[r][col] + (dot_bound(s[col], e[col], 0.0, g) * rk).up()).up();
             }
         }
     }
