@@ -438,7 +438,6 @@ pub fn enclose(
     let n = mv.a0.n;
     let m = mv.a0.m;
     let kx = mv.k;
-    let g = dot_gamma(m);
     // Parameters: kx pose coordinates, then the wrench components with positive radius.
     let mut rad = [0.0; NPAR];
     let mut dtau = [[0.0; MAXM]; NPAR];
@@ -485,31 +484,74 @@ pub fn enclose(
         }
         z[r] = s;
     }
-    // The other terms' bounds are nonnegative: summed in floats and inflated once by (1 + h),
-    // h covering the rounding of every product and sum on the way (depth below m + np + kx + 8).
-    // The dot products inside them carry their own error term (`MidRad`): g |c0| for the
-    // constant, err . |x| for the rest. Parameter-major copies, fixed width, for vectorisation.
+    // Single wrenches have only pose parameters (at most MAXN): a narrower kernel for them.
+    let acc = if np <= MAXN {
+        residual_bounds::<MAXN>(mv, tau, &dtau, &dtv, &rad, &fidx, np)
+    } else {
+        residual_bounds::<NPAR>(mv, tau, &dtau, &dtv, &rad, &fidx, np)
+    };
+    for r in 0..n {
+        z[r] = z[r] + I::new(-acc[r], acc[r]);
+    }
+    let e = krawczyk_error(&z, &cor.cmag, cor.q, n)?;
+    let mut tension = [I::ZERO; MAXM];
+    for j in 0..m {
+        // tau_policy + P(x) e, with |P(x) - P| <= gs.
+        let mut slack = lin[j];
+        for c in 0..n {
+            slack = (slack + (cor.gs[j][c] * e[c].mag()).up()).up();
+        }
+        let mut x = I::point(tau[j]) + I::new(-slack, slack);
+        for c in 0..n {
+            x = x + e[c].scale(pol.p[j][c]);
+        }
+        tension[j] = x;
+    }
+    Some(Enclosure { e, tension, dtau, fidx, np })
+}
+
+/// Bounds, row by row, of the residual's linear and product terms (see `enclose`), with W >= np
+/// lanes per parameter loop.
+///
+/// The bounds are nonnegative: summed in floats and inflated once by (1 + h), h covering the
+/// rounding of every product and sum on the way (depth below m + np + kx + 8). The dot products
+/// inside them carry their own error term (`MidRad`): g |c0| for the constant, err . |x| for the
+/// rest. Parameter-major copies of fixed width, for vectorisation.
+#[allow(clippy::too_many_arguments)]
+fn residual_bounds<const W: usize>(
+    mv: &MeanValue,
+    tau: &[f64; MAXM],
+    dtau: &[[f64; MAXM]; NPAR],
+    dtv: &[[f64; MAXN]; MAXN],
+    rad: &[f64; NPAR],
+    fidx: &[usize; NPAR],
+    np: usize,
+) -> [f64; MAXN] {
+    let n = mv.a0.n;
+    let m = mv.a0.m;
+    let kx = mv.k;
+    let g = dot_gamma(m);
     let h = (m + np + kx + 8) as f64 * f64::EPSILON;
-    let mut dt = [[0.0f64; NPAR]; MAXM];
-    let mut adt = [[0.0f64; NPAR]; MAXM];
+    let mut dt = [[0.0f64; W]; MAXM];
+    let mut adt = [[0.0f64; W]; MAXM];
     for q in 0..np {
         for j in 0..m {
             dt[j][q] = dtau[q][j];
             adt[j][q] = dtau[q][j].abs();
         }
     }
-    let mut radv = [0.0f64; NPAR];
+    let mut radv = [0.0f64; W];
     radv[..np].copy_from_slice(&rad[..np]);
     let a0 = &mv.a0f;
     let mut acc = [0.0f64; MAXN];
     for r in 0..n {
         // Linear terms, all parameters at once: |e_r [wrench q] - D_q tau~ [pose q] - A0 dtau_q|
         // (the midpoints cancel by the policy's construction).
-        let mut s = [0.0f64; NPAR];
-        let mut a = [0.0f64; NPAR];
+        let mut s = [0.0f64; W];
+        let mut a = [0.0f64; W];
         for j in 0..m {
             let (am, ae) = (a0.mid[r][j], a0.err[r][j]);
-            for q in 0..NPAR {
+            for q in 0..W {
                 s[q] -= am * dt[j][q];
                 a[q] += ae * adt[j][q];
             }
@@ -528,11 +570,11 @@ pub fn enclose(
         // Products of pose coordinate k and parameter q: |D_k dtau_q| r_k r_q.
         for k in 0..kx {
             let d = &mv.df[k];
-            let mut s = [0.0f64; NPAR];
-            let mut a = [0.0f64; NPAR];
+            let mut s = [0.0f64; W];
+            let mut a = [0.0f64; W];
             for j in 0..m {
                 let (dm, de) = (d.mid[r][j], d.err[r][j]);
-                for q in 0..NPAR {
+                for q in 0..W {
                     s[q] += dm * dt[j][q];
                     a[q] += de * adt[j][q];
                 }
@@ -540,23 +582,8 @@ pub fn enclose(
             sum += rad[k] * (0..np).map(|q| (s[q].abs() + a[q]) * radv[q]).sum::<f64>();
         }
         acc[r] = (sum * (1.0 + h)).up() + 1e-300;
-        z[r] = z[r] + I::new(-acc[r], acc[r]);
     }
-    let e = krawczyk_error(&z, &cor.cmag, cor.q, n)?;
-    let mut tension = [I::ZERO; MAXM];
-    for j in 0..m {
-        // tau_policy + P(x) e, with |P(x) - P| <= gs.
-        let mut slack = lin[j];
-        for c in 0..n {
-            slack = (slack + (cor.gs[j][c] * e[c].mag()).up()).up();
-        }
-        let mut x = I::point(tau[j]) + I::new(-slack, slack);
-        for c in 0..n {
-            x = x + e[c].scale(pol.p[j][c]);
-        }
-        tension[j] = x;
-    }
-    Some(Enclosure { e, tension, dtau, fidx, np })
+    acc
 }
 
 #[cfg(test)]
