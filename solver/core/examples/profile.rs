@@ -1,4 +1,5 @@
-//! Run one verification for profiling, e.g. under `valgrind --tool=callgrind`:
+//! Run one verification for profiling (one thread unless THREADS is set; BATCH sets the batch
+//! size), e.g. under `valgrind --tool=callgrind`:
 //!     cargo build --release --example profile && valgrind --tool=callgrind target/release/examples/profile cube8 0.2 0.05 [rohn|no-rohn] [largest|round-robin]
 use wfw_core::examples::{cube8, planar};
 use wfw_core::paver::{pave, Bisection, Config, Mode};
@@ -19,7 +20,10 @@ fn main() {
     if orient {
         cfg.time_limit = Some(s);
     }
-    cfg.threads = 1;
+    cfg.threads = std::env::var("THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(1);
+    if let Some(b) = std::env::var("BATCH").ok().and_then(|v| v.parse().ok()) {
+        cfg.batch = b;
+    }
     cfg.hull_rohn = args.get(4).map(String::as_str) != Some("no-rohn");
     if let Some(rule) = args.get(5) {
         cfg.bisection = match rule.as_str() {
