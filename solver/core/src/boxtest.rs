@@ -161,15 +161,15 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     }
     let tb_inside = TensionBox::star_inside(&p.req, &mats.star);
     let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value(&p.robot, bx, &mats.star));
-    let known = |only_first: bool| match (&mv, &tb_inside) {
-        (Some(mv), Some(tb)) if !only_first => feasible_at_centre(mv, tb, &p.req),
+    let known = |which: u64| match (&mv, &tb_inside) {
+        (Some(mv), Some(tb)) => feasible_at_centre(mv, tb, &p.req, which),
         _ => 0,
     };
     let mid = bx.mid();
     let n = p.robot.n();
     let mut failure = None;
     if !opt.hunt {
-        failure = first_failure(p, &mid[..n], hint.vertex, false, known(false), &mut lps);
+        failure = first_failure(p, &mid[..n], hint.vertex, false, known(u64::MAX), &mut lps);
     }
     if opt.hunt || failure.is_none() {
         let ins = inside_test(p, hint, opt, &mats, tb_inside.as_ref(), mv.as_deref());
@@ -183,7 +183,12 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
             return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1 };
         }
         let only_first = hint.depth % 3 != 0;
-        failure = first_failure(p, &mid[..n], ins.failed_vertex.or(hint.vertex), only_first, known(only_first), &mut lps);
+        let first = ins.failed_vertex.or(hint.vertex);
+        let which = match (only_first, first) {
+            (true, Some(v)) if v < 64 => 1 << v,
+            _ => u64::MAX,
+        };
+        failure = first_failure(p, &mid[..n], first, only_first, known(which), &mut lps);
     }
     let Some((v, cands)) = failure else {
         return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1 };

@@ -893,18 +893,20 @@ mod tests {
     }
 }
 
-/// The vertices of [f] (bit y: vertex y) that the policy's centred tensions produce at the box
-/// centre within the tension box. Floats only: it spares the midpoint test LPs whose answer is
+/// The vertices of [f] among `which` (bit y: vertex y) that the policy's centred tensions, or the
+/// largest-margin ones, produce at the box centre within the tension box. Floats only: it spares the midpoint test LPs whose answer is
 /// known, and no verdict rests on it.
-pub fn feasible_at_centre(mv: &MeanValue, tb: &TensionBox, req: &Requirements) -> u64 {
+pub fn feasible_at_centre(mv: &MeanValue, tb: &TensionBox, req: &Requirements, which: u64) -> u64 {
     let Some(pol) = policy(mv, tb) else { return 0 };
     let m = mv.a0.m;
     let mut f = [0.0; MAXN];
     let mut mask = 0u64;
-    for y in 0..req.vertex_count().min(64) {
+    // The centred tensions first; failing those, the largest-margin ones (a small LP).
+    let mut margin: Option<Option<MarginLp>> = None;
+    for y in (0..req.vertex_count().min(64)).filter(|&y| (which >> y) & 1 == 1) {
         req.wrench_vertex(y, &mut f);
         let t = pol.centred(mv, tb, &f, 0.5);
-        if (0..m).all(|j| tb.lo[j] <= t[j] && t[j] <= tb.hi[j]) {
+        if (0..m).all(|j| tb.lo[j] <= t[j] && t[j] <= tb.hi[j]) || margin.get_or_insert_with(|| MarginLp::new(mv, tb)).as_mut().is_some_and(|lp| lp.solve(&f).is_some()) {
             mask |= 1 << y;
         }
     }
