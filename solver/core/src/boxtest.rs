@@ -15,7 +15,8 @@
 use crate::certify::Basis;
 use crate::inside::{inside, inside_mean_value, InsideOptions, InsideOutcome};
 use crate::lp::LpStatus;
-use crate::meanvalue::{feasible_at_centre, mean_value, MeanValue};
+use crate::margin::feasible_at_centre;
+use crate::meanvalue::{mean_value, MeanValue};
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::gray;
 use crate::robot::{PoseBox, Problem, MAXN};

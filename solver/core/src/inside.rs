@@ -10,7 +10,8 @@
 use crate::certify::{certify_basis, one_shot, roomiest_basis, Basis};
 use crate::interval::{Outward, I};
 use crate::lp::{Lp, LpStatus};
-use crate::meanvalue::{certify, correction, policy, policy_weighted, Correction, MarginLp, MeanValue, Policy};
+use crate::margin::MarginLp;
+use crate::meanvalue::{certify, correction, policy, policy_weighted, Correction, MeanValue, Policy};
 use crate::point::gray;
 use crate::robot::{Requirements, MAXM, MAXN};
 use crate::tensions::TensionBox;

@@ -2,7 +2,8 @@
 //!
 //! Pure Rust, no Python: interval arithmetic with outward rounding (`interval`), interval wrench
 //! matrices (`wrench`), tiny LPs (`lp`) and their interval certificates (`certify`, `outside`),
-//! the inside and outside box tests (`inside`, `outside`, `boxtest`) and the paver (`paver`).
+//! the mean-value certificate (`meanvalue`, with its float guides in `margin`), the inside and
+//! outside box tests (`inside`, `outside`, `boxtest`) and the paver (`paver`).
 
 pub mod boxtest;
 pub mod certify;
@@ -10,6 +11,7 @@ pub mod inside;
 pub mod interval;
 pub mod linalg;
 pub mod lp;
+pub mod margin;
 pub mod meanvalue;
 pub mod outside;
 pub mod paver;

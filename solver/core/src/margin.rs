@@ -1,0 +1,251 @@
+//! Tensions with the largest margin at a box's centre matrix, and which wrench vertices the centre
+//! certainly produces: float guides for the certificate (its tensions to start from) and for the
+//! midpoint test (LPs it can skip). No verdict rests on them.
+
+use crate::linalg::{invert, FMat};
+use crate::lp::{Lp, LpStatus};
+use crate::meanvalue::{policy, MeanValue};
+use crate::robot::{Requirements, MAXM, MAXN};
+use crate::tensions::TensionBox;
+
+/// The vertices of [f] among `which` (bit y: vertex y) that the policy's centred tensions, or the
+/// largest-margin ones, produce at the box centre within the tension box. Floats only: it spares
+/// the midpoint test LPs whose answer is known, and no verdict rests on it.
+pub fn feasible_at_centre(mv: &MeanValue, tb: &TensionBox, req: &Requirements, which: u64) -> u64 {
+    let Some(pol) = policy(mv, tb) else { return 0 };
+    let m = mv.a0.m;
+    let mut f = [0.0; MAXN];
+    let mut mask = 0u64;
+    // The centred tensions first; failing those, the largest-margin ones (a small LP).
+    let mut margin: Option<Option<MarginLp>> = None;
+    for y in (0..req.vertex_count().min(64)).filter(|&y| (which >> y) & 1 == 1) {
+        req.wrench_vertex(y, &mut f);
+        let t = pol.centred(mv, tb, &f, 0.5);
+        if (0..m).all(|j| tb.lo[j] <= t[j] && t[j] <= tb.hi[j])
+            || margin.get_or_insert_with(|| MarginLp::new(mv, tb)).as_mut().is_some_and(|lp| lp.solve(&f).is_some())
+        {
+            mask |= 1 << y;
+        }
+    }
+    mask
+}
+
+/// Tensions for a wrench f at the centre matrix with the largest relative margin to the tension
+/// bounds: maximise t with tau_j in [lo_j + t h_j, hi_j - t h_j] (h the half-ranges). With
+/// tau = c + H u (c the centres), this is min ||u||_inf over B u = g, B = A H, g = f - A c, and
+/// u = u0 + N w with u0 = B^T (B B^T)^-1 g and N a basis of the null space of B (d = m - n
+/// columns). The LP is solved in its dual form, d + 1 rows and 2m columns:
+///     max sum_j (lambda_j - mu_j) u0_j  s.t.  sum_j (lambda_j + mu_j) = 1,
+///         sum_j (mu_j - lambda_j) N_j = 0,  lambda, mu >= 0,
+/// whose row multipliers give back s = max |u_j| and w (as -y). Built once per box; each wrench
+/// only changes the costs, so each solve starts from the last basis.
+pub struct MarginLp {
+    lp: Option<Lp>,
+    /// u0 = ginv (f - A c).
+    ginv: [[f64; MAXN]; MAXM],
+    null: [[f64; MAXM]; MAXM],
+    d: usize,
+    centre: [f64; MAXM],
+    half: [f64; MAXM],
+    a: [[f64; MAXM]; MAXN],
+    n: usize,
+    m: usize,
+}
+
+impl MarginLp {
+    pub fn new(mv: &MeanValue, tb: &TensionBox) -> Option<MarginLp> {
+        let n = mv.a0.n;
+        let m = mv.a0.m;
+        let mut out =
+            MarginLp { lp: None, ginv: [[0.0; MAXN]; MAXM], null: [[0.0; MAXM]; MAXM], d: 0, centre: [0.0; MAXM], half: [0.0; MAXM], a: mv.a0f.mid, n, m };
+        for j in 0..m {
+            out.centre[j] = 0.5 * (tb.lo[j] + tb.hi[j]);
+            out.half[j] = 0.5 * (tb.hi[j] - tb.lo[j]);
+        }
+        // B = A H, G = B B^T, ginv = B^T G^-1.
+        let b = |r: usize, j: usize| mv.a0f.mid[r][j] * out.half[j];
+        let mut g: FMat = [[0.0; MAXN]; MAXN];
+        for r in 0..n {
+            for s in 0..n {
+                g[r][s] = (0..m).map(|j| b(r, j) * b(s, j)).sum();
+            }
+        }
+        let gi = invert(&g, n)?;
+        for j in 0..m {
+            for c in 0..n {
+                out.ginv[j][c] = (0..n).map(|r| b(r, j) * gi[r][c]).sum();
+            }
+        }
+        // Null-space basis: Gram-Schmidt on the columns of I - ginv B, largest first.
+        let mut proj = [[0.0; MAXM]; MAXM];
+        for i in 0..m {
+            for k in 0..m {
+                proj[k][i] = if i == k { 1.0 } else { 0.0 } - (0..n).map(|r| out.ginv[k][r] * b(r, i)).sum::<f64>();
+            }
+        }
+        let norm = |v: &[f64; MAXM]| v[..m].iter().map(|x| x * x).sum::<f64>().sqrt();
+        let mut order: Vec<usize> = (0..m).collect();
+        order.sort_by(|&x, &y| norm(&proj[y]).total_cmp(&norm(&proj[x])));
+        for &i in &order {
+            if out.d == m - n {
+                break;
+            }
+            let mut v = proj[i];
+            for k in 0..out.d {
+                let dot: f64 = (0..m).map(|j| v[j] * out.null[k][j]).sum();
+                for j in 0..m {
+                    v[j] -= dot * out.null[k][j];
+                }
+            }
+            let nv = norm(&v);
+            if nv > 1e-8 {
+                for j in 0..m {
+                    out.null[out.d][j] = v[j] / nv;
+                }
+                out.d += 1;
+            }
+        }
+        if out.d > 0 {
+            let d = out.d;
+            let mut lp = Lp::new(d + 1, 2 * m);
+            lp.rl[0] = 1.0;
+            lp.ru[0] = 1.0;
+            for j in 0..m {
+                lp.set(0, j, 1.0);
+                lp.set(0, m + j, 1.0);
+                for k in 0..d {
+                    lp.set(1 + k, j, -out.null[k][j]);
+                    lp.set(1 + k, m + j, out.null[k][j]);
+                }
+                lp.xl[j] = 0.0;
+                lp.xu[j] = f64::INFINITY;
+                lp.xl[m + j] = 0.0;
+                lp.xu[m + j] = f64::INFINITY;
+            }
+            out.lp = Some(lp);
+        }
+        Some(out)
+    }
+
+    /// None when no tensions with positive margin exist (or the LP gives no answer).
+    pub fn solve(&mut self, f: &[f64; MAXN]) -> Option<[f64; MAXM]> {
+        let (n, m) = (self.n, self.m);
+        let mut g = [0.0; MAXN];
+        for r in 0..n {
+            g[r] = f[r] - (0..m).map(|j| self.a[r][j] * self.centre[j]).sum::<f64>();
+        }
+        let mut u = [0.0; MAXM];
+        for j in 0..m {
+            u[j] = (0..n).map(|r| self.ginv[j][r] * g[r]).sum();
+        }
+        if let Some(lp) = &mut self.lp {
+            // min -(lambda - mu) . u0
+            for j in 0..m {
+                lp.c[j] = -u[j];
+                lp.c[m + j] = u[j];
+            }
+            if lp.solve() != LpStatus::Optimal {
+                return None;
+            }
+            for k in 0..self.d {
+                let w = -lp.y[1 + k];
+                for j in 0..m {
+                    u[j] += self.null[k][j] * w;
+                }
+            }
+        }
+        let s = u[..m].iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        if !(1.0 - s > 1e-9) {
+            return None;
+        }
+        let mut t = [0.0; MAXM];
+        for j in 0..m {
+            t[j] = self.centre[j] + self.half[j] * u[j];
+        }
+        Some(t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::examples::{cube8, planar};
+    use crate::meanvalue::mean_value;
+    use crate::robot::PoseBox;
+    use crate::wrench::box_matrices;
+
+    fn rnd(seed: &mut u64) -> f64 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The dual margin LP against the primal one (maximise t over tau directly, 2m rows more):
+    /// the same largest margin, and tensions that produce the wrench.
+    #[test]
+    fn margin_lp_matches_the_primal_lp() {
+        use crate::lp::{Lp, LpStatus};
+        let mut seed = 3u64;
+        let mut compared = 0;
+        for p in [planar(0.2, -0.2, 0.0), planar(0.3, 0.1, 0.0), cube8(0.3, 0.0), cube8(0.2, 0.001)] {
+            let n = p.robot.n();
+            let m = p.robot.m();
+            for _ in 0..100 {
+                let mut x = [0.0; 6];
+                for k in 0..n {
+                    x[k] = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                }
+                let bx = PoseBox::point(&x[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
+                let mut dual = MarginLp::new(&mv, &tb).unwrap();
+                let mut f = [0.0; MAXN];
+                p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut f);
+                let mut lp = Lp::new(n + 2 * m, m + 1);
+                for r in 0..n {
+                    for j in 0..m {
+                        lp.set(r, j, mv.a0f.mid[r][j]);
+                    }
+                    lp.rl[r] = f[r];
+                    lp.ru[r] = f[r];
+                }
+                for j in 0..m {
+                    let h = 0.5 * (tb.hi[j] - tb.lo[j]);
+                    lp.set(n + j, j, 1.0 / h);
+                    lp.set(n + j, m, -1.0);
+                    lp.rl[n + j] = tb.lo[j] / h;
+                    lp.ru[n + j] = f64::INFINITY;
+                    lp.set(n + m + j, j, 1.0 / h);
+                    lp.set(n + m + j, m, 1.0);
+                    lp.rl[n + m + j] = f64::NEG_INFINITY;
+                    lp.ru[n + m + j] = tb.hi[j] / h;
+                    lp.xl[j] = tb.lo[j];
+                    lp.xu[j] = tb.hi[j];
+                }
+                lp.xl[m] = -1.0;
+                lp.xu[m] = 1.0;
+                lp.c[m] = -1.0;
+                let t_primal = match lp.solve() {
+                    LpStatus::Optimal => lp.x()[m],
+                    LpStatus::Infeasible => -1.0,
+                    other => panic!("primal LP: {other:?}"),
+                };
+                match dual.solve(&f) {
+                    None => assert!(t_primal < 1e-6, "dual found no margin, primal {t_primal}"),
+                    Some(tau) => {
+                        let t = (0..m).map(|j| (tau[j] - tb.lo[j]).min(tb.hi[j] - tau[j]) / (0.5 * (tb.hi[j] - tb.lo[j]))).fold(f64::INFINITY, f64::min);
+                        assert!((t - t_primal).abs() < 1e-7, "margin {t} vs primal {t_primal}");
+                        for r in 0..n {
+                            let s: f64 = (0..m).map(|j| mv.a0f.mid[r][j] * tau[j]).sum();
+                            assert!((s - f[r]).abs() < 1e-8 * (1.0 + f[r].abs()), "row {r}: {s} vs {}", f[r]);
+                        }
+                        compared += 1;
+                    }
+                }
+            }
+        }
+        assert!(compared > 100, "only {compared} margins compared");
+    }
+}
