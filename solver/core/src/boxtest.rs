@@ -21,7 +21,8 @@ use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::gray;
 use crate::robot::{PoseBox, Problem, MAXN};
 use crate::tensions::TensionBox;
-use crate::wrench::{box_matrices, point_matrix, BoxMatrices};
+use crate::wrench::{box_matrices, point_matrix, star_matrix, BoxMatrices, IMat};
+use std::cell::OnceCell;
 
 /// What a parent hands its children.
 #[derive(Clone, Copy, Debug, Default)]
@@ -153,15 +154,19 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
 /// midpoint at the vertex the inside test failed on, all vertices only every third level.
 pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> BoxOutcome {
     let mut lps = 0usize;
-    let mats = box_matrices(&p.robot, bx);
+    // [W*] serves the inside test; both forms (the unit-vector one costs more) only the outside
+    // proofs and the fallback inside test: built when first needed.
+    let star = star_matrix(&p.robot, bx);
+    let both = OnceCell::new();
+    let mats = || both.get_or_init(|| box_matrices(&p.robot, bx));
     let mut child = Hint { depth: hint.depth + 1, last_dim: hint.last_dim, ..Hint::default() };
     if let Some(g) = hint.g {
-        if proves(&g, &mats, p) {
+        if proves(&g, mats(), p) {
             return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1 };
         }
     }
-    let tb_inside = TensionBox::star_inside(&p.req, &mats.star);
-    let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value(&p.robot, bx, &mats.star));
+    let tb_inside = TensionBox::star_inside(&p.req, &star);
+    let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value(&p.robot, bx, &star));
     let known = |which: u64| match (&mv, &tb_inside) {
         (Some(mv), Some(tb)) => feasible_at_centre(mv, tb, &p.req, which),
         _ => 0,
@@ -173,7 +178,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         failure = first_failure(p, &mid[..n], hint.vertex, false, known(u64::MAX), &mut lps);
     }
     if opt.hunt || failure.is_none() {
-        let ins = inside_test(p, hint, opt, &mats, tb_inside.as_ref(), mv.as_deref());
+        let ins = inside_test(p, hint, opt, &star, &mats, tb_inside.as_ref(), mv.as_deref());
         lps += ins.lps;
         child.basis = ins.basis;
         child.vertex = ins.failed_vertex;
@@ -196,7 +201,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     };
     child.vertex = Some(v);
     child.g = Some(cands[0]);
-    if let Some(g) = prove_outside(&mats, p, &cands, v, &mut lps) {
+    if let Some(g) = prove_outside(mats(), p, &cands, v, &mut lps) {
         return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1 };
     }
     let mut witness = None;
@@ -209,17 +214,25 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
 /// The inside test: the mean-value certificate first (no LP; it wins wherever its correction
 /// contracts), Rohn on the hull (2^n certified LPs) where it does not (large boxes), or always
 /// when a test asks for the deliberately broken Rohn convention.
-fn inside_test(p: &Problem, hint: &Hint, opt: &TestOptions, mats: &BoxMatrices, tb: Option<&TensionBox>, mv: Option<&MeanValue>) -> InsideOutcome {
+fn inside_test<'a>(
+    p: &Problem,
+    hint: &Hint,
+    opt: &TestOptions,
+    star: &IMat,
+    mats: &impl Fn() -> &'a BoxMatrices,
+    tb: Option<&TensionBox>,
+    mv: Option<&MeanValue>,
+) -> InsideOutcome {
     let iopt = InsideOptions { one_shot: opt.one_shot, flip_for_testing: opt.flip_for_testing };
     let Some(tb) = tb else {
-        return inside(&mats.unit, &p.req, &TensionBox::plain(&p.req), hint.basis, hint.vertex, &iopt);
+        return inside(&mats().unit, &p.req, &TensionBox::plain(&p.req), hint.basis, hint.vertex, &iopt);
     };
     let mut o = InsideOutcome::default();
     if let Some(mv) = mv {
         o = inside_mean_value(mv, &p.req, tb, hint.vertex);
     }
     if !o.proven && opt.hull_rohn && (o.form_unusable || !opt.mean_value || opt.flip_for_testing) {
-        let h = inside(&mats.star, &p.req, tb, hint.basis, o.failed_vertex.or(hint.vertex), &iopt);
+        let h = inside(star, &p.req, tb, hint.basis, o.failed_vertex.or(hint.vertex), &iopt);
         o = InsideOutcome { lps: o.lps + h.lps, failed_vertex: h.failed_vertex.or(o.failed_vertex), basis: h.basis.or(o.basis), ..h };
     }
     o
