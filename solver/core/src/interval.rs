@@ -238,30 +238,6 @@ impl Div for I {
     }
 }
 
-/// An upper bound of |c0 - sum_j a_j x_j| over every a_j in its interval (x_j floats), in
-/// midpoint-radius form: |c0 - sum mid(a_j) x_j| + sum rad(a_j) |x_j|, evaluated in floats with
-/// the dot-product rounding bound gamma_k sum |terms| (Higham, Accuracy and Stability, 3.5) added
-/// and a relative and an absolute safety margin on top. Several times cheaper than the same sum
-/// in interval arithmetic when only the magnitude is needed, and tighter when the midpoints
-/// cancel.
-pub fn mag_affine(c0: f64, terms: impl Iterator<Item = (I, f64)>) -> f64 {
-    let mut s = c0;
-    let mut abs = c0.abs();
-    let mut rad = 0.0;
-    let mut k = 1.0;
-    for (a, x) in terms {
-        let p = a.mid() * x;
-        s -= p;
-        abs += p.abs();
-        rad += a.rad() * x.abs();
-        k += 1.0;
-    }
-    // gamma_k < (k + 4) u for these small k; the final factor covers the rounding of the bound.
-    let g = (k + 4.0) * 1.2e-16;
-    let b = s.abs() + g * abs + rad * (1.0 + g);
-    up(b * (1.0 + 1e-14)) + 1e-300
-}
-
 /// Enclosure of pi/2: the two floats adjacent to it.
 pub const HALF_PI: I = I { lo: 1.5707963267948966, hi: 1.5707963267948968 };
 
@@ -435,23 +411,6 @@ mod tests {
                 assert!(a.sqr().contains(x * x));
             }
         }
-    }
-
-    #[test]
-    fn mag_affine_bounds_every_choice_in_the_intervals() {
-        let a = [I::new(0.1, 0.3), I::new(-2.0, -1.5), I::new(1e-3, 1e-3)];
-        let x = [3.0, -0.7, 1e5];
-        let b = mag_affine(1.0, a.iter().copied().zip(x.iter().copied()));
-        for i in 0..=4 {
-            for j in 0..=4 {
-                let a0 = a[0].lo + a[0].width() * i as f64 / 4.0;
-                let a1 = a[1].lo + a[1].width() * j as f64 / 4.0;
-                let v = 1.0 - (a0 * x[0] + a1 * x[1] + a[2].lo * x[2]);
-                assert!(v.abs() <= b);
-            }
-        }
-        // and it is not wildly loose: the exact maximum is |1 - (0.3*3 + 1.5*0.7... )| etc.
-        assert!(b < 1.0 + 0.9 + 1.4 + 100.0 + 1e-9);
     }
 
     #[test]

@@ -591,6 +591,29 @@ mod tests {
     use crate::examples::{cube8, planar};
     use crate::interval::I;
 
+    /// dot_bound over MidRad bounds |c0 - a . x| for every a in the intervals, and not loosely.
+    #[test]
+    fn dot_bound_bounds_every_choice_in_the_intervals() {
+        let a = [I::new(0.1, 0.3), I::new(-2.0, -1.5), I::new(1e-3, 1e-3)];
+        let x = [3.0, -0.7, 1e5];
+        let mut row = IMat::zeros(1, 3);
+        row.w[0][..3].copy_from_slice(&a);
+        let mut mr = MidRad::ZERO;
+        mr.fill(&row);
+        let s = 1.0 - (0..3).map(|j| mr.mid[0][j] * x[j]).sum::<f64>();
+        let e: f64 = (0..3).map(|j| mr.err[0][j] * x[j].abs()).sum();
+        let b = dot_bound(s, e, 1.0, dot_gamma(3));
+        for i in 0..=4 {
+            for j in 0..=4 {
+                let a0 = a[0].lo + a[0].width() * i as f64 / 4.0;
+                let a1 = a[1].lo + a[1].width() * j as f64 / 4.0;
+                let v = 1.0 - (a0 * x[0] + a1 * x[1] + a[2].lo * x[2]);
+                assert!(v.abs() <= b);
+            }
+        }
+        assert!(b < 1.0 + 0.9 + 1.4 + 100.0 + 1e-9);
+    }
+
     fn rnd(seed: &mut u64) -> f64 {
         *seed ^= *seed << 13;
         *seed ^= *seed >> 7;
