@@ -1,6 +1,8 @@
 //! Run one verification for profiling (one thread unless THREADS is set; BATCH sets the batch
 //! size), e.g. under `valgrind --tool=callgrind`:
 //!     cargo build --release --example profile && valgrind --tool=callgrind target/release/examples/profile cube8 0.2 0.05 [rohn|no-rohn] [largest|round-robin]
+//! The maps of the paper's Fig. 7 and Fig. 8 (planar lp 0.2, hp -0.2): `profile fig7 0 EPS`,
+//! `profile fig8 0 EPS`.
 use wfw_core::examples::{cube8, planar};
 use wfw_core::paver::{pave, Bisection, Config, Mode};
 
@@ -9,15 +11,23 @@ fn main() {
     let which = args.get(1).map(String::as_str).unwrap_or("planar");
     let s: f64 = args.get(2).and_then(|x| x.parse().ok()).unwrap_or(-0.1);
     let eps: f64 = args.get(3).and_then(|x| x.parse().ok()).unwrap_or(0.01);
-    let mut p = if which.starts_with("cube8") { cube8(s, 0.0) } else { planar(0.2, s, 0.0) };
+    let mut p = if which.starts_with("cube8") { cube8(s, 0.0) } else { planar(0.2, if which.starts_with("fig") { -0.2 } else { s }, 0.0) };
     // "cube8frame": the total-orientation map over the whole frame (s: seconds allowed).
-    let orient = which == "cube8frame";
-    if orient {
+    let mode = match which {
+        "cube8frame" | "fig8" => Mode::Orient,
+        "fig7" => Mode::Map,
+        _ => Mode::Verify,
+    };
+    if which == "cube8frame" {
         let a = std::f64::consts::PI / 12.0;
         p.workspace = wfw_core::robot::PoseBox::new(&[-0.5, -0.5, -0.5, -a, -a, 0.0], &[0.5, 0.5, 0.5, a, a, 0.0]);
     }
-    let mut cfg = Config::new([eps; 6], if orient { Mode::Orient } else { Mode::Verify });
-    if orient {
+    if which == "fig7" || which == "fig8" {
+        let a = if which == "fig7" { std::f64::consts::PI / 4.0 } else { std::f64::consts::PI / 5.0 };
+        p.workspace = wfw_core::robot::PoseBox::new(&[-0.49, -0.49, if which == "fig7" { a } else { -a }], &[0.49, 0.49, a]);
+    }
+    let mut cfg = Config::new([eps; 6], mode);
+    if which == "cube8frame" {
         cfg.time_limit = Some(s);
     }
     cfg.threads = std::env::var("THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(1);
@@ -33,7 +43,7 @@ fn main() {
     }
     let r = pave(&p, vec![p.workspace], &cfg, &mut |_| false);
     println!("witness {} undecided {} boxes {} lps {} seconds {:.4}", r.witness.is_some(), r.undecided.len(), r.boxes, r.lps, r.seconds);
-    if orient {
+    if mode != Mode::Verify {
         println!("inside {} outside {} volumes {:.4} / {:.4} / {:.4}", r.n_inside, r.n_outside, r.volume_inside, r.volume_outside, r.volume_undecided);
     }
 }

@@ -48,6 +48,13 @@ pub struct Lp {
     basis: Vec<usize>,
     binv: Vec<f64>,
     warm: bool,
+    /// Work space of the factorisation (nr x nr) and of the solve (four nr-vectors), kept so
+    /// that a solve allocates nothing.
+    work: Vec<f64>,
+    rhs: Vec<f64>,
+    col: Vec<f64>,
+    cb: Vec<f64>,
+    alpha: Vec<f64>,
 }
 
 const PRIMAL_TOL: f64 = 1e-9;
@@ -72,6 +79,11 @@ impl Lp {
             basis: (nc..nc + nr).collect(),
             binv: vec![0.0; nr * nr],
             warm: false,
+            work: vec![0.0; nr * nr],
+            rhs: vec![0.0; nr],
+            col: vec![0.0; nr],
+            cb: vec![0.0; nr],
+            alpha: vec![0.0; nr],
         }
     }
 
@@ -107,14 +119,14 @@ impl Lp {
         }
     }
     /// Column j of [A, -I] into out.
-    fn column(&self, j: usize, out: &mut [f64]) {
-        if j < self.nc {
-            for r in 0..self.nr {
-                out[r] = self.a[r * self.nc + j];
+    fn column(a: &[f64], nr: usize, nc: usize, j: usize, out: &mut [f64]) {
+        if j < nc {
+            for r in 0..nr {
+                out[r] = a[r * nc + j];
             }
         } else {
             out.iter_mut().for_each(|v| *v = 0.0);
-            out[j - self.nc] = -1.0;
+            out[j - nc] = -1.0;
         }
     }
 
@@ -137,12 +149,17 @@ impl Lp {
     /// Invert the current basis matrix; false when it is (numerically) singular.
     fn factor(&mut self) -> bool {
         let nr = self.nr;
-        let mut m = vec![0.0; nr * nr];
-        let mut col = vec![0.0; nr];
+        let nc = self.nc;
+        let m = &mut self.work;
         for (k, &j) in self.basis.iter().enumerate() {
-            self.column(j, &mut col);
             for r in 0..nr {
-                m[r * nr + k] = col[r];
+                m[r * nr + k] = if j < nc {
+                    self.a[r * nc + j]
+                } else if r == j - nc {
+                    -1.0
+                } else {
+                    0.0
+                };
             }
         }
         let inv = &mut self.binv;
@@ -189,13 +206,18 @@ impl Lp {
     /// Basic values from the nonbasic ones: x_B = -B^-1 N x_N.
     fn compute_basics(&mut self) {
         let nr = self.nr;
-        let mut rhs = vec![0.0; nr];
-        let mut col = vec![0.0; nr];
-        for j in 0..self.nc + nr {
-            if self.status[j] != At::Basic && self.z[j] != 0.0 {
-                self.column(j, &mut col);
-                for r in 0..nr {
-                    rhs[r] -= col[r] * self.z[j];
+        let nc = self.nc;
+        let rhs = &mut self.rhs;
+        rhs.iter_mut().for_each(|v| *v = 0.0);
+        for j in 0..nc + nr {
+            let zj = self.z[j];
+            if self.status[j] != At::Basic && zj != 0.0 {
+                if j < nc {
+                    for r in 0..nr {
+                        rhs[r] -= self.a[r * nc + j] * zj;
+                    }
+                } else {
+                    rhs[j - nc] += zj;
                 }
             }
         }
@@ -241,9 +263,19 @@ impl Lp {
         let nr = self.nr;
         let total = self.nc + nr;
         let max_iter = 60 * (total + 4);
-        let mut cb = vec![0.0; nr];
-        let mut alpha = vec![0.0; nr];
-        let mut col = vec![0.0; nr];
+        let mut cb = std::mem::take(&mut self.cb);
+        let mut alpha = std::mem::take(&mut self.alpha);
+        let mut col = std::mem::take(&mut self.col);
+        let status = self.iterate(&mut cb, &mut alpha, &mut col, max_iter);
+        self.cb = cb;
+        self.alpha = alpha;
+        self.col = col;
+        status
+    }
+
+    fn iterate(&mut self, cb: &mut [f64], alpha: &mut [f64], col: &mut [f64], max_iter: usize) -> LpStatus {
+        let nr = self.nr;
+        let total = self.nc + nr;
         let mut degenerate_run = 0usize;
         self.iterations = 0;
         loop {
@@ -327,7 +359,7 @@ impl Lp {
             }
             self.iterations += 1;
             // alpha = B^-1 a_q ; basics move by -alpha * dir * t.
-            self.column(enter, &mut col);
+            Self::column(&self.a, nr, self.nc, enter, col);
             for k in 0..nr {
                 let mut s = 0.0;
                 for r in 0..nr {

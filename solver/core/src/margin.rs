@@ -1,5 +1,5 @@
 //! Tensions with the largest margin at a box's centre matrix, and which wrench vertices the centre
-//! certainly produces: float guides for the certificate (its tensions to start from) and for the
+//! produces: float guides for the certificate (its tensions to start from) and for the
 //! midpoint test (LPs it can skip). No verdict rests on them.
 
 use crate::linalg::{invert, FMat};
@@ -8,22 +8,19 @@ use crate::meanvalue::{policy, MeanValue};
 use crate::robot::{Requirements, MAXM, MAXN};
 use crate::tensions::TensionBox;
 
-/// The vertices of [f] among `which` (bit y: vertex y) that the policy's centred tensions, or the
-/// largest-margin ones, produce at the box centre within the tension box. Floats only: it spares
-/// the midpoint test LPs whose answer is known, and no verdict rests on it.
+/// The vertices of [f] among `which` (bit y: vertex y) that the policy's centred tensions produce
+/// at the box centre within the tension box. Floats only: it spares the midpoint test LPs whose
+/// answer is known, and no verdict rests on it. (Asking the largest-margin tensions too, when
+/// the centred ones fail, cost more than the LPs it spared: Fig. 7's map, 15 % more instructions.)
 pub fn feasible_at_centre(mv: &MeanValue, tb: &TensionBox, req: &Requirements, which: u64) -> u64 {
     let Some(pol) = policy(mv, tb) else { return 0 };
     let m = mv.a0.m;
     let mut f = [0.0; MAXN];
     let mut mask = 0u64;
-    // The centred tensions first; failing those, the largest-margin ones (a small LP).
-    let mut margin: Option<Option<MarginLp>> = None;
     for y in (0..req.vertex_count().min(64)).filter(|&y| (which >> y) & 1 == 1) {
         req.wrench_vertex(y, &mut f);
         let t = pol.centred(mv, tb, &f, 0.5);
-        if (0..m).all(|j| tb.lo[j] <= t[j] && t[j] <= tb.hi[j])
-            || margin.get_or_insert_with(|| MarginLp::new(mv, tb)).as_mut().is_some_and(|lp| lp.solve(&f).is_some())
-        {
+        if (0..m).all(|j| tb.lo[j] <= t[j] && t[j] <= tb.hi[j]) {
             mask |= 1 << y;
         }
     }

@@ -13,6 +13,9 @@
 //!   angle j:   d(Rb)/dtheta_j = w_j x (Rb) with w_phi = e_x, w_theta = Rx e_y, w_psi = Rx Ry e_z
 //!              (planar: w = e_z), so dl/dtheta_j = -(w_j x Rb), dM/dtheta_j = (w_j x Rb) x (a - p).
 
+use std::cell::RefCell;
+use std::ops::Deref;
+
 use crate::interval::{sin_cos, Outward, I};
 use crate::linalg::{invert, krawczyk_error, FMat};
 use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
@@ -85,13 +88,39 @@ fn cross(a: &V3, b: &V3) -> V3 {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
-/// The mean-value form of W* over the box (rho in `a0` is the range over the whole box). On the
-/// heap and filled in place: the form is large, and moving it costs more than building it.
-pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> Box<MeanValue> {
-    let n = robot.kind.n();
-    let mut mv = Box::new(MeanValue { a0: IMat::zeros(n, robot.m()), k: 0, r: [0.0; MAXN], a0f: MidRad::ZERO, df: [MidRad::ZERO; MAXN] });
+/// The mean-value form of W* over the box (rho in `a0` is the range over the whole box). Filled
+/// in place, in a form kept from an earlier box of this thread: the form is large (about 12 KB),
+/// and zeroing or moving a new one for every box costs more than filling it.
+pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> PooledMeanValue {
+    let mut mv = POOL
+        .with(|pool| pool.borrow_mut().pop())
+        .unwrap_or_else(|| Box::new(MeanValue { a0: IMat::zeros(MAXN, MAXM), k: 0, r: [0.0; MAXN], a0f: MidRad::ZERO, df: [MidRad::ZERO; MAXN] }));
     mv.fill(robot, bx, whole);
-    mv
+    PooledMeanValue(Some(mv))
+}
+
+thread_local! {
+    static POOL: RefCell<Vec<Box<MeanValue>>> = const { RefCell::new(Vec::new()) };
+}
+
+/// A mean-value form on loan from its thread's pool, returned when dropped. Only the entries of
+/// the robot's n x m and of the k varying coordinates are meaningful: `fill` writes them all.
+pub struct PooledMeanValue(Option<Box<MeanValue>>);
+
+impl Deref for PooledMeanValue {
+    type Target = MeanValue;
+    fn deref(&self) -> &MeanValue {
+        self.0.as_deref().expect("a form on loan")
+    }
+}
+
+impl Drop for PooledMeanValue {
+    fn drop(&mut self) {
+        if let Some(mv) = self.0.take() {
+            // At thread exit the pool may be gone: the form is then simply freed.
+            let _ = POOL.try_with(|pool| pool.borrow_mut().push(mv));
+        }
+    }
 }
 
 impl MeanValue {
@@ -102,6 +131,8 @@ impl MeanValue {
         let m = robot.m();
         let np = kind.npos();
         let centre = PoseBox::point(&bx.mid()[..n]);
+        mv.k = 0;
+        mv.r = [0.0; MAXN];
         mv.a0 = star_matrix(robot, &centre);
         mv.a0.rho = whole.rho;
         mv.a0f.fill(&mv.a0);
