@@ -20,6 +20,7 @@ use crate::interval::{sin_cos, Outward, I};
 use crate::linalg::{invert, krawczyk_error, FMat};
 use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
 use crate::tensions::TensionBox;
+use crate::wide::avx2_dispatch;
 #[cfg(test)]
 use crate::wrench::box_matrices;
 use crate::wrench::{rotated_attachment, star_matrix, trig_of, IMat};
@@ -299,6 +300,7 @@ pub struct Correction {
 }
 
 /// dp_k = mid(D_k) P and G_k = P dp_k, in floats (G_k defines P(x); it need not be exact).
+#[inline(always)]
 pub fn inverse_update(mv: &MeanValue, pol: &Policy, k: usize) -> ([[f64; MAXN]; MAXN], [[f64; MAXN]; MAXM]) {
     let n = mv.a0.n;
     let m = mv.a0.m;
@@ -324,7 +326,13 @@ pub fn inverse_update(mv: &MeanValue, pol: &Policy, k: usize) -> ([[f64; MAXN]; 
     (dp, gk)
 }
 
-pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
+avx2_dispatch! {
+    /// The correction operator C = I - W(x) P(x) bounded over the box (see `correction_of`).
+    pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> = correction_of
+}
+
+#[inline(always)]
+fn correction_of(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
     let n = mv.a0.n;
     let m = mv.a0.m;
     let g = dot_gamma(m);
@@ -454,9 +462,22 @@ pub struct Enclosure {
     pub np: usize,
 }
 
-/// The enclosures behind `certify`; None when Krawczyk's operator does not contract, or, given
-/// `reject`, as soon as the first-order response alone leaves that tension box.
-pub fn enclose(
+avx2_dispatch! {
+    /// The enclosures behind `certify`; None when Krawczyk's operator does not contract, or,
+    /// given `reject`, as soon as the first-order response alone leaves that tension box.
+    pub fn enclose(
+        mv: &MeanValue,
+        cor: &Correction,
+        pol: &Policy,
+        f_c: &[f64; MAXN],
+        f_r: &[f64; MAXN],
+        tau: &[f64; MAXM],
+        reject: Option<&TensionBox>,
+    ) -> Option<Enclosure> = enclosure
+}
+
+#[inline(always)]
+fn enclosure(
     mv: &MeanValue,
     cor: &Correction,
     pol: &Policy,
@@ -548,6 +569,7 @@ pub fn enclose(
 /// inside them carry their own error term (`MidRad`): g |c0| for the constant, err . |x| for the
 /// rest. Parameter-major copies of fixed width, for vectorisation.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn residual_bounds<const W: usize>(
     mv: &MeanValue,
     tau: &[f64; MAXM],
@@ -588,7 +610,9 @@ fn residual_bounds<const W: usize>(
         }
         for q in 0..kx {
             s[q] += dtv[q][r];
-            a[q] += (0..m).map(|j| mv.df[q].err[r][j] * tau[j].abs()).sum::<f64>();
+            for j in 0..m {
+                a[q] += mv.df[q].err[r][j] * tau[j].abs();
+            }
         }
         for q in kx..np {
             if fidx[q] == r {
@@ -596,7 +620,11 @@ fn residual_bounds<const W: usize>(
                 a[q] += g;
             }
         }
-        let mut sum: f64 = (0..np).map(|q| (s[q].abs() + a[q]) * radv[q]).sum();
+        // (Plain loops, not iterator sums: these must inline into the AVX2 copy.)
+        let mut sum = 0.0f64;
+        for q in 0..np {
+            sum += (s[q].abs() + a[q]) * radv[q];
+        }
         // Products of pose coordinate k and parameter q: |D_k dtau_q| r_k r_q.
         for k in 0..kx {
             let d = &mv.df[k];
@@ -609,7 +637,11 @@ fn residual_bounds<const W: usize>(
                     a[q] += de * adt[j][q];
                 }
             }
-            sum += rad[k] * (0..np).map(|q| (s[q].abs() + a[q]) * radv[q]).sum::<f64>();
+            let mut t = 0.0f64;
+            for q in 0..np {
+                t += (s[q].abs() + a[q]) * radv[q];
+            }
+            sum += rad[k] * t;
         }
         acc[r] = (sum * (1.0 + h)).up() + 1e-300;
     }
@@ -655,6 +687,60 @@ mod tests {
     /// The certificate's claim itself, at sampled poses (corners included, where the second-order
     /// terms peak) and wrenches: the exact correction e(x) = (W(x) P(x))^-1 (f - W(x) tau_pol(x))
     /// lies in the enclosure of e, and tau_pol(x) + P(x) e(x) in that of the tensions.
+    /// The AVX2 copies of the kernels (chosen at run time where the CPU has AVX2) give the same
+    /// bits as the baseline ones, called here directly.
+    #[test]
+    fn wide_kernels_match_the_baseline_bit_for_bit() {
+        let mut seed = 5u64;
+        let mut compared = 0;
+        for p in [planar(0.2, -0.2, 0.001), cube8(0.3, 0.002)] {
+            let n = p.robot.n();
+            for trial in 0..60 {
+                let mut lo = [0.0; 6];
+                let mut hi = [0.0; 6];
+                for k in 0..n {
+                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    let w = 0.05 * rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    lo[k] = c - w;
+                    hi[k] = c + w;
+                }
+                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
+                let Some(pol) = policy(&mv, &tb) else { continue };
+                let (Some(a), Some(b)) = (correction(&mv, &pol), correction_of(&mv, &pol)) else {
+                    assert_eq!(correction(&mv, &pol).is_some(), correction_of(&mv, &pol).is_some());
+                    continue;
+                };
+                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(a.q.to_bits(), b.q.to_bits());
+                assert_eq!(bits(a.cmag.as_flattened()), bits(b.cmag.as_flattened()));
+                assert_eq!(bits(a.gs.as_flattened()), bits(b.gs.as_flattened()));
+                let mut fc = [0.0; MAXN];
+                let mut fr = [0.0; MAXN];
+                if trial % 2 == 1 {
+                    p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut fc);
+                } else {
+                    for i in 0..n {
+                        fc[i] = 0.5 * (p.req.f_min[i] + p.req.f_max[i]);
+                        fr[i] = 0.5 * (p.req.f_max[i] - p.req.f_min[i]);
+                    }
+                }
+                let tau0 = pol.centred(&mv, &tb, &fc, 0.5);
+                let (x, y) = (enclose(&mv, &a, &pol, &fc, &fr, &tau0, None), enclosure(&mv, &a, &pol, &fc, &fr, &tau0, None));
+                assert_eq!(x.is_some(), y.is_some());
+                if let (Some(x), Some(y)) = (x, y) {
+                    let ends = |e: &[I]| e.iter().flat_map(|i| [i.lo.to_bits(), i.hi.to_bits()]).collect::<Vec<_>>();
+                    assert_eq!(ends(&x.e), ends(&y.e));
+                    assert_eq!(ends(&x.tension), ends(&y.tension));
+                    compared += 1;
+                }
+            }
+        }
+        assert!(compared > 20, "only {compared} enclosures compared");
+    }
+
     #[test]
     fn enclosure_holds_at_sampled_poses_and_wrenches() {
         let mut seed = 11u64;
