@@ -73,6 +73,8 @@ pub struct TestOptions {
     /// Inside tests to run: the mean-value certificate, then Rohn on the hull.
     pub mean_value: bool,
     pub hull_rohn: bool,
+    /// Resolution: a box wider than it somewhere can still be split.
+    pub eps: [f64; MAXN],
 }
 
 /// Try the outside proof g on both forms of the matrix.
@@ -178,7 +180,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         failure = first_failure(p, &mid[..n], hint.vertex, false, known(u64::MAX), &mut lps);
     }
     if opt.hunt || failure.is_none() {
-        let ins = inside_test(p, hint, opt, &star, &mats, tb_inside.as_ref(), mv.as_deref());
+        let ins = inside_test(p, bx, hint, opt, &star, &mats, tb_inside.as_ref(), mv.as_deref());
         lps += ins.lps;
         child.basis = ins.basis;
         child.vertex = ins.failed_vertex;
@@ -214,8 +216,10 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
 /// The inside test: the mean-value certificate first (no LP; it wins wherever its correction
 /// contracts), Rohn on the hull (2^n certified LPs) where it does not (large boxes), or always
 /// when a test asks for the deliberately broken Rohn convention.
+#[allow(clippy::too_many_arguments)]
 fn inside_test<'a>(
     p: &Problem,
+    bx: &PoseBox,
     hint: &Hint,
     opt: &TestOptions,
     star: &IMat,
@@ -229,7 +233,8 @@ fn inside_test<'a>(
     };
     let mut o = InsideOutcome::default();
     if let Some(mv) = mv {
-        o = inside_mean_value(mv, &p.req, tb, hint.vertex);
+        let splittable = (0..bx.n).any(|k| bx.width(k) > opt.eps[k]);
+        o = inside_mean_value(mv, &p.req, tb, hint.vertex, splittable);
     }
     if !o.proven && opt.hull_rohn && (o.form_unusable || !opt.mean_value || opt.flip_for_testing) {
         let h = inside(star, &p.req, tb, hint.basis, o.failed_vertex.or(hint.vertex), &iopt);

@@ -131,7 +131,9 @@ const ALPHA: f64 = 0.5;
 /// vertex, affine in the pose), then parts of [f] at once, then the vertices no certified part
 /// covers. Every vertex producible at every pose proves the box inside, by convexity of the
 /// available wrench set.
-pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hint_vertex: Option<usize>) -> InsideOutcome {
+///
+/// `splittable`: the box can still be split (see `SPLIT_RATHER_THAN_VERTICES`).
+pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hint_vertex: Option<usize>, splittable: bool) -> InsideOutcome {
     let n = mv.a0.n;
     let mut out = InsideOutcome::default();
     let Some(pol) = policy(mv, tb) else {
@@ -203,6 +205,14 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
         }
         covered |= 1 << y;
     }
+    // With many vertices, a box the whole-box certificate missed only through its pose terms is
+    // cheaper to split (its halves often pass it) than to certify vertex by vertex. Measured:
+    // cube8 s=0.3 (64 vertices) 4,463 -> 6,543 boxes but 2.94 -> 2.23 G instructions; planar
+    // robots (8 vertices) lose (hp -0.1: 799 -> 10,615 boxes).
+    let distinct = (0..count).filter(|&y| !req.vertex_is_duplicate(y)).count();
+    if splittable && distinct > SPLIT_RATHER_THAN_VERTICES && whole_fits_at_centre(mv, &pol, tb, &fc, &fr) {
+        return out;
+    }
     // Then parts of [f] at once, halving the component that spreads the tensions most, and the
     // vertices no certified part covers (each part's corners that are corners of [f]).
     covered |= cover(mv, &pol, tb, cor.as_ref(), req, &whole, SPLIT_BUDGET);
@@ -214,6 +224,21 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     out.proven = true;
     out
 }
+
+/// Whether the policy's tensions for all of [f] stay inside the tension box at the box centre,
+/// first order in the wrench (floats: a guide). If they do, the whole-box certificate fails only
+/// through the pose terms, which shrink when the box is split.
+fn whole_fits_at_centre(mv: &MeanValue, pol: &Policy, tb: &TensionBox, fc: &[f64; MAXN], fr: &[f64; MAXN]) -> bool {
+    let t = pol.centred(mv, tb, fc, ALPHA);
+    (0..mv.a0.m).all(|j| {
+        let spread: f64 = (0..mv.a0.n).map(|i| pol.p[j][i].abs() * fr[i]).sum();
+        tb.lo[j] < t[j] - spread && t[j] + spread < tb.hi[j]
+    })
+}
+
+/// Above this many vertices of [f], a box that can still be split is left undecided rather than
+/// certified vertex by vertex once its two hardest vertices passed (and `whole_fits_at_centre`).
+const SPLIT_RATHER_THAN_VERTICES: usize = 16;
 
 /// Certificate attempts spent on parts of [f] before the remaining vertices go one by one.
 const SPLIT_BUDGET: usize = 8;

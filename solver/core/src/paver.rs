@@ -223,8 +223,14 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
     let all: u32 = (1 << p.robot.n()) - 1;
     let outer_mask = if cfg.mode == Mode::Orient { (1 << npos) - 1 } else { all };
     let inner_mask = all & !((1 << npos) - 1);
-    let opt =
-        TestOptions { one_shot: cfg.one_shot, flip_for_testing: cfg.flip_for_testing, hunt: verify, mean_value: cfg.mean_value, hull_rohn: cfg.hull_rohn };
+    let opt = TestOptions {
+        one_shot: cfg.one_shot,
+        flip_for_testing: cfg.flip_for_testing,
+        hunt: verify,
+        mean_value: cfg.mean_value,
+        hull_rohn: cfg.hull_rohn,
+        eps: cfg.eps,
+    };
     let deadline = cfg.time_limit.map(|t| t0 + std::time::Duration::from_secs_f64(t));
     // Each pending box carries, in total-orientation maps, the orientation parts its parent left
     // unresolved (empty: the whole orientation range).
