@@ -1,5 +1,5 @@
 //! Run one verification for profiling (one thread unless THREADS is set; BATCH sets the batch
-//! size), e.g. under `valgrind --tool=callgrind`:
+//! size, MAX_BOXES a box budget), e.g. under `valgrind --tool=callgrind`:
 //!     cargo build --release --example profile && valgrind --tool=callgrind target/release/examples/profile cube8 0.2 0.05 [rohn|no-rohn] [largest|round-robin]
 //! The maps of the paper's Fig. 7 and Fig. 8 (planar lp 0.2, hp -0.2): `profile fig7 0 EPS`,
 //! `profile fig8 0 EPS`.
@@ -31,6 +31,7 @@ fn main() {
         cfg.time_limit = Some(s);
     }
     cfg.threads = std::env::var("THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(1);
+    cfg.max_boxes = std::env::var("MAX_BOXES").ok().and_then(|v| v.parse().ok());
     if let Some(b) = std::env::var("BATCH").ok().and_then(|v| v.parse().ok()) {
         cfg.batch = b;
     }

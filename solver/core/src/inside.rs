@@ -143,19 +143,28 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     let cor = correction(mv, &pol);
     out.form_unusable = cor.is_none();
     let mut margin: Option<Option<MarginLp>> = None;
+    // After the largest-margin tensions proved a vertex, the next vertex tries them first: the
+    // same kind usually works for all vertices of a box (cube8's total-orientation map at eps
+    // 0.1: 432 k single-wrench certificates -> 283 k, 14.0 -> 11.4 s).
+    let mut margin_first = false;
     let mut proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
-        let whole_box = r.iter().any(|&x| x > 0.0);
-        if cor.as_ref().is_some_and(|cor| certify(mv, cor, &pol, f, r, tb, &pol.centred(mv, tb, f, ALPHA))) {
-            return true;
-        }
+        let centred = || cor.as_ref().is_some_and(|cor| certify(mv, cor, &pol, f, r, tb, &pol.centred(mv, tb, f, ALPHA)));
         // The largest-margin tensions help single wrenches, rarely (measured: under 1 % of
         // successes) the whole wrench box at once.
-        if whole_box {
-            return false;
+        if r.iter().any(|&x| x > 0.0) {
+            return centred();
+        }
+        if !margin_first && centred() {
+            return true;
         }
         // Tensions with the most room, and a policy that loads the cables with room.
         let Some(t) = margin.get_or_insert_with(|| MarginLp::new(mv, tb)).as_mut().and_then(|lp| lp.solve(f)) else { return false };
         if cor.as_ref().is_some_and(|c| certify(mv, c, &pol, f, r, tb, &t)) {
+            margin_first = true;
+            return true;
+        }
+        if margin_first && centred() {
+            margin_first = false;
             return true;
         }
         let mut w = [0.0; MAXM];
