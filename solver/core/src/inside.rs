@@ -11,6 +11,8 @@ use crate::certify::{certify_basis, one_shot, roomiest_basis, Basis};
 use crate::interval::{Outward, I};
 use crate::lp::{Lp, LpStatus};
 use crate::margin::MarginLp;
+use std::cell::RefCell;
+
 use crate::meanvalue::{certify, correction, policy, policy_weighted, Correction, MeanValue, Policy};
 use crate::point::gray;
 use crate::robot::{Requirements, MAXM, MAXN};
@@ -132,7 +134,7 @@ const ALPHA: f64 = 0.5;
 /// covers. Every vertex producible at every pose proves the box inside, by convexity of the
 /// available wrench set.
 ///
-/// `splittable`: the box can still be split (see `SPLIT_RATHER_THAN_VERTICES`).
+/// `splittable`: the box can still be split (see `MANY_VERTICES`).
 pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hint_vertex: Option<usize>, splittable: bool) -> InsideOutcome {
     let n = mv.a0.n;
     let mut out = InsideOutcome::default();
@@ -142,7 +144,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     };
     let cor = correction(mv, &pol);
     out.form_unusable = cor.is_none();
-    let mut margin: Option<Option<MarginLp>> = None;
+    let margin: RefCell<Option<Option<MarginLp>>> = RefCell::new(None);
     // After the largest-margin tensions proved a vertex, the next vertex tries them first: the
     // same kind usually works for all vertices of a box (cube8's total-orientation map at eps
     // 0.1: 432 k single-wrench certificates -> 283 k, 14.0 -> 11.4 s).
@@ -158,7 +160,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
             return true;
         }
         // Tensions with the most room, and a policy that loads the cables with room.
-        let Some(t) = margin.get_or_insert_with(|| MarginLp::new(mv, tb)).as_mut().and_then(|lp| lp.solve(f)) else { return false };
+        let Some(t) = margin.borrow_mut().get_or_insert_with(|| MarginLp::new(mv, tb)).as_mut().and_then(|lp| lp.solve(f)) else { return false };
         if cor.as_ref().is_some_and(|c| certify(mv, c, &pol, f, r, tb, &t)) {
             margin_first = true;
             return true;
@@ -214,17 +216,19 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
         }
         covered |= 1 << y;
     }
-    // With many vertices, a box the whole-box certificate missed only through its pose terms is
-    // cheaper to split (its halves often pass it) than to certify vertex by vertex. Measured:
-    // cube8 s=0.3 (64 vertices) 4,463 -> 6,543 boxes but 2.94 -> 2.23 G instructions; planar
-    // robots (8 vertices) lose (hp -0.1: 799 -> 10,615 boxes).
-    let distinct = (0..count).filter(|&y| !req.vertex_is_duplicate(y)).count();
-    if splittable && distinct > SPLIT_RATHER_THAN_VERTICES && whole_fits_at_centre(mv, &pol, tb, &fc, &fr) {
+    // With many vertices, certifying them one by one is dear: a box the whole-box certificate
+    // missed only through its pose terms is cheaper to split (its halves often pass it), and
+    // parts of [f] are worth a second try with the largest-margin tensions at their centres.
+    // Measured, split: cube8 s=0.3 (64 vertices) 4,463 -> 6,543 boxes but 2.94 -> 2.23 G
+    // instructions, planar robots (8 vertices) lose (hp -0.1: 799 -> 10,615 boxes); parts: cube8's
+    // total-orientation map at eps 0.1 (first 5,048 boxes) 4.17 -> 3.25 G, planar hp -0.1 +8 %.
+    let many = (0..count).filter(|&y| !req.vertex_is_duplicate(y)).count() > MANY_VERTICES;
+    if many && splittable && whole_fits_at_centre(mv, &pol, tb, &fc, &fr) {
         return out;
     }
     // Then parts of [f] at once, halving the component that spreads the tensions most, and the
     // vertices no certified part covers (each part's corners that are corners of [f]).
-    covered |= cover(mv, &pol, tb, cor.as_ref(), req, &whole, SPLIT_BUDGET);
+    covered |= cover(mv, &pol, tb, cor.as_ref(), req, &whole, many.then_some(&margin));
     for y in order {
         if (covered >> y) & 1 == 0 && !vertex(y, &mut out) {
             return out;
@@ -245,9 +249,8 @@ fn whole_fits_at_centre(mv: &MeanValue, pol: &Policy, tb: &TensionBox, fc: &[f64
     })
 }
 
-/// Above this many vertices of [f], a box that can still be split is left undecided rather than
-/// certified vertex by vertex once its two hardest vertices passed (and `whole_fits_at_centre`).
-const SPLIT_RATHER_THAN_VERTICES: usize = 16;
+/// Above this many vertices of [f], certifying them one by one is dear (see their use).
+const MANY_VERTICES: usize = 16;
 
 /// Certificate attempts spent on parts of [f] before the remaining vertices go one by one.
 const SPLIT_BUDGET: usize = 8;
@@ -298,9 +301,19 @@ impl WrenchBox {
     }
 }
 
-/// Certify parts of [f] depth first (each half of a failed part in turn, within the budget);
-/// the mask of the vertices of [f] covered by certified parts.
-fn cover(mv: &MeanValue, pol: &Policy, tb: &TensionBox, cor: Option<&Correction>, req: &Requirements, whole: &WrenchBox, budget: usize) -> u64 {
+/// Certify parts of [f] depth first (each half of a failed part in turn, within `SPLIT_BUDGET`
+/// attempts); the mask of the vertices of [f] covered by certified parts. Given `margin`, a part
+/// the centred tensions miss is tried again with the largest-margin ones at its centre.
+#[allow(clippy::too_many_arguments)]
+fn cover(
+    mv: &MeanValue,
+    pol: &Policy,
+    tb: &TensionBox,
+    cor: Option<&Correction>,
+    req: &Requirements,
+    whole: &WrenchBox,
+    margin: Option<&RefCell<Option<Option<MarginLp>>>>,
+) -> u64 {
     let Some(cor) = cor else { return 0 };
     let count = req.vertex_count();
     let m = mv.a0.m;
@@ -314,7 +327,7 @@ fn cover(mv: &MeanValue, pol: &Policy, tb: &TensionBox, cor: Option<&Correction>
         let Some(i) = (0..b.n).filter(|&i| r[i] > 0.0).max_by(|&a, &c| (r[a] * spread(a)).total_cmp(&(r[c] * spread(c)))) else { continue };
         let (lo, hi) = b.halves(i);
         for h in [hi, lo] {
-            if spent >= budget {
+            if spent >= SPLIT_BUDGET {
                 return covered;
             }
             let mask = h.vertex_mask(count);
@@ -323,7 +336,16 @@ fn cover(mv: &MeanValue, pol: &Policy, tb: &TensionBox, cor: Option<&Correction>
             }
             spent += 1;
             let (c, r) = h.centre_radius();
-            if certify(mv, cor, pol, &c, &r, tb, &pol.centred(mv, tb, &c, ALPHA)) {
+            let with_margin = || {
+                margin.is_some_and(|lp| {
+                    lp.borrow_mut()
+                        .get_or_insert_with(|| MarginLp::new(mv, tb))
+                        .as_mut()
+                        .and_then(|lp| lp.solve(&c))
+                        .is_some_and(|t| certify(mv, cor, pol, &c, &r, tb, &t))
+                })
+            };
+            if certify(mv, cor, pol, &c, &r, tb, &pol.centred(mv, tb, &c, ALPHA)) || with_margin() {
                 covered |= mask;
             } else {
                 stack.push(h);
