@@ -15,7 +15,7 @@
 use crate::certify::Basis;
 use crate::inside::{inside, inside_mean_value, InsideOptions, InsideOutcome};
 use crate::lp::LpStatus;
-use crate::margin::feasible_at_centre;
+use crate::margin::Guide;
 use crate::meanvalue::{mean_value, MeanValue};
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::gray;
@@ -169,10 +169,11 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     }
     let tb_inside = TensionBox::star_inside(&p.req, &star);
     let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value(&p.robot, bx, &star));
-    let known = |which: u64| match (&mv, &tb_inside) {
-        (Some(mv), Some(tb)) => feasible_at_centre(mv, tb, &p.req, which),
-        _ => 0,
+    let guide = match (&mv, &tb_inside) {
+        (Some(mv), Some(tb)) => Guide::new(mv, tb, &p.req),
+        _ => None,
     };
+    let known = |which: u64| guide.as_ref().map_or(0, |g| g.feasible_at_centre(which));
     let mid = bx.mid();
     let n = p.robot.n();
     let mut failure = None;
@@ -180,7 +181,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         failure = first_failure(p, &mid[..n], hint.vertex, false, known(u64::MAX), &mut lps);
     }
     if opt.hunt || failure.is_none() {
-        let ins = inside_test(p, bx, hint, opt, &star, &mats, tb_inside.as_ref(), mv.as_deref());
+        let ins = inside_test(p, bx, hint, opt, &star, &mats, tb_inside.as_ref(), mv.as_deref(), guide.as_ref());
         lps += ins.lps;
         child.basis = ins.basis;
         child.vertex = ins.failed_vertex;
@@ -226,6 +227,7 @@ fn inside_test<'a>(
     mats: &impl Fn() -> &'a BoxMatrices,
     tb: Option<&TensionBox>,
     mv: Option<&MeanValue>,
+    guide: Option<&Guide>,
 ) -> InsideOutcome {
     let iopt = InsideOptions { one_shot: opt.one_shot, flip_for_testing: opt.flip_for_testing };
     let Some(tb) = tb else {
@@ -234,7 +236,10 @@ fn inside_test<'a>(
     let mut o = InsideOutcome::default();
     if let Some(mv) = mv {
         let splittable = (0..bx.n).any(|k| bx.width(k) > opt.eps[k]);
-        o = inside_mean_value(mv, &p.req, tb, hint.vertex, splittable);
+        o = match guide {
+            Some(guide) => inside_mean_value(mv, &p.req, tb, guide, hint.vertex, splittable),
+            None => InsideOutcome { form_unusable: true, ..InsideOutcome::default() },
+        };
     }
     if !o.proven && opt.hull_rohn && (o.form_unusable || !opt.mean_value || opt.flip_for_testing) {
         let h = inside(star, &p.req, tb, hint.basis, o.failed_vertex.or(hint.vertex), &iopt);

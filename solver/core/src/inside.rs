@@ -7,13 +7,13 @@
 //! set means y_i = +1. The mirrored convention is unsound; `flip_for_testing` exists only so that
 //! the soundness tests can show that they catch it.
 
+use std::cell::RefCell;
+
 use crate::certify::{certify_basis, one_shot, roomiest_basis, Basis};
 use crate::interval::{Outward, I};
 use crate::lp::{Lp, LpStatus};
-use crate::margin::MarginLp;
-use std::cell::RefCell;
-
-use crate::meanvalue::{certify, correction, policy, policy_weighted, Correction, MeanValue, Policy};
+use crate::margin::{Guide, MarginLp, ALPHA};
+use crate::meanvalue::{certify, correction, policy_weighted, Correction, MeanValue, Policy};
 use crate::point::gray;
 use crate::robot::{Requirements, MAXM, MAXN};
 use crate::tensions::TensionBox;
@@ -123,11 +123,6 @@ fn certify_vertex(wy: &[[f64; MAXM]; MAXN], fy: &[f64; MAXN], n: usize, m: usize
     certify_basis(&a, &f, tb, &tau, basis)
 }
 
-/// The tension level of the centred policy, as a fraction of each tension range: the middle keeps
-/// the most room. (A lower level, 0.15, proved a few more vertices but cost more than it saved:
-/// cube8 s=0.3, 5 % more instructions for 8 boxes fewer.)
-const ALPHA: f64 = 0.5;
-
 /// The inside test with the mean-value form of W*: first all of [f] at once (an affine tension
 /// policy in the pose and the wrench), then the hardest vertices one by one (tensions for that
 /// vertex, affine in the pose), then parts of [f] at once, then the vertices no certified part
@@ -135,14 +130,11 @@ const ALPHA: f64 = 0.5;
 /// available wrench set.
 ///
 /// `splittable`: the box can still be split (see `MANY_VERTICES`).
-pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hint_vertex: Option<usize>, splittable: bool) -> InsideOutcome {
+pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, guide: &Guide, hint_vertex: Option<usize>, splittable: bool) -> InsideOutcome {
     let n = mv.a0.n;
     let mut out = InsideOutcome::default();
-    let Some(pol) = policy(mv, tb) else {
-        out.form_unusable = true;
-        return out;
-    };
-    let cor = correction(mv, &pol);
+    let pol = &guide.pol;
+    let cor = correction(mv, pol);
     out.form_unusable = cor.is_none();
     let margin: RefCell<Option<Option<MarginLp>>> = RefCell::new(None);
     // After the largest-margin tensions proved a vertex, the next vertex tries them first: the
@@ -150,7 +142,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     // 0.1: 432 k single-wrench certificates -> 283 k, 14.0 -> 11.4 s).
     let mut margin_first = false;
     let mut proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
-        let centred = || cor.as_ref().is_some_and(|cor| certify(mv, cor, &pol, f, r, tb, &pol.centred(mv, tb, f, ALPHA)));
+        let centred = || cor.as_ref().is_some_and(|cor| certify(mv, cor, pol, f, r, tb, &pol.centred(mv, tb, f, ALPHA)));
         // The largest-margin tensions help single wrenches, rarely (measured: under 1 % of
         // successes) the whole wrench box at once.
         if r.iter().any(|&x| x > 0.0) {
@@ -161,7 +153,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
         }
         // Tensions with the most room, and a policy that loads the cables with room.
         let Some(t) = margin.borrow_mut().get_or_insert_with(|| MarginLp::new(mv, tb)).as_mut().and_then(|lp| lp.solve(f)) else { return false };
-        if cor.as_ref().is_some_and(|c| certify(mv, c, &pol, f, r, tb, &t)) {
+        if cor.as_ref().is_some_and(|c| certify(mv, c, pol, f, r, tb, &t)) {
             margin_first = true;
             return true;
         }
@@ -197,16 +189,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     // Vertices hardest first (the parent's failed one, then least room for the centred tensions
     // at the box centre): a box that fails usually fails there, and early.
     let first = hint_vertex.filter(|&v| v < count && !req.vertex_is_duplicate(v));
-    let mut order: Vec<(f64, usize)> = (0..count)
-        .filter(|&y| !req.vertex_is_duplicate(y) && Some(y) != first)
-        .map(|y| {
-            let mut f = [0.0; MAXN];
-            req.wrench_vertex(y, &mut f);
-            let t = pol.centred(mv, tb, &f, ALPHA);
-            let room = (0..mv.a0.m).map(|j| (t[j] - tb.lo[j]).min(tb.hi[j] - t[j]) / (tb.hi[j] - tb.lo[j])).fold(f64::INFINITY, f64::min);
-            (room, y)
-        })
-        .collect();
+    let mut order: Vec<(f64, usize)> = (0..count).filter(|&y| !req.vertex_is_duplicate(y) && Some(y) != first).map(|y| (guide.room[y], y)).collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut order = first.into_iter().chain(order.into_iter().map(|(_, y)| y));
     let mut covered = 0u64;
@@ -223,12 +206,12 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, hi
     // instructions, planar robots (8 vertices) lose (hp -0.1: 799 -> 10,615 boxes); parts: cube8's
     // total-orientation map at eps 0.1 (first 5,048 boxes) 4.17 -> 3.25 G, planar hp -0.1 +8 %.
     let many = (0..count).filter(|&y| !req.vertex_is_duplicate(y)).count() > MANY_VERTICES;
-    if many && splittable && whole_fits_at_centre(mv, &pol, tb, &fc, &fr) {
+    if many && splittable && whole_fits_at_centre(mv, pol, tb, &fc, &fr) {
         return out;
     }
     // Then parts of [f] at once, halving the component that spreads the tensions most, and the
     // vertices no certified part covers (each part's corners that are corners of [f]).
-    covered |= cover(mv, &pol, tb, cor.as_ref(), req, &whole, many.then_some(&margin));
+    covered |= cover(mv, pol, tb, cor.as_ref(), req, &whole, many.then_some(&margin));
     for y in order {
         if (covered >> y) & 1 == 0 && !vertex(y, &mut out) {
             return out;

@@ -1,30 +1,63 @@
-//! Tensions with the largest margin at a box's centre matrix, and which wrench vertices the centre
-//! produces: float guides for the certificate (its tensions to start from) and for the
+//! Tensions with the largest margin at a box's centre matrix, and the centred tensions' room at each
+//! wrench vertex (`Guide`): float guides for the certificate (its tensions to start from) and for the
 //! midpoint test (LPs it can skip). No verdict rests on them.
 
 use crate::linalg::{invert, FMat};
 use crate::lp::{Lp, LpStatus};
-use crate::meanvalue::{policy, MeanValue};
+use crate::meanvalue::{policy, MeanValue, Policy};
 use crate::robot::{Requirements, MAXM, MAXN};
 use crate::tensions::TensionBox;
 
-/// The vertices of [f] among `which` (bit y: vertex y) that the policy's centred tensions produce
-/// at the box centre within the tension box. Floats only: it spares the midpoint test LPs whose
-/// answer is known, and no verdict rests on it. (Asking the largest-margin tensions too, when
-/// the centred ones fail, cost more than the LPs it spared: Fig. 7's map, 15 % more instructions.)
-pub fn feasible_at_centre(mv: &MeanValue, tb: &TensionBox, req: &Requirements, which: u64) -> u64 {
-    let Some(pol) = policy(mv, tb) else { return 0 };
-    let m = mv.a0.m;
-    let mut f = [0.0; MAXN];
-    let mut mask = 0u64;
-    for y in (0..req.vertex_count().min(64)).filter(|&y| (which >> y) & 1 == 1) {
-        req.wrench_vertex(y, &mut f);
-        let t = pol.centred(mv, tb, &f, 0.5);
-        if (0..m).all(|j| tb.lo[j] <= t[j] && t[j] <= tb.hi[j]) {
-            mask |= 1 << y;
+/// Float guides for one box, computed once and shared by the midpoint test and the inside test:
+/// the fixed policy, and for every vertex y of [f] the room of its centred tensions
+/// c + P (f_y - A c) at the box centre (the least, over the cables, distance to the tension
+/// bounds relative to the range; negative: outside the tension box). No verdict rests on them.
+pub struct Guide {
+    pub pol: Policy,
+    pub room: [f64; 64],
+}
+
+/// The centred tensions' level, as a fraction of each tension range: the middle keeps the most
+/// room. (A lower level, 0.15, proved a few more vertices but cost more than it saved: cube8
+/// s=0.3, 5 % more instructions for 8 boxes fewer.)
+pub const ALPHA: f64 = 0.5;
+
+impl Guide {
+    /// None when the centre matrix has no usable policy.
+    pub fn new(mv: &MeanValue, tb: &TensionBox, req: &Requirements) -> Option<Guide> {
+        let pol = policy(mv, tb)?;
+        let (n, m) = (mv.a0.n, mv.a0.m);
+        let count = req.vertex_count().min(64);
+        let mut fc = [0.0; MAXN];
+        let mut fr = [0.0; MAXN];
+        for i in 0..n {
+            fc[i] = 0.5 * (req.f_min[i] + req.f_max[i]);
+            fr[i] = 0.5 * (req.f_max[i] - req.f_min[i]);
         }
+        // Tensions at the centre of [f], then each vertex's offset along the policy's columns.
+        let tc = pol.centred(mv, tb, &fc, ALPHA);
+        let mut room = [f64::NEG_INFINITY; 64];
+        for (y, slot) in room.iter_mut().enumerate().take(count) {
+            let mut least = f64::INFINITY;
+            for j in 0..m {
+                let mut t = tc[j];
+                for i in 0..n {
+                    t += if (y >> i) & 1 == 1 { pol.p[j][i] * fr[i] } else { -pol.p[j][i] * fr[i] };
+                }
+                least = least.min((t - tb.lo[j]).min(tb.hi[j] - t) / (tb.hi[j] - tb.lo[j]));
+            }
+            *slot = least;
+        }
+        Some(Guide { pol, room })
     }
-    mask
+
+    /// The vertices among `which` (bit y: vertex y) whose centred tensions the centre matrix
+    /// carries within the tension box: the midpoint test need not solve their LPs. (Asking the
+    /// largest-margin tensions too, when the centred ones fail, cost more than the LPs it spared:
+    /// Fig. 7's map, 15 % more instructions.)
+    pub fn feasible_at_centre(&self, which: u64) -> u64 {
+        (0..64).filter(|&y| (which >> y) & 1 == 1 && self.room[y] >= 0.0).fold(0, |mask, y| mask | 1 << y)
+    }
 }
 
 /// Tensions for a wrench f at the centre matrix with the largest relative margin to the tension
