@@ -9,6 +9,8 @@
 //! textbook composite method); phase 2 the objective. Dantzig pricing, switching to Bland's rule
 //! after a run of degenerate steps so that cycling cannot go on forever.
 
+use std::cell::RefCell;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LpStatus {
     Optimal,
@@ -61,30 +63,92 @@ const PRIMAL_TOL: f64 = 1e-9;
 const DUAL_TOL: f64 = 1e-10;
 const PIVOT_TOL: f64 = 1e-11;
 
+thread_local! {
+    /// Vectors of dropped LPs, kept for the next ones on this thread: the verifier builds a few
+    /// small LPs per box, and their allocations cost about as much as their solves.
+    static SPARE: RefCell<Spare> = const { RefCell::new(Spare { floats: Vec::new(), status: Vec::new(), basis: Vec::new() }) };
+}
+
+struct Spare {
+    floats: Vec<Vec<f64>>,
+    status: Vec<Vec<At>>,
+    basis: Vec<Vec<usize>>,
+}
+
+/// A vector of `len` copies of `x`, reusing a spare one when there is one.
+fn reuse<T: Copy>(spare: &mut Vec<Vec<T>>, len: usize, x: T) -> Vec<T> {
+    let mut v = spare.pop().unwrap_or_default();
+    v.clear();
+    v.resize(len, x);
+    v
+}
+
+/// Spares kept per thread and kind, at most (an LP holds 13 float vectors).
+const MAX_SPARE: usize = 64;
+
+impl Drop for Lp {
+    fn drop(&mut self) {
+        // At thread exit the spares may be gone: the vectors are then simply freed.
+        let _ = SPARE.try_with(|spare| {
+            let mut spare = spare.borrow_mut();
+            for v in [
+                &mut self.a,
+                &mut self.rl,
+                &mut self.ru,
+                &mut self.xl,
+                &mut self.xu,
+                &mut self.c,
+                &mut self.z,
+                &mut self.y,
+                &mut self.binv,
+                &mut self.work,
+                &mut self.rhs,
+                &mut self.col,
+                &mut self.cb,
+                &mut self.alpha,
+            ] {
+                if spare.floats.len() < MAX_SPARE {
+                    spare.floats.push(std::mem::take(v));
+                }
+            }
+            if spare.status.len() < MAX_SPARE {
+                spare.status.push(std::mem::take(&mut self.status));
+                spare.basis.push(std::mem::take(&mut self.basis));
+            }
+        });
+    }
+}
+
 impl Lp {
     pub fn new(nr: usize, nc: usize) -> Lp {
-        Lp {
-            nr,
-            nc,
-            a: vec![0.0; nr * nc],
-            rl: vec![0.0; nr],
-            ru: vec![0.0; nr],
-            xl: vec![0.0; nc],
-            xu: vec![0.0; nc],
-            c: vec![0.0; nc],
-            z: vec![0.0; nc + nr],
-            y: vec![0.0; nr],
-            iterations: 0,
-            status: vec![At::Lower; nc + nr],
-            basis: (nc..nc + nr).collect(),
-            binv: vec![0.0; nr * nr],
-            warm: false,
-            work: vec![0.0; nr * nr],
-            rhs: vec![0.0; nr],
-            col: vec![0.0; nr],
-            cb: vec![0.0; nr],
-            alpha: vec![0.0; nr],
-        }
+        SPARE.with(|spare| {
+            let mut spare = spare.borrow_mut();
+            let f = &mut spare.floats;
+            let mut lp = Lp {
+                nr,
+                nc,
+                a: reuse(f, nr * nc, 0.0),
+                rl: reuse(f, nr, 0.0),
+                ru: reuse(f, nr, 0.0),
+                xl: reuse(f, nc, 0.0),
+                xu: reuse(f, nc, 0.0),
+                c: reuse(f, nc, 0.0),
+                z: reuse(f, nc + nr, 0.0),
+                y: reuse(f, nr, 0.0),
+                iterations: 0,
+                status: reuse(&mut spare.status, nc + nr, At::Lower),
+                basis: reuse(&mut spare.basis, 0, 0),
+                binv: reuse(&mut spare.floats, nr * nr, 0.0),
+                warm: false,
+                work: reuse(&mut spare.floats, nr * nr, 0.0),
+                rhs: reuse(&mut spare.floats, nr, 0.0),
+                col: reuse(&mut spare.floats, nr, 0.0),
+                cb: reuse(&mut spare.floats, nr, 0.0),
+                alpha: reuse(&mut spare.floats, nr, 0.0),
+            };
+            lp.basis.extend(nc..nc + nr);
+            lp
+        })
     }
 
     #[inline]
