@@ -77,33 +77,30 @@ pub struct TestOptions {
     pub eps: [f64; MAXN],
 }
 
-/// Try the outside proof g on both forms of the matrix.
-fn proves(g: &[f64; MAXN], mats: &BoxMatrices, p: &Problem) -> bool {
-    let tb_star = TensionBox::star_outside(&p.req, &mats.star);
-    proves_outside(g, &mats.star, &tb_star, &p.req) || proves_outside(g, &mats.unit, &TensionBox::plain(&p.req), &p.req)
+/// Try the outside proof g on [W*] and then, built only if needed, on the unit-vector form.
+fn proves<'a>(g: &[f64; MAXN], star: &IMat, mats: &impl Fn() -> &'a BoxMatrices, p: &Problem) -> bool {
+    proves_outside(g, star, &TensionBox::star_outside(&p.req, star), &p.req) || proves_outside(g, &mats().unit, &TensionBox::plain(&p.req), &p.req)
 }
 
 /// Outside proof for a box from candidate directions and, failing those, the Oettli-Prager LP.
-fn prove_outside(mats: &BoxMatrices, p: &Problem, candidates: &[[f64; MAXN]], vertex: usize, lps: &mut usize) -> Option<[f64; MAXN]> {
+/// (The first step of hull consistency, directions +-e_i, ran between the two until it was
+/// measured: it proved 2 of 1,570 boxes tried in Fig. 7's map, boxes the LP proves too, for 7 %
+/// of the map's instructions.)
+fn prove_outside<'a>(
+    star: &IMat,
+    mats: &impl Fn() -> &'a BoxMatrices,
+    p: &Problem,
+    candidates: &[[f64; MAXN]],
+    vertex: usize,
+    lps: &mut usize,
+) -> Option<[f64; MAXN]> {
     for g in candidates {
-        if proves(g, mats, p) {
+        if proves(g, star, mats, p) {
             return Some(*g);
         }
     }
-    // The cheap filter: one wrench component alone out of reach, i.e. the interval product
-    // [W][tau] misses f_i (directions +-e_i; the first step of hull consistency).
-    let n = p.robot.n();
-    for i in 0..n {
-        for sign in [1.0, -1.0] {
-            let mut g = [0.0; MAXN];
-            g[i] = sign;
-            if proves(&g, mats, p) {
-                return Some(g);
-            }
-        }
-    }
-    let tb = TensionBox::star_outside(&p.req, &mats.star);
-    let (g, k) = op_lp_proof(&mats.star, &tb, &p.req, vertex);
+    let tb = TensionBox::star_outside(&p.req, star);
+    let (g, k) = op_lp_proof(star, &tb, &p.req, vertex);
     *lps += k;
     g
 }
@@ -163,7 +160,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     let mats = || both.get_or_init(|| box_matrices(&p.robot, bx));
     let mut child = Hint { depth: hint.depth + 1, last_dim: hint.last_dim, ..Hint::default() };
     if let Some(g) = hint.g {
-        if proves(&g, mats(), p) {
+        if proves(&g, &star, &mats, p) {
             return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1 };
         }
     }
@@ -204,7 +201,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     };
     child.vertex = Some(v);
     child.g = Some(cands[0]);
-    if let Some(g) = prove_outside(mats(), p, &cands, v, &mut lps) {
+    if let Some(g) = prove_outside(&star, &mats, p, &cands, v, &mut lps) {
         return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1 };
     }
     let mut witness = None;
@@ -258,7 +255,7 @@ pub fn hunt(p: &Problem, bx: &PoseBox, x: &[f64; MAXN], v: usize, cands: &[[f64;
     for _ in 0..7 {
         let small = bx.around(&x[..n], &h[..n]);
         let mats = box_matrices(&p.robot, &small);
-        if let Some(g) = prove_outside(&mats, p, cands, v, lps) {
+        if let Some(g) = prove_outside(&mats.star, &|| &mats, p, cands, v, lps) {
             return Some(Witness { bx: small, pose: *x, vertex: vertex_for(&g, &p.req), g });
         }
         for hk in h.iter_mut().take(n) {
