@@ -7,6 +7,7 @@
 //! Between rounds the driver checks the budget, the time limit and the caller's stop request, and
 //! reports progress.
 
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -165,9 +166,22 @@ fn corner_witness(p: &Problem, b: &PoseBox, lps: &mut usize) -> Option<Witness> 
     None
 }
 
+/// The worker pool for a thread count (0: all cores), built once and kept: starting threads costs
+/// more than a short verification (planar hp = 0.1: 0.3 ms of work, 0.2 to 3 ms to start a pool).
+fn thread_pool(threads: usize) -> Arc<rayon::ThreadPool> {
+    static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
+    let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, pool)) = pools.iter().find(|(t, _)| *t == threads) {
+        return pool.clone();
+    }
+    let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool"));
+    pools.push((threads, pool.clone()));
+    pool
+}
+
 pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn FnMut(&Progress) -> bool) -> PaveResult {
     let t0 = Instant::now();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build().expect("thread pool");
+    let pool = thread_pool(cfg.threads);
     let threads = pool.current_num_threads();
     // Total-orientation maps measure position space; the others the whole pose box.
     let npos = p.robot.kind.npos();
