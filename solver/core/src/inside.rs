@@ -202,9 +202,10 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
     // With many vertices, certifying them one by one is dear: a box the whole-box certificate
     // missed only through its pose terms is cheaper to split (its halves often pass it), and
     // parts of [f] are worth a second try with the largest-margin tensions at their centres.
-    // Measured, split: cube8 s=0.3 (64 vertices) 4,463 -> 6,543 boxes but 2.94 -> 2.23 G
-    // instructions, planar robots (8 vertices) lose (hp -0.1: 799 -> 10,615 boxes); parts: cube8's
-    // total-orientation map at eps 0.1 (first 5,048 boxes) 4.17 -> 3.25 G, planar hp -0.1 +8 %.
+    // Measured, split: cube8 s=0.3 (64 vertices) 4,463 -> 6,543 boxes but 1.59 -> 1.0 s on one
+    // thread, planar robots (8 vertices) lose (hp -0.1: 799 -> 10,615 boxes); parts: cube8's
+    // total-orientation map at eps 0.1 (first 5,048 boxes) 4.17 -> 3.25 G instructions, planar
+    // hp -0.1 +8 %.
     let many = (0..count).filter(|&y| !req.vertex_is_duplicate(y)).count() > MANY_VERTICES;
     if many && splittable && whole_fits_at_centre(mv, pol, tb, &fc, &fr) {
         return out;
