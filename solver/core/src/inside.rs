@@ -139,7 +139,8 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
     let margin: RefCell<Option<Option<MarginLp>>> = RefCell::new(None);
     // After the largest-margin tensions proved a vertex, the next vertex tries them first: the
     // same kind usually works for all vertices of a box (cube8's total-orientation map at eps
-    // 0.1: 432 k single-wrench certificates -> 283 k, 14.0 -> 11.4 s).
+    // 0.1: 432 k single-wrench certificates -> 283 k; its first 5,048 boxes 4.60 -> 4.17 G
+    // instructions; planar cases +0.5 to 1 %).
     let mut margin_first = false;
     let mut proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
         let centred = || cor.as_ref().is_some_and(|cor| certify(mv, cor, pol, f, r, tb, &pol.centred(mv, tb, f, ALPHA)));
