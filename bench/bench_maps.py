@@ -21,6 +21,7 @@ import argparse
 import json
 import math
 import platform
+import statistics
 import sys
 import time
 from collections.abc import Callable
@@ -118,12 +119,21 @@ def run_grid(problem: Problem, count: int, time_limit: float) -> dict:
     }
 
 
+REPEAT_BELOW = 10.0
+
+
 def run_case(case: MapCase, a: argparse.Namespace) -> dict:
     problem = case.make()
     run = solver.map_workspace if case.mode == "map" else solver.total_orientation
-    t0 = time.perf_counter()
-    result = run(problem, eps=case.eps, time_limit=a.time_limit, threads=a.threads)
-    seconds = time.perf_counter() - t0
+    # The median of several runs; a map that takes longer than REPEAT_BELOW seconds runs once.
+    times = []
+    while True:
+        t0 = time.perf_counter()
+        result = run(problem, eps=case.eps, time_limit=a.time_limit, threads=a.threads)
+        times.append(time.perf_counter() - t0)
+        if len(times) >= a.runs or times[0] > REPEAT_BELOW:
+            break
+    seconds = statistics.median(times)
     s, v = result.stats, result.volumes
     g = run_grid(problem, s.boxes, a.grid_time_limit if a.grid_time_limit is not None else max(seconds, 1.0))
     row = {
@@ -133,6 +143,7 @@ def run_case(case: MapCase, a: argparse.Namespace) -> dict:
         "paper": case.paper,
         "status": s.status,
         "seconds": seconds,
+        "runs": len(times),
         "boxes": s.boxes,
         "lps": s.lps,
         "threads": s.threads,
@@ -159,7 +170,7 @@ def run_case(case: MapCase, a: argparse.Namespace) -> dict:
 
 def table(rows: list[dict]) -> str:
     head = (
-        "| case | eps | status | time (s) | paper | boxes | in / out / undecided boxes "
+        "| case | eps | status | time (s, median) | paper | boxes | in / out / undecided boxes "
         "| V inside | V outside | V undecided (%) | grid poses | grid (s) | grid / map |"
     )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
@@ -168,7 +179,7 @@ def table(rows: list[dict]) -> str:
         share = 100 * r["volume_undecided"] / r["volume_total"] if r["volume_total"] > 0 else math.nan
         mark = "~" if g["extrapolated"] else ""
         lines.append(
-            f"| {r['case']} | {r['eps']:g} | {r['status']} | {r['seconds']:.2f} | {r['paper']} | {r['boxes']:,} "
+            f"| {r['case']} | {r['eps']:g} | {r['status']} | {r['seconds']:.3g} ({r['runs']} runs) | {r['paper']} | {r['boxes']:,} "
             f"| {r['n_inside']:,} / {r['n_outside']:,} / {r['n_undecided']:,} "
             f"| {r['volume_inside']:.4g} | {r['volume_outside']:.4g} | {r['volume_undecided']:.4g} ({share:.0f}%) "
             f"| {g['poses']:,} | {mark}{g['seconds']:.2f} | {mark}{r['ratio']:.2f} |"
@@ -181,6 +192,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--cases", help="comma-separated names, globs or substrings (default: all)")
     p.add_argument("--time-limit", type=float, default=600.0, help="seconds per map (default 600)")
     p.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
+    p.add_argument("--runs", type=int, default=5, help=f"runs per map, median reported (maps over {REPEAT_BELOW:g} s: one)")
     p.add_argument("--grid-time-limit", type=float, default=None, help="seconds for the grid (default: the map's)")
     p.add_argument("--out", default=str(Path(__file__).resolve().parent / "out"), help="pictures and results")
     p.add_argument("--no-pictures", action="store_true", help="write no pictures")
