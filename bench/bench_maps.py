@@ -179,7 +179,7 @@ def table(rows: list[dict]) -> str:
         share = 100 * r["volume_undecided"] / r["volume_total"] if r["volume_total"] > 0 else math.nan
         mark = "~" if g["extrapolated"] else ""
         lines.append(
-            f"| {r['case']} | {r['eps']:g} | {r['status']} | {r['seconds']:.3g} ({r['runs']} runs) | {r['paper']} | {r['boxes']:,} "
+            f"| {r['case']} | {r['eps']:g} | {r['status']} | {r['seconds']:.3g} ({r['runs']} run{'s' if r['runs'] > 1 else ''}) | {r['paper']} | {r['boxes']:,} "
             f"| {r['n_inside']:,} / {r['n_outside']:,} / {r['n_undecided']:,} "
             f"| {r['volume_inside']:.4g} | {r['volume_outside']:.4g} | {r['volume_undecided']:.4g} ({share:.0f}%) "
             f"| {g['poses']:,} | {mark}{g['seconds']:.2f} | {mark}{r['ratio']:.2f} |"
