@@ -534,6 +534,23 @@ impl Lp {
 mod tests {
     use super::*;
 
+    /// An LP built from a dropped one's vectors starts from zeros and the all-logical basis.
+    #[test]
+    fn reused_vectors_start_clean() {
+        {
+            let mut big = Lp::new(6, 9);
+            for v in big.a.iter_mut().chain(big.rl.iter_mut()).chain(big.xu.iter_mut()).chain(big.c.iter_mut()) {
+                *v = 7.0;
+            }
+            let _ = big.solve();
+        }
+        let lp = Lp::new(2, 3);
+        assert_eq!((lp.a.len(), lp.rl.len(), lp.xl.len(), lp.z.len(), lp.y.len()), (6, 2, 3, 5, 2));
+        assert!(lp.a.iter().chain(&lp.rl).chain(&lp.ru).chain(&lp.xl).chain(&lp.xu).chain(&lp.c).chain(&lp.z).chain(&lp.y).all(|v| *v == 0.0));
+        assert_eq!(lp.basis, vec![3, 4]);
+        assert!(lp.status.iter().all(|s| *s == At::Lower) && !lp.warm);
+    }
+
     fn feasible(lp: &Lp) -> bool {
         let x = lp.x();
         for j in 0..lp.nc {

@@ -213,6 +213,47 @@ mod tests {
 
     /// The dual margin LP against the primal one (maximise t over tau directly, 2m rows more):
     /// the same largest margin, and tensions that produce the wrench.
+    /// The guide's rooms, built from the centre of [f] and the policy's columns, are those of the
+    /// centred tensions computed vertex by vertex; vertices past the count have none.
+    #[test]
+    fn guide_rooms_are_the_centred_tensions_rooms() {
+        let mut seed = 9u64;
+        let mut checked = 0;
+        for p in [planar(0.2, -0.2, 0.0), cube8(0.3, 0.001)] {
+            let n = p.robot.n();
+            let m = p.robot.m();
+            for _ in 0..40 {
+                let mut lo = [0.0; 6];
+                let mut hi = [0.0; 6];
+                for k in 0..n {
+                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    lo[k] = c - 0.01;
+                    hi[k] = c + 0.01;
+                }
+                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
+                let Some(guide) = Guide::new(&mv, &tb, &p.req) else { continue };
+                let count = p.req.vertex_count();
+                for y in 0..count {
+                    let mut f = [0.0; MAXN];
+                    p.req.wrench_vertex(y, &mut f);
+                    let t = guide.pol.centred(&mv, &tb, &f, ALPHA);
+                    let room = (0..m).map(|j| (t[j] - tb.lo[j]).min(tb.hi[j] - t[j]) / (tb.hi[j] - tb.lo[j])).fold(f64::INFINITY, f64::min);
+                    assert!((guide.room[y] - room).abs() < 1e-9, "vertex {y}: {} against {room}", guide.room[y]);
+                    assert_eq!((guide.feasible_at_centre(1 << y) >> y) & 1 == 1, guide.room[y] >= 0.0);
+                }
+                assert!(guide.room[count..].iter().all(|r| *r == f64::NEG_INFINITY));
+                if count < 64 {
+                    assert_eq!(guide.feasible_at_centre(!0) >> count, 0);
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked > 40, "only {checked} boxes checked");
+    }
+
     #[test]
     fn margin_lp_matches_the_primal_lp() {
         use crate::lp::{Lp, LpStatus};

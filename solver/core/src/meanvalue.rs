@@ -687,6 +687,34 @@ mod tests {
     /// The certificate's claim itself, at sampled poses (corners included, where the second-order
     /// terms peak) and wrenches: the exact correction e(x) = (W(x) P(x))^-1 (f - W(x) tau_pol(x))
     /// lies in the enclosure of e, and tau_pol(x) + P(x) e(x) in that of the tensions.
+    /// A form filled in place over one left by a larger robot (the thread's pool) gives the same
+    /// enclosures, bit for bit, as one filled on a fresh thread.
+    #[test]
+    fn pooled_forms_keep_nothing_from_earlier_boxes() {
+        let p = planar(0.2, -0.2, 0.001);
+        let n = p.robot.n();
+        let bx = PoseBox::new(&[0.05, -0.02, 0.1][..n], &[0.07, 0.0, 0.13][..n]);
+        let enclosure_bits = |p: &crate::robot::Problem, bx: &PoseBox| {
+            let whole = box_matrices(&p.robot, bx).star;
+            let mv = mean_value(&p.robot, bx, &whole);
+            let tb = TensionBox::star_inside(&p.req, &whole).unwrap();
+            let pol = policy(&mv, &tb).unwrap();
+            let cor = correction(&mv, &pol).unwrap();
+            let mut f = [0.0; MAXN];
+            p.req.wrench_vertex(5, &mut f);
+            let enc = enclose(&mv, &cor, &pol, &f, &[0.0; MAXN], &pol.centred(&mv, &tb, &f, 0.5), None).unwrap();
+            enc.e.iter().chain(&enc.tension).flat_map(|i| [i.lo.to_bits(), i.hi.to_bits()]).collect::<Vec<_>>()
+        };
+        let fresh = {
+            let (p, bx) = (p.clone(), bx);
+            std::thread::spawn(move || enclosure_bits(&p, &bx)).join().unwrap()
+        };
+        // Leave a cube8 form (n = 6, m = 8, five varying coordinates) in this thread's pool first.
+        let c = cube8(0.3, 0.002);
+        drop(mean_value(&c.robot, &c.workspace, &box_matrices(&c.robot, &c.workspace).star));
+        assert_eq!(enclosure_bits(&p, &bx), fresh);
+    }
+
     /// The AVX2 copies of the kernels (chosen at run time where the CPU has AVX2) give the same
     /// bits as the baseline ones, called here directly.
     #[test]
