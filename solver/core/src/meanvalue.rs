@@ -35,6 +35,153 @@ pub struct MeanValue {
     pub a0f: MidRad,
     /// [D_k] as midpoints and error radii.
     pub df: [MidRad; MAXN],
+    /// With tolerances: how the centre matrix depends on each cable's geometry.
+    pub geo: Geometry,
+}
+
+/// Geometry parameters per cable at most: the anchor's coordinates, then the attachment's.
+const GEO_PARAMS: usize = 6;
+
+/// The centre matrix's dependence on the geometry, cable by cable: column i of W* at the box
+/// centre is exactly
+///     A0_nom,i + J_i delta_i + Q_i(delta_i),
+/// delta_i = (delta a_i, delta b_i) the anchor's and the attachment's offsets within tolerance,
+/// J_i the derivative (l = a - p - R b is affine in them; the moment (R b) x (a - p) is
+/// bilinear, and Q_i = (R delta b) x (delta a) is its second-order part). Each parameter moves
+/// one column, so the tensions' response P J_i delta_i can be bounded parameter by parameter,
+/// keeping the sign cancellations inside P J_i, instead of through |P| rad([A0]).
+#[derive(Clone, Copy)]
+pub struct Geometry {
+    pub active: bool,
+    /// W* at the box centre for the nominal geometry.
+    pub a0nom: IMat,
+    pub jac: [[[I; MAXN]; GEO_PARAMS]; MAXM],
+    /// Half-widths of the parameters (the tolerances), by slot.
+    pub t: [f64; GEO_PARAMS],
+    pub slots: usize,
+    pub q: [[I; MAXN]; MAXM],
+    /// Bounds of |A0_i(delta) - A0_nom,i| over the tolerances, row by row: spread[r][i].
+    pub spread: [[f64; MAXM]; MAXN],
+}
+
+impl Geometry {
+    fn none() -> Geometry {
+        Geometry {
+            active: false,
+            a0nom: IMat::zeros(MAXN, MAXM),
+            jac: [[[I::ZERO; MAXN]; GEO_PARAMS]; MAXM],
+            t: [0.0; GEO_PARAMS],
+            slots: 0,
+            q: [[I::ZERO; MAXN]; MAXM],
+            spread: [[0.0; MAXM]; MAXN],
+        }
+    }
+
+    /// The terms at the centre pose `centre` (a point box).
+    fn fill(&mut self, robot: &Robot, centre: &PoseBox) {
+        let (ta, tb) = (robot.tol_anchor, robot.tol_attach);
+        self.active = ta > 0.0 || tb > 0.0;
+        if !self.active {
+            return;
+        }
+        let kind = robot.kind;
+        let (n, m, np) = (kind.n(), robot.m(), kind.npos());
+        let trig = trig_of(kind, centre);
+        self.slots = 2 * np;
+        for c in 0..np {
+            self.t[c] = ta;
+            self.t[np + c] = tb;
+        }
+        let unit = |c: usize| {
+            let mut e: V3 = [I::ZERO; 3];
+            e[c] = I::ONE;
+            e
+        };
+        // The rotation's columns and the rotated attachment-tolerance box, at the centre.
+        let mut rcol: [V3; 3] = [[I::ZERO; 3]; 3];
+        for (c, col) in rcol.iter_mut().enumerate().take(np) {
+            *col = rotated_attachment(kind, &unit(c), centre, &trig);
+        }
+        let mut dbox: V3 = [I::ZERO; 3];
+        let mut abox: V3 = [I::ZERO; 3];
+        for c in 0..np {
+            dbox[c] = I::new(-tb, tb);
+            abox[c] = I::new(-ta, ta);
+        }
+        let rdb = rotated_attachment(kind, &dbox, centre, &trig);
+        // The moment rows of a column: the planar moment is the z component of the cross product.
+        let set_moment = |col: &mut [I; MAXN], v: V3| match kind {
+            Kind::Planar => col[2] = v[2],
+            Kind::Spatial => col[3..6].copy_from_slice(&v),
+            _ => {}
+        };
+        self.a0nom = IMat::zeros(n, m);
+        for i in 0..m {
+            let mut q: V3 = [I::ZERO; 3];
+            let mut b: V3 = [I::ZERO; 3];
+            for c in 0..np {
+                q[c] = I::point(robot.anchors[i][c]) - I::point(centre.lo[c]);
+                b[c] = I::point(robot.attachments[i][c]);
+            }
+            let rb = rotated_attachment(kind, &b, centre, &trig);
+            // The nominal column: l = q - Rb, moment (Rb) x q.
+            let mut col0 = [I::ZERO; MAXN];
+            for c in 0..np {
+                col0[c] = q[c] - rb[c];
+            }
+            set_moment(&mut col0, cross(&rb, &q));
+            for r in 0..n {
+                self.a0nom.w[r][i] = col0[r];
+            }
+            for c in 0..np {
+                // Anchor coordinate c: l += e_c, moment += (Rb) x e_c.
+                let mut col = [I::ZERO; MAXN];
+                col[c] = I::ONE;
+                set_moment(&mut col, cross(&rb, &unit(c)));
+                self.jac[i][c] = col;
+                // Attachment coordinate c: l -= R e_c, moment += (R e_c) x q.
+                let mut col = [I::ZERO; MAXN];
+                for r in 0..np {
+                    col[r] = -rcol[c][r];
+                }
+                set_moment(&mut col, cross(&rcol[c], &q));
+                self.jac[i][np + c] = col;
+            }
+            let mut qi = [I::ZERO; MAXN];
+            set_moment(&mut qi, cross(&rdb, &abox));
+            self.q[i] = qi;
+            for r in 0..n {
+                let mut s = qi[r].mag();
+                for slot in 0..self.slots {
+                    s = (s + (self.jac[i][slot][r].mag() * self.t[slot]).up()).up();
+                }
+                self.spread[r][i] = s;
+            }
+        }
+    }
+
+    /// Bounds of |P (A0_i(delta) - A0_nom,i)| over the tolerances, for each tension j and
+    /// cable i: b[j][i] (interval products, rounded outward).
+    fn response(&self, pol: &Policy, n: usize, m: usize) -> [[f64; MAXM]; MAXM] {
+        let mut b = [[0.0; MAXM]; MAXM];
+        for j in 0..m {
+            for i in 0..m {
+                let mut s = 0.0f64;
+                for slot in 0..self.slots {
+                    let mut x = I::ZERO;
+                    for c in 0..n {
+                        x = x + self.jac[i][slot][c].scale(pol.p[j][c]);
+                    }
+                    s = (s + (x.mag() * self.t[slot]).up()).up();
+                }
+                for c in 0..n {
+                    s = (s + (pol.p[j][c].abs() * self.q[i][c].mag()).up()).up();
+                }
+                b[j][i] = s;
+            }
+        }
+        b
+    }
 }
 
 /// An interval matrix as floats: `mid` and `err = rad + gamma |mid|` with gamma = `dot_gamma(m)`.
@@ -93,9 +240,9 @@ fn cross(a: &V3, b: &V3) -> V3 {
 /// in place, in a form kept from an earlier box of this thread: the form is large (about 12 KB),
 /// and zeroing or moving a new one for every box costs more than filling it.
 pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> PooledMeanValue {
-    let mut mv = POOL
-        .with(|pool| pool.borrow_mut().pop())
-        .unwrap_or_else(|| Box::new(MeanValue { a0: IMat::zeros(MAXN, MAXM), k: 0, r: [0.0; MAXN], a0f: MidRad::ZERO, df: [MidRad::ZERO; MAXN] }));
+    let mut mv = POOL.with(|pool| pool.borrow_mut().pop()).unwrap_or_else(|| {
+        Box::new(MeanValue { a0: IMat::zeros(MAXN, MAXM), k: 0, r: [0.0; MAXN], a0f: MidRad::ZERO, df: [MidRad::ZERO; MAXN], geo: Geometry::none() })
+    });
     mv.fill(robot, bx, whole);
     PooledMeanValue(Some(mv))
 }
@@ -137,6 +284,7 @@ impl MeanValue {
         mv.a0 = star_matrix(robot, &centre);
         mv.a0.rho = whole.rho;
         mv.a0f.fill(&mv.a0);
+        mv.geo.fill(robot, &centre);
         // Which coordinates vary, and their half-widths (rounded up).
         let mut coords = [0usize; MAXN];
         let mid = bx.mid();
@@ -297,6 +445,8 @@ pub struct Correction {
     pub cmag: FMat,
     pub q: f64,
     pub gs: [[f64; MAXN]; MAXM],
+    /// With tolerances: `Geometry::response` for this policy.
+    pub geo: [[f64; MAXM]; MAXM],
 }
 
 /// dp_k = mid(D_k) P and G_k = P dp_k, in floats (G_k defines P(x); it need not be exact).
@@ -431,7 +581,8 @@ fn correction_of(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
         q = q.max(rowsum);
     }
     if q < 1.0 {
-        Some(Correction { cmag, q, gs })
+        let geo = if mv.geo.active { mv.geo.response(pol, n, m) } else { [[0.0; MAXM]; MAXM] };
+        Some(Correction { cmag, q, gs, geo })
     } else {
         None
     }
@@ -457,6 +608,10 @@ pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN]
 pub struct Enclosure {
     pub e: [I; MAXN],
     pub tension: [I; MAXM],
+    /// `tension` is the intersection of these two: the plain enclosure, and with tolerances the
+    /// geometry-wise one (without, the plain one again).
+    pub tension_plain: [I; MAXM],
+    pub tension_by_geometry: [I; MAXM],
     pub dtau: [[f64; MAXM]; NPAR],
     pub fidx: [usize; NPAR],
     pub np: usize,
@@ -558,7 +713,46 @@ fn enclosure(
         }
         tension[j] = x;
     }
-    Some(Enclosure { e, tension, dtau, fidx, np })
+    let tension_plain = tension;
+    let mut tension_by_geometry = tension;
+    if mv.geo.active {
+        // The same tensions with the geometry's part of the residual taken apart: e = r + C e
+        // exactly (C = I - W P(x)), and r = r_g + r' with r_g = -(A0(g) - A0_nom) tau~ and
+        // r' in zp = f_c - A0_nom tau~ +- acc (acc bounds r - (f_c - A0(g) tau~) for every g).
+        // So P(x) e = P r' + P r_g + P C e + (P(x) - P) e, |P r_g|_j <= sum_i geo[j][i] |tau~_i|,
+        // |P C e| <= |P| cmag |e|: both enclosures hold, and so does their intersection.
+        let mut zp = [I::ZERO; MAXN];
+        for r in 0..n {
+            let mut s = I::point(f_c[r]);
+            for j in 0..m {
+                s = s - mv.geo.a0nom.w[r][j].scale(tau[j]);
+            }
+            zp[r] = s + I::new(-acc[r], acc[r]);
+        }
+        let mut ce = [0.0f64; MAXN];
+        for c in 0..n {
+            for d in 0..n {
+                ce[c] = (ce[c] + (cor.cmag[c][d] * e[d].mag()).up()).up();
+            }
+        }
+        for j in 0..m {
+            let mut slack = lin[j];
+            for c in 0..n {
+                slack = (slack + (cor.gs[j][c] * e[c].mag()).up()).up();
+                slack = (slack + (pol.p[j][c].abs() * ce[c]).up()).up();
+            }
+            for i in 0..m {
+                slack = (slack + (cor.geo[j][i] * tau[i].abs()).up()).up();
+            }
+            let mut x = I::point(tau[j]) + I::new(-slack, slack);
+            for c in 0..n {
+                x = x + zp[c].scale(pol.p[j][c]);
+            }
+            tension_by_geometry[j] = x;
+            tension[j] = tension[j].meet(x);
+        }
+    }
+    Some(Enclosure { e, tension, tension_plain, tension_by_geometry, dtau, fidx, np })
 }
 
 /// Bounds, row by row, of the residual's linear and product terms (see `enclose`), with W >= np
@@ -773,7 +967,18 @@ mod tests {
     fn enclosure_holds_at_sampled_poses_and_wrenches() {
         let mut seed = 11u64;
         let mut checked = 0;
-        for p in [planar(0.2, -0.2, 0.0), planar(0.3, 0.1, 0.0), cube8(0.3, 0.0), cube8(0.2, 0.0)] {
+        // With tolerances, each sample also draws a geometry within them (the extreme offsets
+        // first): the enclosures must hold for every geometry.
+        for p in [
+            planar(0.2, -0.2, 0.0),
+            planar(0.3, 0.1, 0.0),
+            cube8(0.3, 0.0),
+            cube8(0.2, 0.0),
+            planar(0.2, -0.2, 0.002),
+            planar(0.2, -0.1, 0.001),
+            cube8(0.3, 0.002),
+            cube8(0.2, 0.003),
+        ] {
             let n = p.robot.n();
             let m = p.robot.m();
             for trial in 0..150 {
@@ -820,7 +1025,27 @@ mod tests {
                             f[k] = fc[k] - fr[k] + 2.0 * t * fr[k];
                         }
                     }
-                    let w = box_matrices(&p.robot, &PoseBox::point(&x[..n])).star;
+                    let mut geometry = p.robot.clone();
+                    geometry.tol_anchor = 0.0;
+                    geometry.tol_attach = 0.0;
+                    for i in 0..m {
+                        for c in 0..3 {
+                            let offset = |seed: &mut u64, t: f64| {
+                                if corner {
+                                    if rnd(seed) < 0.5 {
+                                        -t
+                                    } else {
+                                        t
+                                    }
+                                } else {
+                                    (2.0 * rnd(seed) - 1.0) * t
+                                }
+                            };
+                            geometry.anchors[i][c] += offset(&mut seed, p.robot.tol_anchor);
+                            geometry.attachments[i][c] += offset(&mut seed, p.robot.tol_attach);
+                        }
+                    }
+                    let w = box_matrices(&geometry, &PoseBox::point(&x[..n])).star;
                     let mut px = pol.p;
                     let mut tp = tau0;
                     for (slot, &k) in coords.iter().enumerate() {
@@ -856,12 +1081,190 @@ mod tests {
                         let t = tp[j] + (0..n).map(|c| px[j][c] * e[c]).sum::<f64>();
                         let tol = 1e-9 * (1.0 + t.abs());
                         assert!(enc.tension[j].lo - tol <= t && t <= enc.tension[j].hi + tol, "tau[{j}] = {t} not in {:?}", enc.tension[j]);
+                        let g = enc.tension_by_geometry[j];
+                        assert!(g.lo - tol <= t && t <= g.hi + tol, "tau[{j}] = {t} not in the geometry-wise {g:?}");
                     }
                     checked += 1;
                 }
             }
         }
         assert!(checked > 2000, "only {checked} samples checked");
+    }
+
+    /// The geometry terms are exact: at the box centre, column i of W* for the geometry moved by
+    /// delta (within tolerance) lies in A0_nom,i + J_i delta + Q_i, for random and extreme delta.
+    #[test]
+    fn geometry_terms_give_the_moved_columns() {
+        let mut seed = 31u64;
+        let mut checked = 0;
+        for p in [planar(0.2, -0.1, 0.002), planar(0.3, 0.1, 0.003), cube8(0.3, 0.002), cube8(0.2, 0.003)] {
+            let n = p.robot.n();
+            let m = p.robot.m();
+            let np = p.robot.kind.npos();
+            for _ in 0..30 {
+                let mut lo = [0.0; 6];
+                let mut hi = [0.0; 6];
+                for k in 0..n {
+                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    lo[k] = c - 0.01;
+                    hi[k] = c + 0.01;
+                }
+                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let geo = &mv.geo;
+                assert!(geo.active && geo.slots == 2 * np);
+                let centre = PoseBox::point(&bx.mid()[..n]);
+                // The tensions' response bound of the correction, for this box's policy.
+                let response =
+                    TensionBox::star_inside(&p.req, &whole).and_then(|tb| policy(&mv, &tb)).and_then(|pol| correction(&mv, &pol).map(|cor| (pol, cor.geo)));
+                for sample in 0..10 {
+                    let mut g = p.robot.clone();
+                    g.tol_anchor = 0.0;
+                    g.tol_attach = 0.0;
+                    let mut delta = [[0.0; GEO_PARAMS]; MAXM];
+                    for i in 0..m {
+                        for c in 0..np {
+                            let draw = |seed: &mut u64, t: f64| {
+                                if sample < 5 {
+                                    if rnd(seed) < 0.5 {
+                                        -t
+                                    } else {
+                                        t
+                                    }
+                                } else {
+                                    (2.0 * rnd(seed) - 1.0) * t
+                                }
+                            };
+                            delta[i][c] = draw(&mut seed, p.robot.tol_anchor);
+                            delta[i][np + c] = draw(&mut seed, p.robot.tol_attach);
+                            g.anchors[i][c] += delta[i][c];
+                            g.attachments[i][c] += delta[i][np + c];
+                        }
+                    }
+                    let moved = box_matrices(&g, &centre).star;
+                    for i in 0..m {
+                        for r in 0..n {
+                            let mut x = geo.a0nom.w[r][i] + geo.q[i][r];
+                            for slot in 0..geo.slots {
+                                x = x + geo.jac[i][slot][r].scale(delta[i][slot]);
+                            }
+                            let w = moved.w[r][i].mid();
+                            let tol = 1e-12 * (1.0 + w.abs());
+                            assert!(x.lo - tol <= w && w <= x.hi + tol, "cable {i} row {r}: {w} not in {x:?}");
+                            // And the spread bounds the move.
+                            assert!((w - geo.a0nom.w[r][i].mid()).abs() <= geo.spread[r][i] + tol);
+                        }
+                        if let Some((pol, b)) = &response {
+                            for j in 0..m {
+                                let t: f64 = (0..n).map(|c| pol.p[j][c] * (moved.w[c][i].mid() - geo.a0nom.w[c][i].mid())).sum();
+                                assert!(t.abs() <= b[j][i] * (1.0 + 1e-9) + 1e-12, "cable {i} tension {j}: {t} beyond {}", b[j][i]);
+                            }
+                        }
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 1000, "only {checked} geometries checked");
+    }
+
+    /// Small boxes, where the tolerances dominate: the geometry-wise tension enclosure holds at
+    /// sampled geometries (extreme offsets, then interior ones), poses and wrench vertices, and
+    /// it is the tighter one (the reason for it).
+    #[test]
+    fn geometry_wise_tensions_hold_for_sampled_geometries() {
+        let mut seed = 21u64;
+        let (mut checked, mut tighter, mut compared) = (0, 0, 0);
+        for p in [planar(0.2, -0.1, 0.003), planar(0.3, 0.1, 0.002), cube8(0.3, 0.003), cube8(0.2, 0.002)] {
+            let n = p.robot.n();
+            let m = p.robot.m();
+            for _ in 0..40 {
+                let mut lo = [0.0; 6];
+                let mut hi = [0.0; 6];
+                for k in 0..n {
+                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    lo[k] = c - 1e-4;
+                    hi[k] = c + 1e-4;
+                }
+                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
+                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some(cor) = correction(&mv, &pol) else { continue };
+                let mut f = [0.0; MAXN];
+                p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut f);
+                let tau0 = pol.centred(&mv, &tb, &f, 0.5);
+                let Some(enc) = enclose(&mv, &cor, &pol, &f, &[0.0; MAXN], &tau0, None) else { continue };
+                for j in 0..m {
+                    compared += 1;
+                    tighter += (enc.tension_by_geometry[j].width() < 0.9 * enc.tension_plain[j].width()) as usize;
+                }
+                let g: Vec<_> = (0..mv.k).map(|k| inverse_update(&mv, &pol, k).1).collect();
+                let coords: Vec<usize> = (0..n).filter(|&k| bx.width(k) > 0.0).collect();
+                let xc = bx.mid();
+                for sample in 0..20 {
+                    let corner = sample < 12;
+                    let mut geometry = p.robot.clone();
+                    geometry.tol_anchor = 0.0;
+                    geometry.tol_attach = 0.0;
+                    for i in 0..m {
+                        for c in 0..3 {
+                            let offset = |seed: &mut u64, t: f64| {
+                                if corner {
+                                    if rnd(seed) < 0.5 {
+                                        -t
+                                    } else {
+                                        t
+                                    }
+                                } else {
+                                    (2.0 * rnd(seed) - 1.0) * t
+                                }
+                            };
+                            geometry.anchors[i][c] += offset(&mut seed, p.robot.tol_anchor);
+                            geometry.attachments[i][c] += offset(&mut seed, p.robot.tol_attach);
+                        }
+                    }
+                    let mut x = [0.0; 6];
+                    for k in 0..n {
+                        x[k] = lo[k] + rnd(&mut seed) * (hi[k] - lo[k]);
+                    }
+                    let w = box_matrices(&geometry, &PoseBox::point(&x[..n])).star;
+                    let mut px = pol.p;
+                    let mut tp = tau0;
+                    for (slot, &k) in coords.iter().enumerate() {
+                        let dx = x[k] - xc[k];
+                        for j in 0..m {
+                            tp[j] += enc.dtau[slot][j] * dx;
+                            for c in 0..n {
+                                px[j][c] -= g[slot][j][c] * dx;
+                            }
+                        }
+                    }
+                    let mut mm: FMat = [[0.0; MAXN]; MAXN];
+                    let mut z = [0.0; MAXN];
+                    for r in 0..n {
+                        z[r] = f[r] - (0..m).map(|j| w.w[r][j].mid() * tp[j]).sum::<f64>();
+                        for c in 0..n {
+                            mm[r][c] = (0..m).map(|j| w.w[r][j].mid() * px[j][c]).sum();
+                        }
+                    }
+                    let inv = invert(&mm, n).unwrap();
+                    let e: Vec<f64> = (0..n).map(|r| (0..n).map(|c| inv[r][c] * z[c]).sum()).collect();
+                    for j in 0..m {
+                        let t = tp[j] + (0..n).map(|c| px[j][c] * e[c]).sum::<f64>();
+                        let tol = 1e-9 * (1.0 + t.abs());
+                        let gw = enc.tension_by_geometry[j];
+                        assert!(gw.lo - tol <= t && t <= gw.hi + tol, "tau[{j}] = {t} not in the geometry-wise {gw:?}");
+                        assert!(enc.tension[j].lo - tol <= t && t <= enc.tension[j].hi + tol);
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 1500, "only {checked} samples checked");
+        assert!(tighter * 2 > compared, "the geometry-wise enclosure was tighter for only {tighter} of {compared} tensions");
     }
 
     /// |C| must bound I - W*(x) P(x) at sampled poses, P(x) = P - sum_k G_k dx_k, and q bound
