@@ -56,6 +56,9 @@ pub struct Geometry {
     /// W* at the box centre for the nominal geometry.
     pub a0nom: IMat,
     pub jac: [[[I; MAXN]; GEO_PARAMS]; MAXM],
+    /// `jac` as midpoints and error radii (as `MidRad`'s), for float bounds of P J.
+    jmid: [[[f64; MAXN]; GEO_PARAMS]; MAXM],
+    jerr: [[[f64; MAXN]; GEO_PARAMS]; MAXM],
     /// Half-widths of the parameters (the tolerances), by slot.
     pub t: [f64; GEO_PARAMS],
     pub slots: usize,
@@ -70,6 +73,8 @@ impl Geometry {
             active: false,
             a0nom: IMat::zeros(MAXN, MAXM),
             jac: [[[I::ZERO; MAXN]; GEO_PARAMS]; MAXM],
+            jmid: [[[0.0; MAXN]; GEO_PARAMS]; MAXM],
+            jerr: [[[0.0; MAXN]; GEO_PARAMS]; MAXM],
             t: [0.0; GEO_PARAMS],
             slots: 0,
             q: [[I::ZERO; MAXN]; MAXM],
@@ -157,25 +162,53 @@ impl Geometry {
                 }
                 self.spread[r][i] = s;
             }
+            let g = dot_gamma(m);
+            for slot in 0..self.slots {
+                for r in 0..n {
+                    let x = self.jac[i][slot][r];
+                    self.jmid[i][slot][r] = x.mid();
+                    self.jerr[i][slot][r] = (x.rad() + g * x.mid().abs()).up();
+                }
+            }
         }
     }
 
     /// Bounds of |P (A0_i(delta) - A0_nom,i)| over the tolerances, for each tension j and
-    /// cable i: b[j][i] (interval products, rounded outward).
+    /// cable i: b[j][i]. |P_j J_i,slot| comes from the float sums as in `MidRad` (`dot_bound`:
+    /// n <= 2m + 2 terms), the rest is rounded upward.
+    #[inline(always)]
     fn response(&self, pol: &Policy, n: usize, m: usize) -> [[f64; MAXM]; MAXM] {
-        let mut b = [[0.0; MAXM]; MAXM];
+        let g = dot_gamma(m);
+        // P transposed, so that the inner loops run over the tensions (vectorised, fixed width).
+        let mut pt = [[0.0f64; MAXM]; MAXN];
+        let mut pa = [[0.0f64; MAXM]; MAXN];
         for j in 0..m {
-            for i in 0..m {
-                let mut s = 0.0f64;
-                for slot in 0..self.slots {
-                    let mut x = I::ZERO;
-                    for c in 0..n {
-                        x = x + self.jac[i][slot][c].scale(pol.p[j][c]);
-                    }
-                    s = (s + (x.mag() * self.t[slot]).up()).up();
-                }
+            for c in 0..n {
+                pt[c][j] = pol.p[j][c];
+                pa[c][j] = pol.p[j][c].abs();
+            }
+        }
+        let mut b = [[0.0; MAXM]; MAXM];
+        for i in 0..m {
+            let mut total = [0.0f64; MAXM];
+            for slot in 0..self.slots {
+                let mut sm = [0.0f64; MAXM];
+                let mut a = [0.0f64; MAXM];
                 for c in 0..n {
-                    s = (s + (pol.p[j][c].abs() * self.q[i][c].mag()).up()).up();
+                    let (jm, je) = (self.jmid[i][slot][c], self.jerr[i][slot][c]);
+                    for j in 0..MAXM {
+                        sm[j] -= jm * pt[c][j];
+                        a[j] += je * pa[c][j];
+                    }
+                }
+                for j in 0..m {
+                    total[j] = (total[j] + (dot_bound(sm[j], a[j], 0.0, g) * self.t[slot]).up()).up();
+                }
+            }
+            for j in 0..m {
+                let mut s = total[j];
+                for c in 0..n {
+                    s = (s + (pa[c][j] * self.q[i][c].mag()).up()).up();
                 }
                 b[j][i] = s;
             }
