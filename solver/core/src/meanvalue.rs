@@ -1042,9 +1042,6 @@ mod tests {
                 }
                 let tau0 = pol.centred(&mv, &tb, &fc, 0.5);
                 let Some(enc) = enclose(&mv, &cor, &pol, &fc, &fr, &tau0, None) else { continue };
-                let g: Vec<_> = (0..mv.k).map(|k| inverse_update(&mv, &pol, k).1).collect();
-                let coords: Vec<usize> = (0..n).filter(|&k| bx.width(k) > 0.0).collect();
-                let xc = bx.mid();
                 for sample in 0..12 {
                     // Corners first, then interior points; wrenches likewise.
                     let corner = sample < 6;
@@ -1058,60 +1055,13 @@ mod tests {
                             f[k] = fc[k] - fr[k] + 2.0 * t * fr[k];
                         }
                     }
-                    let mut geometry = p.robot.clone();
-                    geometry.tol_anchor = 0.0;
-                    geometry.tol_attach = 0.0;
-                    for i in 0..m {
-                        for c in 0..3 {
-                            let offset = |seed: &mut u64, t: f64| {
-                                if corner {
-                                    if rnd(seed) < 0.5 {
-                                        -t
-                                    } else {
-                                        t
-                                    }
-                                } else {
-                                    (2.0 * rnd(seed) - 1.0) * t
-                                }
-                            };
-                            geometry.anchors[i][c] += offset(&mut seed, p.robot.tol_anchor);
-                            geometry.attachments[i][c] += offset(&mut seed, p.robot.tol_attach);
-                        }
-                    }
-                    let w = box_matrices(&geometry, &PoseBox::point(&x[..n])).star;
-                    let mut px = pol.p;
-                    let mut tp = tau0;
-                    for (slot, &k) in coords.iter().enumerate() {
-                        let dx = x[k] - xc[k];
-                        for j in 0..m {
-                            tp[j] += enc.dtau[slot][j] * dx;
-                            for c in 0..n {
-                                px[j][c] -= g[slot][j][c] * dx;
-                            }
-                        }
-                    }
-                    for q in mv.k..enc.np {
-                        let df = f[enc.fidx[q]] - fc[enc.fidx[q]];
-                        for j in 0..m {
-                            tp[j] += enc.dtau[q][j] * df;
-                        }
-                    }
-                    let mut mm: FMat = [[0.0; MAXN]; MAXN];
-                    let mut z = [0.0; MAXN];
-                    for r in 0..n {
-                        z[r] = f[r] - (0..m).map(|j| w.w[r][j].mid() * tp[j]).sum::<f64>();
-                        for c in 0..n {
-                            mm[r][c] = (0..m).map(|j| w.w[r][j].mid() * px[j][c]).sum();
-                        }
-                    }
-                    let inv = invert(&mm, n).unwrap();
-                    let e: Vec<f64> = (0..n).map(|r| (0..n).map(|c| inv[r][c] * z[c]).sum()).collect();
+                    let geometry = sampled_geometry(&p.robot, corner, &mut seed);
+                    let (e, tensions) = exact_tensions(&mv, &pol, &enc, &bx, &tau0, &geometry, &x, &f, &fc);
                     for c in 0..n {
                         let tol = 1e-9 * (1.0 + enc.e[c].mag());
                         assert!(enc.e[c].lo - tol <= e[c] && e[c] <= enc.e[c].hi + tol, "e[{c}] = {} not in {:?}", e[c], enc.e[c]);
                     }
-                    for j in 0..m {
-                        let t = tp[j] + (0..n).map(|c| px[j][c] * e[c]).sum::<f64>();
+                    for (j, &t) in tensions.iter().enumerate().take(m) {
                         let tol = 1e-9 * (1.0 + t.abs());
                         assert!(enc.tension[j].lo - tol <= t && t <= enc.tension[j].hi + tol, "tau[{j}] = {t} not in {:?}", enc.tension[j]);
                         let g = enc.tension_by_geometry[j];
@@ -1122,6 +1072,84 @@ mod tests {
             }
         }
         assert!(checked > 2000, "only {checked} samples checked");
+    }
+
+    /// A geometry within the robot's tolerances (as a robot without them): each coordinate at
+    /// an extreme offset when `corner`, anywhere within tolerance otherwise.
+    fn sampled_geometry(robot: &Robot, corner: bool, seed: &mut u64) -> Robot {
+        let mut g = robot.clone();
+        g.tol_anchor = 0.0;
+        g.tol_attach = 0.0;
+        let mut offset = |t: f64| {
+            if corner {
+                if rnd(seed) < 0.5 {
+                    -t
+                } else {
+                    t
+                }
+            } else {
+                (2.0 * rnd(seed) - 1.0) * t
+            }
+        };
+        for i in 0..robot.m() {
+            for c in 0..3 {
+                g.anchors[i][c] += offset(robot.tol_anchor);
+                g.attachments[i][c] += offset(robot.tol_attach);
+            }
+        }
+        g
+    }
+
+    /// The exact correction e and tensions the certificate describes, at pose x of box `bx`,
+    /// wrench f (the certificate's centre f_c) and the given geometry: the policy's first-order
+    /// tensions, and e solving (W(x) P(x)) e = f - W(x) tau_policy, in floats.
+    #[allow(clippy::too_many_arguments)]
+    fn exact_tensions(
+        mv: &MeanValue,
+        pol: &Policy,
+        enc: &Enclosure,
+        bx: &PoseBox,
+        tau0: &[f64; MAXM],
+        geometry: &Robot,
+        x: &[f64; 6],
+        f: &[f64; MAXN],
+        fc: &[f64; MAXN],
+    ) -> (Vec<f64>, Vec<f64>) {
+        let n = mv.a0.n;
+        let m = mv.a0.m;
+        let w = box_matrices(geometry, &PoseBox::point(&x[..n])).star;
+        let xc = bx.mid();
+        let coords: Vec<usize> = (0..n).filter(|&k| bx.width(k) > 0.0).collect();
+        let mut px = pol.p;
+        let mut tp = *tau0;
+        for (slot, &k) in coords.iter().enumerate() {
+            let g = inverse_update(mv, pol, slot).1;
+            let dx = x[k] - xc[k];
+            for j in 0..m {
+                tp[j] += enc.dtau[slot][j] * dx;
+                for c in 0..n {
+                    px[j][c] -= g[j][c] * dx;
+                }
+            }
+        }
+        for q in mv.k..enc.np {
+            let df = f[enc.fidx[q]] - fc[enc.fidx[q]];
+            for j in 0..m {
+                tp[j] += enc.dtau[q][j] * df;
+            }
+        }
+        let mut mm: FMat = [[0.0; MAXN]; MAXN];
+        let mut z = [0.0; MAXN];
+        for r in 0..n {
+            z[r] = f[r] - (0..m).map(|j| w.w[r][j].mid() * tp[j]).sum::<f64>();
+            for c in 0..n {
+                mm[r][c] = (0..m).map(|j| w.w[r][j].mid() * px[j][c]).sum();
+            }
+        }
+        let inv = invert(&mm, n).unwrap();
+        let e: Vec<f64> = (0..n).map(|r| (0..n).map(|c| inv[r][c] * z[c]).sum()).collect();
+        let t = (0..m).map(|j| tp[j] + (0..n).map(|c| px[j][c] * e[c]).sum::<f64>()).collect();
+        (e, t)
     }
 
     /// The geometry terms are exact: at the box centre, column i of W* for the geometry moved by
@@ -1234,59 +1262,15 @@ mod tests {
                     compared += 1;
                     tighter += (enc.tension_by_geometry[j].width() < 0.9 * enc.tension_plain[j].width()) as usize;
                 }
-                let g: Vec<_> = (0..mv.k).map(|k| inverse_update(&mv, &pol, k).1).collect();
-                let coords: Vec<usize> = (0..n).filter(|&k| bx.width(k) > 0.0).collect();
-                let xc = bx.mid();
                 for sample in 0..20 {
                     let corner = sample < 12;
-                    let mut geometry = p.robot.clone();
-                    geometry.tol_anchor = 0.0;
-                    geometry.tol_attach = 0.0;
-                    for i in 0..m {
-                        for c in 0..3 {
-                            let offset = |seed: &mut u64, t: f64| {
-                                if corner {
-                                    if rnd(seed) < 0.5 {
-                                        -t
-                                    } else {
-                                        t
-                                    }
-                                } else {
-                                    (2.0 * rnd(seed) - 1.0) * t
-                                }
-                            };
-                            geometry.anchors[i][c] += offset(&mut seed, p.robot.tol_anchor);
-                            geometry.attachments[i][c] += offset(&mut seed, p.robot.tol_attach);
-                        }
-                    }
+                    let geometry = sampled_geometry(&p.robot, corner, &mut seed);
                     let mut x = [0.0; 6];
                     for k in 0..n {
                         x[k] = lo[k] + rnd(&mut seed) * (hi[k] - lo[k]);
                     }
-                    let w = box_matrices(&geometry, &PoseBox::point(&x[..n])).star;
-                    let mut px = pol.p;
-                    let mut tp = tau0;
-                    for (slot, &k) in coords.iter().enumerate() {
-                        let dx = x[k] - xc[k];
-                        for j in 0..m {
-                            tp[j] += enc.dtau[slot][j] * dx;
-                            for c in 0..n {
-                                px[j][c] -= g[slot][j][c] * dx;
-                            }
-                        }
-                    }
-                    let mut mm: FMat = [[0.0; MAXN]; MAXN];
-                    let mut z = [0.0; MAXN];
-                    for r in 0..n {
-                        z[r] = f[r] - (0..m).map(|j| w.w[r][j].mid() * tp[j]).sum::<f64>();
-                        for c in 0..n {
-                            mm[r][c] = (0..m).map(|j| w.w[r][j].mid() * px[j][c]).sum();
-                        }
-                    }
-                    let inv = invert(&mm, n).unwrap();
-                    let e: Vec<f64> = (0..n).map(|r| (0..n).map(|c| inv[r][c] * z[c]).sum()).collect();
-                    for j in 0..m {
-                        let t = tp[j] + (0..n).map(|c| px[j][c] * e[c]).sum::<f64>();
+                    let (_, tensions) = exact_tensions(&mv, &pol, &enc, &bx, &tau0, &geometry, &x, &f, &f);
+                    for (j, &t) in tensions.iter().enumerate().take(m) {
                         let tol = 1e-9 * (1.0 + t.abs());
                         let gw = enc.tension_by_geometry[j];
                         assert!(gw.lo - tol <= t && t <= gw.hi + tol, "tau[{j}] = {t} not in the geometry-wise {gw:?}");
