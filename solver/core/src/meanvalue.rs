@@ -23,7 +23,7 @@ use crate::tensions::TensionBox;
 use crate::wide::avx2_dispatch;
 #[cfg(test)]
 use crate::wrench::box_matrices;
-use crate::wrench::{rotated_attachment, star_matrix, trig_of, IMat};
+use crate::wrench::{nominal_star_matrix, rotated_attachment, star_matrix, trig_of, IMat};
 
 /// W*(x) in [A0] + sum_k [D_k] dx_k, dx_k in [-r_k, r_k], over the free coordinates of a box.
 /// Beside the intervals, their midpoints and error radii in floats (`MidRad`), for the bounds of
@@ -120,7 +120,7 @@ impl Geometry {
             Kind::Spatial => col[3..6].copy_from_slice(&v),
             _ => {}
         };
-        self.a0nom = IMat::zeros(n, m);
+        self.a0nom = nominal_star_matrix(robot, centre);
         for i in 0..m {
             let mut q: V3 = [I::ZERO; 3];
             let mut b: V3 = [I::ZERO; 3];
@@ -129,15 +129,6 @@ impl Geometry {
                 b[c] = I::point(robot.attachments[i][c]);
             }
             let rb = rotated_attachment(kind, &b, centre, &trig);
-            // The nominal column: l = q - Rb, moment (Rb) x q.
-            let mut col0 = [I::ZERO; MAXN];
-            for c in 0..np {
-                col0[c] = q[c] - rb[c];
-            }
-            set_moment(&mut col0, cross(&rb, &q));
-            for r in 0..n {
-                self.a0nom.w[r][i] = col0[r];
-            }
             for c in 0..np {
                 // Anchor coordinate c: l += e_c, moment += (Rb) x e_c.
                 let mut col = [I::ZERO; MAXN];

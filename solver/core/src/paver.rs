@@ -179,6 +179,13 @@ fn thread_pool(threads: usize) -> Arc<rayon::ThreadPool> {
     pool
 }
 
+/// Orientation sub-boxes of a position box still to prove, with their hints.
+type Parts = Vec<(PoseBox, Hint)>;
+
+/// A box waiting on the stack: its hint and, in total-orientation maps, its parts (empty: the
+/// whole orientation range).
+type Pending = (PoseBox, Hint, Parts);
+
 pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn FnMut(&Progress) -> bool) -> PaveResult {
     let t0 = Instant::now();
     let pool = thread_pool(cfg.threads);
@@ -246,11 +253,9 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
         eps: cfg.eps,
     };
     let deadline = cfg.time_limit.map(|t| t0 + std::time::Duration::from_secs_f64(t));
-    // Each pending box carries, in total-orientation maps, the orientation parts its parent left
-    // unresolved (empty: the whole orientation range).
-    let mut stack: Vec<(PoseBox, Hint, Vec<(PoseBox, Hint)>)> = start.into_iter().rev().map(|b| (b, Hint::default(), vec![])).collect();
+    let mut stack: Vec<Pending> = start.into_iter().rev().map(|b| (b, Hint::default(), vec![])).collect();
     let mut last_report = 0.0f64;
-    let report = |res: &PaveResult, pending: &[(PoseBox, Hint, Vec<(PoseBox, Hint)>)], secs: f64| Progress {
+    let report = |res: &PaveResult, pending: &[Pending], secs: f64| Progress {
         boxes: res.boxes,
         inside: res.n_inside,
         outside: res.n_outside,
@@ -280,8 +285,8 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
                 break;
             }
         }
-        let batch: Vec<(PoseBox, Hint, Vec<(PoseBox, Hint)>)> = stack.split_off(stack.len() - take);
-        let outcomes: Vec<(BoxOutcome, Vec<(PoseBox, Hint)>)> = pool.install(|| {
+        let batch: Vec<Pending> = stack.split_off(stack.len() - take);
+        let outcomes: Vec<(BoxOutcome, Parts)> = pool.install(|| {
             batch
                 .par_iter()
                 .map(|(b, h, parts)| {
@@ -293,7 +298,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
                 })
                 .collect()
         });
-        let mut children: Vec<(PoseBox, Hint, Vec<(PoseBox, Hint)>)> = Vec::new();
+        let mut children: Vec<Pending> = Vec::new();
         for ((b, h, _), (o, parts)) in batch.iter().zip(outcomes) {
             res.boxes += o.boxes;
             res.lps += o.lps as u64;
@@ -375,12 +380,12 @@ fn orientation_test(
     cfg: &Config,
     mask: u32,
     deadline: Option<Instant>,
-) -> (BoxOutcome, Vec<(PoseBox, Hint)>) {
-    let mut stack: Vec<(PoseBox, Hint)> = if parts.is_empty() { vec![(*bx, *hint)] } else { parts.iter().rev().copied().collect() };
+) -> (BoxOutcome, Parts) {
+    let mut stack: Parts = if parts.is_empty() { vec![(*bx, *hint)] } else { parts.iter().rev().copied().collect() };
     let mut lps = 0;
     let mut boxes = 0;
     let mut first_hint = None;
-    let undecided = |b: PoseBox, h: Hint, mut rest: Vec<(PoseBox, Hint)>, first_hint: Option<Hint>, lps, boxes| {
+    let undecided = |b: PoseBox, h: Hint, mut rest: Parts, first_hint: Option<Hint>, lps, boxes| {
         rest.reverse();
         rest.insert(0, (b, h));
         (BoxOutcome { class: Class::Undecided, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes }, rest)

@@ -128,15 +128,21 @@ fn unit_component(x: I, others: I) -> I {
 
 /// [W*] and [W] for a pose box and the robot's tolerance box.
 pub fn box_matrices(robot: &Robot, pose: &PoseBox) -> BoxMatrices {
-    matrices(robot, pose, true)
+    matrices(robot, pose, true, (robot.tol_anchor, robot.tol_attach))
 }
 
 /// [W*] alone (its `rho` holds the cable lengths too): what the mean-value form needs.
 pub fn star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
-    matrices(robot, pose, false).star
+    matrices(robot, pose, false, (robot.tol_anchor, robot.tol_attach)).star
 }
 
-fn matrices(robot: &Robot, pose: &PoseBox, with_unit: bool) -> BoxMatrices {
+/// [W*] for the nominal geometry (the tolerances ignored).
+pub fn nominal_star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
+    matrices(robot, pose, false, (0.0, 0.0)).star
+}
+
+/// `tol`: the anchors' and attachments' tolerances to enclose.
+fn matrices(robot: &Robot, pose: &PoseBox, with_unit: bool, tol: (f64, f64)) -> BoxMatrices {
     let kind = robot.kind;
     let n = kind.n();
     let m = robot.m();
@@ -148,8 +154,7 @@ fn matrices(robot: &Robot, pose: &PoseBox, with_unit: bool) -> BoxMatrices {
     for k in 0..np {
         p[k] = I::new(pose.lo[k], pose.hi[k]);
     }
-    let ta = robot.tol_anchor;
-    let tb = robot.tol_attach;
+    let (ta, tb) = tol;
     for i in 0..m {
         let a = robot.anchors[i];
         let b = robot.attachments[i];
