@@ -723,6 +723,21 @@ fn enclosure(
     for r in 0..n {
         z[r] = z[r] + I::new(-acc[r], acc[r]);
     }
+    // With tolerances, r' (below) lies in zp and r_g in +- spread |tau~|: their sum encloses r
+    // too, often more tightly than [A0] tau~ does.
+    let mut zp = [I::ZERO; MAXN];
+    if mv.geo.active {
+        for r in 0..n {
+            let mut s = I::point(f_c[r]);
+            let mut g = 0.0f64;
+            for j in 0..m {
+                s = s - mv.geo.a0nom.w[r][j].scale(tau[j]);
+                g = (g + (mv.geo.spread[r][j] * tau[j].abs()).up()).up();
+            }
+            zp[r] = s + I::new(-acc[r], acc[r]);
+            z[r] = z[r].meet(zp[r] + I::new(-g, g));
+        }
+    }
     let e = krawczyk_error(&z, &cor.cmag, cor.q, n)?;
     let mut tension = [I::ZERO; MAXM];
     for j in 0..m {
@@ -745,14 +760,6 @@ fn enclosure(
         // r' in zp = f_c - A0_nom tau~ +- acc (acc bounds r - (f_c - A0(g) tau~) for every g).
         // So P(x) e = P r' + P r_g + P C e + (P(x) - P) e, |P r_g|_j <= sum_i geo[j][i] |tau~_i|,
         // |P C e| <= |P| cmag |e|: both enclosures hold, and so does their intersection.
-        let mut zp = [I::ZERO; MAXN];
-        for r in 0..n {
-            let mut s = I::point(f_c[r]);
-            for j in 0..m {
-                s = s - mv.geo.a0nom.w[r][j].scale(tau[j]);
-            }
-            zp[r] = s + I::new(-acc[r], acc[r]);
-        }
         let mut ce = [0.0f64; MAXN];
         for c in 0..n {
             for d in 0..n {
