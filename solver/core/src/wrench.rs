@@ -128,27 +128,29 @@ fn unit_component(x: I, others: I) -> I {
 
 /// [W*] and [W] for a pose box and the robot's tolerance box.
 pub fn box_matrices(robot: &Robot, pose: &PoseBox) -> BoxMatrices {
-    matrices(robot, pose, true, (robot.tol_anchor, robot.tol_attach))
+    let mut unit = IMat::zeros(robot.kind.n(), robot.m());
+    let star = matrices(robot, pose, Some(&mut unit), (robot.tol_anchor, robot.tol_attach));
+    BoxMatrices { star, unit }
 }
 
 /// [W*] alone (its `rho` holds the cable lengths too): what the mean-value form needs.
 pub fn star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
-    matrices(robot, pose, false, (robot.tol_anchor, robot.tol_attach)).star
+    matrices(robot, pose, None, (robot.tol_anchor, robot.tol_attach))
 }
 
 /// [W*] for the nominal geometry (the tolerances ignored).
 pub fn nominal_star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
-    matrices(robot, pose, false, (0.0, 0.0)).star
+    matrices(robot, pose, None, (0.0, 0.0))
 }
 
-/// `tol`: the anchors' and attachments' tolerances to enclose.
-fn matrices(robot: &Robot, pose: &PoseBox, with_unit: bool, tol: (f64, f64)) -> BoxMatrices {
+/// [W*], and [W] into `unit` when asked for; `tol`: the anchors' and attachments' tolerances to
+/// enclose.
+fn matrices(robot: &Robot, pose: &PoseBox, mut unit: Option<&mut IMat>, tol: (f64, f64)) -> IMat {
     let kind = robot.kind;
     let n = kind.n();
     let m = robot.m();
     let np = kind.npos();
     let mut star = IMat::zeros(n, m);
-    let mut unit = IMat::zeros(n, m);
     let trig = trig_of(kind, pose);
     let mut p: V3 = [I::ZERO; 3];
     for k in 0..np {
@@ -174,7 +176,6 @@ fn matrices(robot: &Robot, pose: &PoseBox, with_unit: bool, tol: (f64, f64)) -> 
         let sq: [I; 3] = [l[0].sqr(), l[1].sqr(), l[2].sqr()];
         let rho = (sq[0] + sq[1] + sq[2]).sqrt();
         star.rho[i] = rho;
-        unit.rho[i] = rho;
         for k in 0..np {
             star.w[k][i] = l[k];
         }
@@ -195,9 +196,10 @@ fn matrices(robot: &Robot, pose: &PoseBox, with_unit: bool, tol: (f64, f64)) -> 
                 }
             }
         }
-        if !with_unit {
+        let Some(unit) = unit.as_deref_mut() else {
             continue;
-        }
+        };
+        unit.rho[i] = rho;
         let mut d: V3 = [I::ZERO; 3];
         for k in 0..np {
             let others = (0..np).filter(|&j| j != k).fold(I::ZERO, |acc, j| acc + sq[j]);
@@ -220,7 +222,7 @@ fn matrices(robot: &Robot, pose: &PoseBox, with_unit: bool, tol: (f64, f64)) -> 
             }
         }
     }
-    BoxMatrices { star, unit }
+    star
 }
 
 /// The float wrench matrix W(x) (n x m, row-major in `w[row][col]`) and the cable lengths at one
