@@ -155,9 +155,10 @@ def test_map_inside_poses_pass_and_outside_poses_fail_the_reference(kind):
 @pytest.mark.parametrize("kind", KINDS)
 def test_total_orientation_inside_holds_for_every_orientation_and_outside_for_some(kind):
     """Inside: sampled poses (any orientation of the range) are feasible. Outside: at a sampled
-    position, some orientation of a grid finer than half of eps_orientation is infeasible (the
-    proof's orientation box is wider than that, so the grid meets it); checked for kinds with at
-    most one angle, where the grid is cheap."""
+    position, some orientation of the range's dyadic grid is infeasible. An outside proof holds at
+    one orientation, the midpoint of an orientation sub-box cut from the range by halving, so it
+    lies on the grid of 2^(d+1) steps, d the halvings needed to reach eps_orientation. Checked for
+    kinds with at most one angle, where the grid is cheap."""
 
     @settings(max_examples=max(examples_for(kind) // 2, 3))
     @given(problem=small_problems(kind), seed=S.seeds())
@@ -172,8 +173,9 @@ def test_total_orientation_inside_holds_for_every_orientation_and_outside_for_so
         lo0, hi0 = search_box(problem)
         grid = [np.zeros(0)]
         for k in angles:
-            steps = max(2, math.ceil((hi0[k] - lo0[k]) / (0.45 * EPS["eps_orientation"])) + 1)
-            grid = [np.linspace(lo0[k], hi0[k], steps)]
+            width = hi0[k] - lo0[k]
+            halvings = max(0, math.ceil(math.log2(width / EPS["eps_orientation"]))) if width > 0 else 0
+            grid = [np.linspace(lo0[k], hi0[k], 2 ** (halvings + 1) + 1)]
         for x in sample_in(rng, *result.arrays("outside"), 3):
             margins = []
             for value in grid[0] if angles else [None]:
@@ -255,7 +257,7 @@ def test_fig7_constant_orientation_map_is_produced_with_volumes_stated():
 
 def test_fig8_total_orientation_map_is_produced_with_volumes_stated():
     """The paper's Fig. 8 (phi in [-pi/5, pi/5]) at eps 0.05: measured inside 0.255 m^2, outside
-    0.409, undecided 0.296 of 0.9604."""
+    0.428, undecided 0.278 of 0.9604."""
     problem = fig8_problem()
     result = solver.total_orientation(problem, eps=0.05)
     assert result.stats.status == "complete"

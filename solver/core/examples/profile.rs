@@ -12,22 +12,24 @@ fn main() {
     let s: f64 = args.get(2).and_then(|x| x.parse().ok()).unwrap_or(-0.1);
     let eps: f64 = args.get(3).and_then(|x| x.parse().ok()).unwrap_or(0.01);
     let mut p = if which.starts_with("cube8") { cube8(s, 0.0) } else { planar(0.2, if which.starts_with("fig") { -0.2 } else { s }, 0.0) };
-    // "cube8frame": the total-orientation map over the whole frame (s: seconds allowed).
+    // "cube8frame": the total-orientation map over the whole frame (s: seconds allowed);
+    // "cube8octant": over its octant x, y, z >= 0 (an eighth of the work, for comparisons).
     let mode = match which {
-        "cube8frame" | "fig8" => Mode::Orient,
+        "cube8frame" | "cube8octant" | "fig8" => Mode::Orient,
         "fig7" => Mode::Map,
         _ => Mode::Verify,
     };
-    if which == "cube8frame" {
+    if which == "cube8frame" || which == "cube8octant" {
         let a = std::f64::consts::PI / 12.0;
-        p.workspace = wfw_core::robot::PoseBox::new(&[-0.5, -0.5, -0.5, -a, -a, 0.0], &[0.5, 0.5, 0.5, a, a, 0.0]);
+        let lo = if which == "cube8frame" { -0.5 } else { 0.0 };
+        p.workspace = wfw_core::robot::PoseBox::new(&[lo, lo, lo, -a, -a, 0.0], &[0.5, 0.5, 0.5, a, a, 0.0]);
     }
     if which == "fig7" || which == "fig8" {
         let a = if which == "fig7" { std::f64::consts::PI / 4.0 } else { std::f64::consts::PI / 5.0 };
         p.workspace = wfw_core::robot::PoseBox::new(&[-0.49, -0.49, if which == "fig7" { a } else { -a }], &[0.49, 0.49, a]);
     }
     let mut cfg = Config::new([eps; 6], mode);
-    if which == "cube8frame" {
+    if which.starts_with("cube8") && which != "cube8" {
         cfg.time_limit = Some(s);
     }
     cfg.threads = std::env::var("THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(1);

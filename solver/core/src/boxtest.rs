@@ -63,6 +63,9 @@ pub struct BoxOutcome {
     pub witness: Option<Witness>,
     /// Boxes tested to reach this outcome (more than one for a total-orientation test).
     pub boxes: u64,
+    /// The midpoint failed the point test, so the box (most likely: the test is in floats) holds
+    /// a pose that misses a wrench and cannot be proven inside. Steers the search, proves nothing.
+    pub midpoint_fails: bool,
 }
 
 pub struct TestOptions {
@@ -75,6 +78,10 @@ pub struct TestOptions {
     pub hull_rohn: bool,
     /// Resolution: a box wider than it somewhere can still be split.
     pub eps: [f64; MAXN],
+    /// Outside proofs for the box with its coordinates from this one on fixed at their midpoints
+    /// (total-orientation maps: one orientation, every position of the box). Such a proof is what
+    /// a position box needs, and the thinner box is easier to prove. None: the whole box.
+    pub outside_from: Option<usize>,
 }
 
 /// Try the outside proof g on [W*] and then, built only if needed, on the unit-vector form.
@@ -158,10 +165,15 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     let star = star_matrix(&p.robot, bx);
     let both = OnceCell::new();
     let mats = || both.get_or_init(|| box_matrices(&p.robot, bx));
+    // The box the outside proofs are for, and its matrices (the same as the box's when whole).
+    let thin = opt.outside_from.map(|from| bx.fixed_at_mid_from(from)).filter(|t| t != bx);
+    let (thin_star, thin_both) = (OnceCell::new(), OnceCell::new());
+    let out_star = || thin.as_ref().map_or(&star, |t| thin_star.get_or_init(|| star_matrix(&p.robot, t)));
+    let out_mats = || thin.as_ref().map_or_else(mats, |t| thin_both.get_or_init(|| box_matrices(&p.robot, t)));
     let mut child = Hint { depth: hint.depth + 1, last_dim: hint.last_dim, ..Hint::default() };
     if let Some(g) = hint.g {
-        if proves(&g, &star, &mats, p) {
-            return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1 };
+        if proves(&g, out_star(), &out_mats, p) {
+            return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
         }
     }
     let tb_inside = TensionBox::star_inside(&p.req, &star);
@@ -183,10 +195,10 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         child.basis = ins.basis;
         child.vertex = ins.failed_vertex;
         if ins.proven {
-            return BoxOutcome { class: Class::Inside, hint: child, lps, witness: None, boxes: 1 };
+            return BoxOutcome { class: Class::Inside, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
         }
         if !opt.hunt {
-            return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1 };
+            return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
         }
         let only_first = hint.depth % 3 != 0;
         let first = ins.failed_vertex.or(hint.vertex);
@@ -197,18 +209,18 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         failure = first_failure(p, &mid[..n], first, only_first, known(which), &mut lps);
     }
     let Some((v, cands)) = failure else {
-        return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1 };
+        return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
     };
     child.vertex = Some(v);
     child.g = Some(cands[0]);
-    if let Some(g) = prove_outside(&star, &mats, p, &cands, v, &mut lps) {
-        return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1 };
+    if let Some(g) = prove_outside(out_star(), &out_mats, p, &cands, v, &mut lps) {
+        return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
     }
     let mut witness = None;
     if opt.hunt {
         witness = hunt(p, bx, &mid, v, &cands, &mut lps);
     }
-    BoxOutcome { class: Class::Undecided, hint: child, lps, witness, boxes: 1 }
+    BoxOutcome { class: Class::Undecided, hint: child, lps, witness, boxes: 1, midpoint_fails: true }
 }
 
 /// The inside test: the mean-value certificate first (no LP; it wins wherever its correction

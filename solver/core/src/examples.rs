@@ -102,10 +102,12 @@ mod tests {
                 assert!(crate::point::point_check(&p.robot, &p.req, &[c[0], c[1], phi], true).feasible);
             }
         }
+        // An outside proof holds at one orientation, the midpoint of an orientation sub-box: a
+        // point of the dyadic grid one level below the resolution (2t / 32 <= 0.05 < 2t / 16).
         for b in r.outside.iter().take(40) {
             let c = b.mid();
-            let some_fail = (0..=200).any(|k| {
-                let phi = -t + 2.0 * t * k as f64 / 200.0;
+            let some_fail = (0..=64).any(|k| {
+                let phi = -t + 2.0 * t * k as f64 / 64.0;
                 !crate::point::point_check(&p.robot, &p.req, &[c[0], c[1], phi], true).feasible
             });
             assert!(some_fail);

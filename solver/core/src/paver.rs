@@ -251,6 +251,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
         mean_value: cfg.mean_value,
         hull_rohn: cfg.hull_rohn,
         eps: cfg.eps,
+        outside_from: (cfg.mode == Mode::Orient).then_some(npos as usize),
     };
     let deadline = cfg.time_limit.map(|t| t0 + std::time::Duration::from_secs_f64(t));
     let mut stack: Vec<Pending> = start.into_iter().rev().map(|b| (b, Hint::default(), vec![])).collect();
@@ -388,7 +389,7 @@ fn orientation_test(
     let undecided = |b: PoseBox, h: Hint, mut rest: Parts, first_hint: Option<Hint>, lps, boxes| {
         rest.reverse();
         rest.insert(0, (b, h));
-        (BoxOutcome { class: Class::Undecided, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes }, rest)
+        (BoxOutcome { class: Class::Undecided, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes, midpoint_fails: false }, rest)
     };
     while let Some((b, h)) = stack.pop() {
         // A long inner run must not overshoot the time limit: past it, the box stays undecided.
@@ -401,7 +402,11 @@ fn orientation_test(
         let child = *first_hint.get_or_insert(o.hint);
         match o.class {
             Class::Inside => {}
-            Class::Outside { .. } => return (BoxOutcome { class: o.class, hint: child, lps, witness: None, boxes }, vec![]),
+            Class::Outside { .. } => return (BoxOutcome { class: o.class, hint: child, lps, witness: None, boxes, midpoint_fails: false }, vec![]),
+            // The part's midpoint misses a wrench, so the position box cannot be inside; its outside
+            // proof (at the part's mid-orientation) failed. Going down into the part would only
+            // prove more of its sub-boxes inside: the position box is split instead.
+            Class::Undecided if o.midpoint_fails => return undecided(b, o.hint, stack, first_hint, lps, boxes),
             Class::Undecided => match choose_dim(&b, &cfg.eps, cfg.bisection, h.last_dim, mask) {
                 None => return undecided(b, o.hint, stack, first_hint, lps, boxes),
                 Some(k) => {
@@ -414,5 +419,5 @@ fn orientation_test(
             },
         }
     }
-    (BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes }, vec![])
+    (BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes, midpoint_fails: false }, vec![])
 }

@@ -107,6 +107,17 @@ impl PoseBox {
         b
     }
 
+    /// The box with coordinates `from..n` fixed at their midpoints.
+    pub fn fixed_at_mid_from(&self, from: usize) -> PoseBox {
+        let mut b = *self;
+        let mid = self.mid();
+        for k in from..self.n {
+            b.lo[k] = mid[k];
+            b.hi[k] = mid[k];
+        }
+        b
+    }
+
     pub fn new(lo: &[f64], hi: &[f64]) -> PoseBox {
         let n = lo.len();
         let mut b = PoseBox { n, lo: [0.0; MAXN], hi: [0.0; MAXN] };
