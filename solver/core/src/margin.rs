@@ -68,7 +68,8 @@ impl Guide {
 ///     max sum_j (lambda_j - mu_j) u0_j  s.t.  sum_j (lambda_j + mu_j) = 1,
 ///         sum_j (mu_j - lambda_j) N_j = 0,  lambda, mu >= 0,
 /// whose row multipliers give back s = max |u_j| and w (as -y). Built once per box; each wrench
-/// only changes the costs, so each solve starts from the last basis.
+/// only changes the costs, so each solve starts from the last basis. With one null direction
+/// (d = 1) no LP is built: `least_max_along` solves it in closed form.
 pub struct MarginLp {
     lp: Option<Lp>,
     /// u0 = ginv (f - A c).
@@ -135,7 +136,9 @@ impl MarginLp {
                 out.d += 1;
             }
         }
-        if out.d > 0 {
+        // One null direction (planar robots with four cables): solved in closed form, see
+        // `least_max_along`.
+        if out.d > 1 {
             let d = out.d;
             let mut lp = Lp::new(d + 1, 2 * m);
             lp.rl[0] = 1.0;
@@ -168,7 +171,12 @@ impl MarginLp {
         for j in 0..m {
             u[j] = (0..n).map(|r| self.ginv[j][r] * g[r]).sum();
         }
-        if let Some(lp) = &mut self.lp {
+        if self.d == 1 {
+            let w = least_max_along(&u[..m], &self.null[0][..m]);
+            for j in 0..m {
+                u[j] += self.null[0][j] * w;
+            }
+        } else if let Some(lp) = &mut self.lp {
             // min -(lambda - mu) . u0
             for j in 0..m {
                 lp.c[j] = -u[j];
@@ -196,6 +204,29 @@ impl MarginLp {
     }
 }
 
+/// The w minimising max_j |a_j + b_j w|: the maximum of these lines is convex and piecewise
+/// linear, so its minimum lies where two of the lines +-(a_j + b_j w) cross (or anywhere, when
+/// no b_j is non-zero). Candidates are all such crossings: m (m - 1) of them, each evaluated in m
+/// steps, far cheaper than building the LP for small m.
+fn least_max_along(a: &[f64], b: &[f64]) -> f64 {
+    let worst = |w: f64| a.iter().zip(b).fold(0.0f64, |acc, (x, y)| acc.max((x + y * w).abs()));
+    let (mut best_w, mut best) = (0.0, worst(0.0));
+    for j in 0..a.len() {
+        for k in j + 1..a.len() {
+            for (num, den) in [(a[k] - a[j], b[j] - b[k]), (-(a[j] + a[k]), b[j] + b[k])] {
+                if den != 0.0 {
+                    let w = num / den;
+                    let v = worst(w);
+                    if v < best {
+                        (best_w, best) = (w, v);
+                    }
+                }
+            }
+        }
+    }
+    best_w
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -211,8 +242,6 @@ mod tests {
         (*seed >> 11) as f64 / (1u64 << 53) as f64
     }
 
-    /// The dual margin LP against the primal one (maximise t over tau directly, 2m rows more):
-    /// the same largest margin, and tensions that produce the wrench.
     /// The guide's rooms, built from the centre of [f] and the policy's columns, are those of the
     /// centred tensions computed vertex by vertex; vertices past the count have none.
     #[test]
@@ -254,6 +283,9 @@ mod tests {
         assert!(checked > 40, "only {checked} boxes checked");
     }
 
+    /// The largest-margin tensions (closed form for the planar robots' one null direction, the
+    /// dual LP for cube8's two) against the primal LP (maximise t over tau directly, 2m rows
+    /// more): the same largest margin, and tensions that produce the wrench.
     #[test]
     fn margin_lp_matches_the_primal_lp() {
         use crate::lp::{Lp, LpStatus};
