@@ -157,7 +157,12 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
 /// one rules out outside, so at most one of the two expensive tests is needed once the midpoint
 /// test has run. Maps meet many outside boxes: they run it first. A verification mostly meets
 /// boxes that are inside but not yet proven: it tries the inside test first, then checks the
-/// midpoint at the vertex the inside test failed on, all vertices only every third level.
+/// midpoint at the vertex the inside test failed on, all vertices only every third level. The
+/// orientation parts of a total-orientation map are mostly inside too: the inside test first,
+/// then every vertex at the midpoint (a failure there ends the position box's test). Measured
+/// against the midpoint first: Fig. 8 at eps 0.005 3 % fewer instructions (16 % fewer LPs), the
+/// same boxes; the cube8 frame's octant at eps 0.05 the same instructions, outside volume 0.0578
+/// -> 0.0610 m^3 (the inside test's failed vertex picks the Farkas candidates).
 pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> BoxOutcome {
     let mut lps = 0usize;
     // [W*] serves the inside test; both forms (the unit-vector one costs more) only the outside
@@ -186,10 +191,11 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     let mid = bx.mid();
     let n = p.robot.n();
     let mut failure = None;
-    if !opt.hunt {
+    let midpoint_first = !opt.hunt && opt.outside_from.is_none();
+    if midpoint_first {
         failure = first_failure(p, &mid[..n], hint.vertex, false, known(u64::MAX), &mut lps);
     }
-    if opt.hunt || failure.is_none() {
+    if !midpoint_first || failure.is_none() {
         let ins = inside_test(p, bx, hint, opt, &star, &mats, tb_inside.as_ref(), mv.as_deref(), guide.as_ref());
         lps += ins.lps;
         child.basis = ins.basis;
@@ -197,10 +203,10 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         if ins.proven {
             return BoxOutcome { class: Class::Inside, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
         }
-        if !opt.hunt {
+        if midpoint_first {
             return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
         }
-        let only_first = hint.depth % 3 != 0;
+        let only_first = opt.hunt && hint.depth % 3 != 0;
         let first = ins.failed_vertex.or(hint.vertex);
         let which = match (only_first, first) {
             (true, Some(v)) if v < 64 => 1 << v,
