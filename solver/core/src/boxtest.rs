@@ -16,12 +16,12 @@ use crate::certify::Basis;
 use crate::inside::{inside, inside_mean_value, InsideOptions, InsideOutcome};
 use crate::lp::LpStatus;
 use crate::margin::Guide;
-use crate::meanvalue::{mean_value, MeanValue};
+use crate::meanvalue::{mean_value_rotated, MeanValue};
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::gray;
 use crate::robot::{PoseBox, Problem, MAXN};
 use crate::tensions::TensionBox;
-use crate::wrench::{box_matrices, point_matrix, star_matrix, BoxMatrices, IMat};
+use crate::wrench::{box_matrices, point_matrix, star_matrix_rotated, BoxMatrices, IMat, Rotated};
 use std::cell::OnceCell;
 
 /// What a parent hands its children.
@@ -167,13 +167,14 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     let mut lps = 0usize;
     // [W*] serves the inside test; both forms (the unit-vector one costs more) only the outside
     // proofs and the fallback inside test: built when first needed.
-    let star = star_matrix(&p.robot, bx);
+    let rot = Rotated::of(&p.robot, bx);
+    let star = star_matrix_rotated(&p.robot, bx, &rot);
     let both = OnceCell::new();
     let mats = || both.get_or_init(|| box_matrices(&p.robot, bx));
     // The box the outside proofs are for, and its matrices (the same as the box's when whole).
     let thin = opt.outside_from.map(|from| bx.fixed_at_mid_from(from)).filter(|t| t != bx);
     let (thin_star, thin_both) = (OnceCell::new(), OnceCell::new());
-    let out_star = || thin.as_ref().map_or(&star, |t| thin_star.get_or_init(|| star_matrix(&p.robot, t)));
+    let out_star = || thin.as_ref().map_or(&star, |t| thin_star.get_or_init(|| star_matrix_rotated(&p.robot, t, &rot.at_centre(&p.robot, t))));
     let out_mats = || thin.as_ref().map_or_else(mats, |t| thin_both.get_or_init(|| box_matrices(&p.robot, t)));
     let mut child = Hint { depth: hint.depth + 1, last_dim: hint.last_dim, ..Hint::default() };
     if let Some(g) = hint.g {
@@ -182,7 +183,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         }
     }
     let tb_inside = TensionBox::star_inside(&p.req, &star);
-    let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value(&p.robot, bx, &star));
+    let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value_rotated(&p.robot, bx, &star, &rot));
     let guide = match (&mv, &tb_inside) {
         (Some(mv), Some(tb)) => Guide::new(mv, tb, &p.req),
         _ => None,

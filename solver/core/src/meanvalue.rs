@@ -16,14 +16,14 @@
 use std::cell::RefCell;
 use std::ops::Deref;
 
-use crate::interval::{sin_cos, Outward, I};
+use crate::interval::{Outward, I};
 use crate::linalg::{invert, krawczyk_error, FMat};
 use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
 use crate::tensions::TensionBox;
 use crate::wide::avx2_dispatch;
 #[cfg(test)]
 use crate::wrench::box_matrices;
-use crate::wrench::{nominal_star_matrix, rotated_attachment, star_matrix, trig_of, IMat};
+use crate::wrench::{nominal_star_matrix, rotated_attachment, star_matrix_rotated, trig_of, IMat, Rotated};
 
 /// W*(x) in [A0] + sum_k [D_k] dx_k, dx_k in [-r_k, r_k], over the free coordinates of a box.
 /// Beside the intervals, their midpoints and error radii in floats (`MidRad`), for the bounds of
@@ -264,10 +264,15 @@ fn cross(a: &V3, b: &V3) -> V3 {
 /// in place, in a form kept from an earlier box of this thread: the form is large (about 12 KB),
 /// and zeroing or moving a new one for every box costs more than filling it.
 pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> PooledMeanValue {
+    mean_value_rotated(robot, bx, whole, &Rotated::of(robot, bx))
+}
+
+/// The same from the box's rotations (`Rotated::of` the box), which [W*] was built from too.
+pub fn mean_value_rotated(robot: &Robot, bx: &PoseBox, whole: &IMat, rot: &Rotated) -> PooledMeanValue {
     let mut mv = POOL.with(|pool| pool.borrow_mut().pop()).unwrap_or_else(|| {
         Box::new(MeanValue { a0: IMat::zeros(MAXN, MAXM), k: 0, r: [0.0; MAXN], a0f: MidRad::ZERO, df: [MidRad::ZERO; MAXN], geo: Geometry::none() })
     });
-    mv.fill(robot, bx, whole);
+    mv.fill(robot, bx, whole, rot);
     PooledMeanValue(Some(mv))
 }
 
@@ -296,7 +301,7 @@ impl Drop for PooledMeanValue {
 }
 
 impl MeanValue {
-    fn fill(&mut self, robot: &Robot, bx: &PoseBox, whole: &IMat) {
+    fn fill(&mut self, robot: &Robot, bx: &PoseBox, whole: &IMat, rot: &Rotated) {
         let mv = self;
         let kind = robot.kind;
         let n = kind.n();
@@ -305,7 +310,7 @@ impl MeanValue {
         let centre = PoseBox::point(&bx.mid()[..n]);
         mv.k = 0;
         mv.r = [0.0; MAXN];
-        mv.a0 = star_matrix(robot, &centre);
+        mv.a0 = star_matrix_rotated(robot, &centre, &rot.at_centre(robot, &centre));
         mv.a0.rho = whole.rho;
         mv.a0f.fill(&mv.a0);
         mv.geo.fill(robot, &centre);
@@ -331,8 +336,9 @@ impl MeanValue {
         match kind {
             Kind::Planar => omega[0] = [I::ZERO, I::ZERO, I::ONE],
             Kind::Spatial => {
-                let (s1, c1) = sin_cos(I::new(bx.lo[3], bx.hi[3]));
-                let (s2, c2) = sin_cos(I::new(bx.lo[4], bx.hi[4]));
+                // trig[0], trig[1]: phi and theta over the box.
+                let (s1, c1) = (rot.trig[0].s, rot.trig[0].c);
+                let (s2, c2) = (rot.trig[1].s, rot.trig[1].c);
                 omega[0] = [I::ONE, I::ZERO, I::ZERO];
                 omega[1] = [I::ZERO, c1, s1];
                 omega[2] = [s2, -(s1 * c2), c1 * c2];
@@ -340,17 +346,12 @@ impl MeanValue {
             _ => {}
         }
         let ta = robot.tol_anchor;
-        let trig = trig_of(kind, bx);
         for i in 0..m {
             let mut q: V3 = [I::ZERO; 3];
             for c in 0..np {
                 q[c] = I::around(robot.anchors[i][c], ta) - p[c];
             }
-            let mut bi: V3 = [I::ZERO; 3];
-            for c in 0..np {
-                bi[c] = I::around(robot.attachments[i][c], robot.tol_attach);
-            }
-            let rb = rotated_attachment(kind, &bi, bx, &trig);
+            let rb = rot.rb[i];
             for (slot, &c) in coords[..mv.k].iter().enumerate() {
                 let col = &mut mv.df[slot];
                 if c < np {

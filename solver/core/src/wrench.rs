@@ -30,7 +30,7 @@ pub struct BoxMatrices {
     pub unit: IMat,
 }
 
-type V3 = [I; 3];
+pub type V3 = [I; 3];
 
 #[inline]
 fn cross(a: &V3, b: &V3) -> V3 {
@@ -126,32 +126,84 @@ fn unit_component(x: I, others: I) -> I {
     I::new(lo.max(-1.0), hi.min(1.0))
 }
 
+/// What the matrices of one box share: its angles' trig and each cable's R b over the box's
+/// orientations, b within the attachment tolerance. The mean-value form of the same box uses them
+/// too, and its centre matrix those of `at_centre`.
+#[derive(Clone, Copy, Debug)]
+pub struct Rotated {
+    pub trig: [Trig; 3],
+    pub rb: [V3; MAXM],
+}
+
+impl Rotated {
+    pub fn of(robot: &Robot, pose: &PoseBox) -> Rotated {
+        Rotated::with(robot, pose, trig_of(robot.kind, pose), robot.tol_attach)
+    }
+
+    fn with(robot: &Robot, pose: &PoseBox, trig: [Trig; 3], tol_attach: f64) -> Rotated {
+        let kind = robot.kind;
+        let mut rb = [[I::ZERO; 3]; MAXM];
+        for (i, b) in robot.attachments.iter().enumerate() {
+            let mut bi: V3 = [I::ZERO; 3];
+            for k in 0..kind.npos() {
+                bi[k] = I::around(b[k], tol_attach);
+            }
+            rb[i] = rotated_attachment(kind, &bi, pose, &trig);
+        }
+        Rotated { trig, rb }
+    }
+
+    /// The same for `centre`, a box whose orientation is this box's midpoint orientation: its
+    /// trig is already at hand (`Trig::sm`, `cm`); an angle that is not the midpoint is
+    /// evaluated afresh.
+    pub fn at_centre(&self, robot: &Robot, centre: &PoseBox) -> Rotated {
+        let kind = robot.kind;
+        let first = match kind {
+            Kind::Planar => 2,
+            Kind::Spatial => 3,
+            _ => return *self,
+        };
+        let mut trig = self.trig;
+        for (j, k) in (first..kind.n()).enumerate() {
+            let t = trig[j];
+            trig[j] = if centre.lo[k] == t.tm && centre.hi[k] == t.tm { Trig { s: t.sm, c: t.cm, ..t } } else { trig_of(kind, centre)[j] };
+        }
+        Rotated::with(robot, centre, trig, robot.tol_attach)
+    }
+}
+
 /// [W*] and [W] for a pose box and the robot's tolerance box.
 pub fn box_matrices(robot: &Robot, pose: &PoseBox) -> BoxMatrices {
     let mut unit = IMat::zeros(robot.kind.n(), robot.m());
-    let star = matrices(robot, pose, Some(&mut unit), (robot.tol_anchor, robot.tol_attach));
+    let star = matrices(robot, pose, &Rotated::of(robot, pose), Some(&mut unit), (robot.tol_anchor, robot.tol_attach));
     BoxMatrices { star, unit }
 }
 
 /// [W*] alone (its `rho` holds the cable lengths too): what the mean-value form needs.
 pub fn star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
-    matrices(robot, pose, None, (robot.tol_anchor, robot.tol_attach))
+    star_matrix_rotated(robot, pose, &Rotated::of(robot, pose))
+}
+
+/// [W*] from the box's rotations (`Rotated::of` the same box).
+pub fn star_matrix_rotated(robot: &Robot, pose: &PoseBox, rot: &Rotated) -> IMat {
+    matrices(robot, pose, rot, None, (robot.tol_anchor, robot.tol_attach))
 }
 
 /// [W*] for the nominal geometry (the tolerances ignored).
 pub fn nominal_star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
-    matrices(robot, pose, None, (0.0, 0.0))
+    let rot = Rotated::with(robot, pose, trig_of(robot.kind, pose), 0.0);
+    matrices(robot, pose, &rot, None, (0.0, 0.0))
 }
 
 /// [W*], and [W] into `unit` when asked for; `tol`: the anchors' and attachments' tolerances to
-/// enclose.
-fn matrices(robot: &Robot, pose: &PoseBox, mut unit: Option<&mut IMat>, tol: (f64, f64)) -> IMat {
+/// enclose (`rot` made with the same attachment tolerance).
+fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated, mut unit: Option<&mut IMat>, tol: (f64, f64)) -> IMat {
     let kind = robot.kind;
     let n = kind.n();
     let m = robot.m();
     let np = kind.npos();
     let mut star = IMat::zeros(n, m);
-    let trig = trig_of(kind, pose);
+    let trig = &rot.trig;
     let mut p: V3 = [I::ZERO; 3];
     for k in 0..np {
         p[k] = I::new(pose.lo[k], pose.hi[k]);
@@ -166,7 +218,7 @@ fn matrices(robot: &Robot, pose: &PoseBox, mut unit: Option<&mut IMat>, tol: (f6
             ai[k] = I::around(a[k], ta);
             bi[k] = I::around(b[k], tb);
         }
-        let rb = rotated_attachment(kind, &bi, pose, &trig);
+        let rb = rot.rb[i];
         let mut q: V3 = [I::ZERO; 3];
         let mut l: V3 = [I::ZERO; 3];
         for k in 0..np {
