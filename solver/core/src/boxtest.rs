@@ -168,13 +168,15 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     // [W*] serves the inside test; both forms (the unit-vector one costs more) only the outside
     // proofs and the fallback inside test: built when first needed.
     let rot = Rotated::of(&p.robot, bx);
+    let mid_rot = OnceCell::new();
+    let mid_rot = || mid_rot.get_or_init(|| rot.at_mid_orientation(&p.robot, bx));
     let star = star_matrix_rotated(&p.robot, bx, &rot);
     let both = OnceCell::new();
     let mats = || both.get_or_init(|| box_matrices(&p.robot, bx));
     // The box the outside proofs are for, and its matrices (the same as the box's when whole).
     let thin = opt.outside_from.map(|from| bx.fixed_at_mid_from(from)).filter(|t| t != bx);
     let (thin_star, thin_both) = (OnceCell::new(), OnceCell::new());
-    let out_star = || thin.as_ref().map_or(&star, |t| thin_star.get_or_init(|| star_matrix_rotated(&p.robot, t, &rot.at_centre(&p.robot, t))));
+    let out_star = || thin.as_ref().map_or(&star, |t| thin_star.get_or_init(|| star_matrix_rotated(&p.robot, t, mid_rot())));
     let out_mats = || thin.as_ref().map_or_else(mats, |t| thin_both.get_or_init(|| box_matrices(&p.robot, t)));
     let mut child = Hint { depth: hint.depth + 1, last_dim: hint.last_dim, ..Hint::default() };
     if let Some(g) = hint.g {
@@ -183,7 +185,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         }
     }
     let tb_inside = TensionBox::star_inside(&p.req, &star);
-    let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value_rotated(&p.robot, bx, &star, &rot));
+    let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value_rotated(&p.robot, bx, &star, &rot, mid_rot()));
     let guide = match (&mv, &tb_inside) {
         (Some(mv), Some(tb)) => Guide::new(mv, tb, &p.req),
         _ => None,

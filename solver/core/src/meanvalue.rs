@@ -23,7 +23,7 @@ use crate::tensions::TensionBox;
 use crate::wide::avx2_dispatch;
 #[cfg(test)]
 use crate::wrench::box_matrices;
-use crate::wrench::{nominal_star_matrix, rotated_attachment, star_matrix_rotated, trig_of, IMat, Rotated};
+use crate::wrench::{cross, cross_unit, nominal_star_matrix, rotated_attachment, star_matrix_rotated, trig_of, IMat, Rotated, V3};
 
 /// W*(x) in [A0] + sum_k [D_k] dx_k, dx_k in [-r_k, r_k], over the free coordinates of a box.
 /// Beside the intervals, their midpoints and error radii in floats (`MidRad`), for the bounds of
@@ -133,7 +133,7 @@ impl Geometry {
                 // Anchor coordinate c: l += e_c, moment += (Rb) x e_c.
                 let mut col = [I::ZERO; MAXN];
                 col[c] = I::ONE;
-                set_moment(&mut col, cross(&rb, &unit(c)));
+                set_moment(&mut col, cross_unit(&rb, c));
                 self.jac[i][c] = col;
                 // Attachment coordinate c: l -= R e_c, moment += (R e_c) x q.
                 let mut col = [I::ZERO; MAXN];
@@ -253,26 +253,22 @@ fn dot_bound(s: f64, a: f64, c0: f64, g: f64) -> f64 {
     ((s.abs() + a + g * c0.abs()) * (1.0 + g)).up() + 1e-300
 }
 
-type V3 = [I; 3];
-
-#[inline]
-fn cross(a: &V3, b: &V3) -> V3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
 
 /// The mean-value form of W* over the box (rho in `a0` is the range over the whole box). Filled
 /// in place, in a form kept from an earlier box of this thread: the form is large (about 12 KB),
 /// and zeroing or moving a new one for every box costs more than filling it.
 pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> PooledMeanValue {
-    mean_value_rotated(robot, bx, whole, &Rotated::of(robot, bx))
+    let rot = Rotated::of(robot, bx);
+    mean_value_rotated(robot, bx, whole, &rot, &rot.at_mid_orientation(robot, bx))
 }
 
-/// The same from the box's rotations (`Rotated::of` the box), which [W*] was built from too.
-pub fn mean_value_rotated(robot: &Robot, bx: &PoseBox, whole: &IMat, rot: &Rotated) -> PooledMeanValue {
+/// The same from the box's rotations (`Rotated::of` the box, which [W*] was built from too) and
+/// those at its midpoint orientation.
+pub fn mean_value_rotated(robot: &Robot, bx: &PoseBox, whole: &IMat, rot: &Rotated, mid: &Rotated) -> PooledMeanValue {
     let mut mv = POOL.with(|pool| pool.borrow_mut().pop()).unwrap_or_else(|| {
         Box::new(MeanValue { a0: IMat::zeros(MAXN, MAXM), k: 0, r: [0.0; MAXN], a0f: MidRad::ZERO, df: [MidRad::ZERO; MAXN], geo: Geometry::none() })
     });
-    mv.fill(robot, bx, whole, rot);
+    mv.fill(robot, bx, whole, rot, mid);
     PooledMeanValue(Some(mv))
 }
 
@@ -301,7 +297,7 @@ impl Drop for PooledMeanValue {
 }
 
 impl MeanValue {
-    fn fill(&mut self, robot: &Robot, bx: &PoseBox, whole: &IMat, rot: &Rotated) {
+    fn fill(&mut self, robot: &Robot, bx: &PoseBox, whole: &IMat, rot: &Rotated, mid: &Rotated) {
         let mv = self;
         let kind = robot.kind;
         let n = kind.n();
@@ -310,7 +306,7 @@ impl MeanValue {
         let centre = PoseBox::point(&bx.mid()[..n]);
         mv.k = 0;
         mv.r = [0.0; MAXN];
-        mv.a0 = star_matrix_rotated(robot, &centre, &rot.at_centre(robot, &centre));
+        mv.a0 = star_matrix_rotated(robot, &centre, mid);
         mv.a0.rho = whole.rho;
         mv.a0f.fill(&mv.a0);
         mv.geo.fill(robot, &centre);
@@ -365,9 +361,7 @@ impl MeanValue {
                             col.set(2, i, if c == 0 { rb[1] } else { -rb[0] }, m);
                         }
                         Kind::Spatial => {
-                            let mut e: V3 = [I::ZERO; 3];
-                            e[c] = I::ONE;
-                            let t = cross(&rb, &e);
+                            let t = cross_unit(&rb, c);
                             for row in 0..3 {
                                 col.set(3 + row, i, -t[row], m);
                             }

@@ -33,8 +33,18 @@ pub struct BoxMatrices {
 pub type V3 = [I; 3];
 
 #[inline]
-fn cross(a: &V3, b: &V3) -> V3 {
+pub fn cross(a: &V3, b: &V3) -> V3 {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// a x e_c, exactly (no arithmetic: a permutation of a's components with signs).
+#[inline]
+pub fn cross_unit(a: &V3, c: usize) -> V3 {
+    match c {
+        0 => [I::ZERO, a[2], -a[1]],
+        1 => [-a[2], I::ZERO, a[0]],
+        _ => [a[1], -a[0], I::ZERO],
+    }
 }
 
 /// Rotation of the 2-vector (vx, vy) by an angle interval t with enclosures c = cos t, s = sin t.
@@ -153,22 +163,24 @@ impl Rotated {
         Rotated { trig, rb }
     }
 
-    /// The same for `centre`, a box whose orientation is this box's midpoint orientation: its
-    /// trig is already at hand (`Trig::sm`, `cm`); an angle that is not the midpoint is
-    /// evaluated afresh.
-    pub fn at_centre(&self, robot: &Robot, centre: &PoseBox) -> Rotated {
+    /// The same at the midpoint orientation of `pose` (the box these rotations are of), for any
+    /// box with that orientation (its centre, or all its positions at that orientation): the
+    /// midpoint trig is already at hand (`Trig::sm`, `cm`).
+    pub fn at_mid_orientation(&self, robot: &Robot, pose: &PoseBox) -> Rotated {
         let kind = robot.kind;
         let first = match kind {
             Kind::Planar => 2,
             Kind::Spatial => 3,
             _ => return *self,
         };
+        let thin = pose.fixed_at_mid_from(first);
         let mut trig = self.trig;
         for (j, k) in (first..kind.n()).enumerate() {
             let t = trig[j];
-            trig[j] = if centre.lo[k] == t.tm && centre.hi[k] == t.tm { Trig { s: t.sm, c: t.cm, ..t } } else { trig_of(kind, centre)[j] };
+            // tm is the box's midpoint angle (trig_of): the guard only keeps this true.
+            trig[j] = if thin.lo[k] == t.tm { Trig { s: t.sm, c: t.cm, ..t } } else { trig_of(kind, &thin)[j] };
         }
-        Rotated::with(robot, centre, trig, robot.tol_attach)
+        Rotated::with(robot, &thin, trig, robot.tol_attach)
     }
 }
 
@@ -347,4 +359,32 @@ fn matmul3(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
         }
     }
     c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// a x e_c by permutation is the exact product: inside the interval cross product with the
+    /// unit vector (which rounds outward), and its bounds are a's own.
+    #[test]
+    fn cross_with_a_unit_vector_is_exact() {
+        let a = [I::new(-0.3, 0.7), I::new(0.1, 0.2), I::new(-2.0, -1.5)];
+        for c in 0..3 {
+            let mut e = [I::ZERO; 3];
+            e[c] = I::ONE;
+            let general = cross(&a, &e);
+            let exact = cross_unit(&a, c);
+            for r in 0..3 {
+                assert!(general[r].lo <= exact[r].lo && exact[r].hi <= general[r].hi, "c {c} row {r}");
+                let expected = match (c, r) {
+                    (0, 1) | (2, 0) => a[3 - c - r],
+                    (0, 2) | (1, 0) | (2, 1) => -a[3 - c - r],
+                    (1, 2) => a[0],
+                    _ => I::ZERO,
+                };
+                assert_eq!(exact[r], expected, "c {c} row {r}");
+            }
+        }
+    }
 }
