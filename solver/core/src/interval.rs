@@ -1,11 +1,11 @@
 //! Interval arithmetic with outward rounding.
 //!
-//! Every operation computes its result in round-to-nearest and then moves the lower bound one
-//! floating-point step down and the upper bound one step up (`next_down` / `next_up`). IEEE 754
-//! guarantees that +, -, *, / and sqrt are correctly rounded, so the exact result lies within half
-//! an ulp of the computed one and the widened interval encloses it. Exact cases (a zero operand,
-//! an operation on equal thin bounds that is exact) are widened too: that costs one ulp and keeps
-//! the code free of special cases.
+//! Every operation computes its result in round-to-nearest and then moves the lower bound at
+//! least one floating-point step down and the upper bound at least one step up ([`dn`], [`up`]).
+//! IEEE 754 guarantees that +, -, *, / and sqrt are correctly rounded, so the exact result lies
+//! within half an ulp of the computed one and the widened interval encloses it. Exact cases (a
+//! zero operand, an operation on equal thin bounds that is exact) are widened too: that costs an
+//! ulp (2^-1021 at zero) and keeps the code free of special cases.
 //!
 //! `sin` and `cos` do not rely on the platform's libm (which documents no error bound): they are
 //! evaluated by a Taylor polynomial in interval arithmetic on an argument reduced with an enclosure
@@ -14,18 +14,25 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// u (1 + 2u), u = 2^-53: the factor of Rump, Zimmermann, Boldo and Melquiond, "Computing
-/// predecessor and successor in rounding to nearest", BIT Numer. Math. 49 (2009), Algorithm 2:
-/// for every finite c, fl(c + fl(PHI |c| + ETA)) is succ(c) or the float after it, and
-/// symmetrically for the predecessor. Branch-free, and so cheaper than `next_up`.
+/// predecessor and successor in rounding to nearest", BIT Numer. Math. 49 (2009), Algorithm 2,
+/// whose step fl(c + fl(PHI |c| + 2^-1074)) is succ(c) or the float after it. We add
+/// d = max(fl(PHI |c|), TINY) instead, which is never subnormal: when fl(PHI |c|) is normal it
+/// exceeds u |c|, more than half the spacing of the floats at c, so c + d rounds to succ(c) or
+/// beyond; when it is subnormal, |c| < 2^-969, the spacing at c is at most 2^-1021 = TINY <= d,
+/// so c + d is at least succ(c) before rounding. Symmetrically for the predecessor. For
+/// |c| >= 2^-968 the step is the paper's (at most two floats); below, it overshoots by up to
+/// TINY, which no quantity of this solver notices. Why not the paper's 2^-1074: adding a subnormal
+/// costs a floating-point assist (about a hundred cycles) on common x86 cores, in every operation;
+/// measured, cube8's frame octant map went from 6.5 to 3.3 s on one thread.
 const PHI: f64 = 1.1102230246251568e-16;
-/// The smallest positive subnormal.
-const ETA: f64 = 5e-324;
+/// 2^-1021, the second-smallest normal binade's first float.
+const TINY: f64 = 4.450147717014403e-308;
 
 /// A float at or above the successor of x (x itself when x = +inf; NaN stays NaN).
 #[inline(always)]
 pub fn up(x: f64) -> f64 {
     if x.is_finite() {
-        x + (PHI * x.abs() + ETA)
+        x + (PHI * x.abs()).max(TINY)
     } else {
         x.next_up()
     }
@@ -53,7 +60,7 @@ impl Outward for f64 {
 #[inline(always)]
 pub fn dn(x: f64) -> f64 {
     if x.is_finite() {
-        x - (PHI * x.abs() + ETA)
+        x - (PHI * x.abs()).max(TINY)
     } else {
         x.next_down()
     }
@@ -96,11 +103,17 @@ impl I {
         let m = 0.5 * (self.lo + self.hi);
         m.clamp(self.lo, self.hi)
     }
-    /// Half-width rounded up, so that [mid - rad, mid + rad] contains the interval.
+    /// Half-width rounded up, so that [mid - rad, mid + rad] contains the interval; 0 for a
+    /// point (a float difference is 0 only between equal floats).
     #[inline(always)]
     pub fn rad(self) -> f64 {
         let m = self.mid();
-        up((self.hi - m).max(m - self.lo))
+        let d = (self.hi - m).max(m - self.lo);
+        if d == 0.0 {
+            0.0
+        } else {
+            up(d)
+        }
     }
     /// Magnitude max |x| over the interval.
     #[inline(always)]
@@ -381,8 +394,11 @@ mod tests {
             }
         }
         for x in xs {
-            assert!(up(x) >= x.next_up() && up(x) <= x.next_up().next_up(), "up({x:e}) = {:e}", up(x));
-            assert!(dn(x) <= x.next_down() && dn(x) >= x.next_down().next_down(), "dn({x:e}) = {:e}", dn(x));
+            // At least one step outward; at most two for |x| >= 2^-968, at most TINY more below.
+            let (hi, lo) = if x.abs() >= 2f64.powi(-968) { (x.next_up().next_up(), x.next_down().next_down()) } else { (x + 2.0 * TINY, x - 2.0 * TINY) };
+            assert!(up(x) >= x.next_up() && up(x) <= hi, "up({x:e}) = {:e}", up(x));
+            assert!(dn(x) <= x.next_down() && dn(x) >= lo, "dn({x:e}) = {:e}", dn(x));
+            assert!(!(up(x) - x).is_subnormal() && !(x - dn(x)).is_subnormal() || x.abs() >= 1.0, "step at {x:e} is subnormal");
         }
         assert_eq!(up(f64::INFINITY), f64::INFINITY);
         assert_eq!(dn(f64::NEG_INFINITY), f64::NEG_INFINITY);

@@ -241,7 +241,10 @@ impl MidRad {
     fn set(&mut self, r: usize, j: usize, x: I, m: usize) {
         let mid = x.mid();
         self.mid[r][j] = mid;
-        self.err[r][j] = (x.rad() + dot_gamma(m) * mid.abs()).up();
+        // An exact zero has no error (and a bound of a few ulps of 0 would only feed subnormal
+        // products, which cost a hundred cycles each).
+        let rad = x.rad();
+        self.err[r][j] = if rad == 0.0 && mid == 0.0 { 0.0 } else { (rad + dot_gamma(m) * mid.abs()).up() };
     }
 }
 
