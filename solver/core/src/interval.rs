@@ -5,7 +5,7 @@
 //! IEEE 754 guarantees that +, -, *, / and sqrt are correctly rounded, so the exact result lies
 //! within half an ulp of the computed one and the widened interval encloses it. Exact cases (a
 //! zero operand, an operation on equal thin bounds that is exact) are widened too: that costs an
-//! ulp (2^-1021 at zero) and keeps the code free of special cases.
+//! ulp (2^-511 at zero) and keeps the code free of special cases.
 //!
 //! `sin` and `cos` do not rely on the platform's libm (which documents no error bound): they are
 //! evaluated by a Taylor polynomial in interval arithmetic on an argument reduced with an enclosure
@@ -16,23 +16,25 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 /// u (1 + 2u), u = 2^-53: the factor of Rump, Zimmermann, Boldo and Melquiond, "Computing
 /// predecessor and successor in rounding to nearest", BIT Numer. Math. 49 (2009), Algorithm 2,
 /// whose step fl(c + fl(PHI |c| + 2^-1074)) is succ(c) or the float after it. We add
-/// d = max(fl(PHI |c|), TINY) instead, which is never subnormal: when fl(PHI |c|) is normal it
-/// exceeds u |c|, more than half the spacing of the floats at c, so c + d rounds to succ(c) or
-/// beyond; when it is subnormal, |c| < 2^-969, the spacing at c is at most 2^-1021 = TINY <= d,
-/// so c + d is at least succ(c) before rounding. Symmetrically for the predecessor. For
-/// |c| >= 2^-968 the step is the paper's (at most two floats); below, it overshoots by up to
-/// TINY, which no quantity of this solver notices. Why not the paper's 2^-1074: adding a subnormal
-/// costs a floating-point assist (about a hundred cycles) on common x86 cores, in every operation;
-/// measured, cube8's frame octant map went from 6.5 to 3.3 s on one thread.
+/// d = max(fl(PHI |c|), FLOOR) instead. When fl(PHI |c|) is normal it exceeds u |c|, more than
+/// half the spacing of the floats at c, so c + d rounds to succ(c) or beyond; when it is
+/// subnormal, |c| < 2^-969, the spacing at c is at most 2^-1021 <= FLOOR <= d, so c + d is at
+/// least succ(c) before rounding. Symmetrically for the predecessor. For |c| >= 2^-458 the step
+/// is the paper's (at most two floats); below, it overshoots by up to FLOOR.
 const PHI: f64 = 1.1102230246251568e-16;
-/// 2^-1021, the second-smallest normal binade's first float.
-const TINY: f64 = 4.450147717014403e-308;
+/// 2^-511. Why not the paper's 2^-1074: a subnormal operand or result costs a floating-point
+/// assist (about a hundred cycles) on common x86 cores. The paper's constant is an addend of
+/// every rounding step, and bounds near zero of a few ulps of 0 feed subnormal products. With
+/// 2^-511, a product of two such bounds is still normal. Measured on one thread, interleaved
+/// runs: cube8's frame octant map 6.5 s with 2^-1074, 1.45 s with 2^-1021, 1.28 s with 2^-511;
+/// no quantity of this solver is near 1e-154.
+const FLOOR: f64 = 1.4916681462400413e-154;
 
 /// A float at or above the successor of x (x itself when x = +inf; NaN stays NaN).
 #[inline(always)]
 pub fn up(x: f64) -> f64 {
     if x.is_finite() {
-        x + (PHI * x.abs()).max(TINY)
+        x + (PHI * x.abs()).max(FLOOR)
     } else {
         x.next_up()
     }
@@ -60,7 +62,7 @@ impl Outward for f64 {
 #[inline(always)]
 pub fn dn(x: f64) -> f64 {
     if x.is_finite() {
-        x - (PHI * x.abs()).max(TINY)
+        x - (PHI * x.abs()).max(FLOOR)
     } else {
         x.next_down()
     }
@@ -394,11 +396,11 @@ mod tests {
             }
         }
         for x in xs {
-            // At least one step outward; at most two for |x| >= 2^-968, at most TINY more below.
-            let (hi, lo) = if x.abs() >= 2f64.powi(-968) { (x.next_up().next_up(), x.next_down().next_down()) } else { (x + 2.0 * TINY, x - 2.0 * TINY) };
+            // At least one step outward; at most two for |x| >= 2^-458, at most FLOOR more below.
+            let (hi, lo) = if x.abs() >= 2f64.powi(-458) { (x.next_up().next_up(), x.next_down().next_down()) } else { (x + 2.0 * FLOOR, x - 2.0 * FLOOR) };
             assert!(up(x) >= x.next_up() && up(x) <= hi, "up({x:e}) = {:e}", up(x));
             assert!(dn(x) <= x.next_down() && dn(x) >= lo, "dn({x:e}) = {:e}", dn(x));
-            assert!(!(up(x) - x).is_subnormal() && !(x - dn(x)).is_subnormal() || x.abs() >= 1.0, "step at {x:e} is subnormal");
+            assert!(!(up(x) - x).is_subnormal() && !(x - dn(x)).is_subnormal(), "step at {x:e} is subnormal");
         }
         assert_eq!(up(f64::INFINITY), f64::INFINITY);
         assert_eq!(dn(f64::NEG_INFINITY), f64::NEG_INFINITY);
