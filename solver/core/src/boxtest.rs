@@ -21,7 +21,7 @@ use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::gray;
 use crate::robot::{PoseBox, Problem, MAXN};
 use crate::tensions::TensionBox;
-use crate::wrench::{box_matrices, point_matrix, star_matrix_rotated, BoxMatrices, IMat, Rotated};
+use crate::wrench::{box_matrices, point_matrix, star_matrix_rotated, unit_matrix, IMat, Rotated};
 use std::cell::OnceCell;
 
 /// What a parent hands its children.
@@ -85,8 +85,8 @@ pub struct TestOptions {
 }
 
 /// Try the outside proof g on [W*] and then, built only if needed, on the unit-vector form.
-fn proves<'a>(g: &[f64; MAXN], star: &IMat, mats: &impl Fn() -> &'a BoxMatrices, p: &Problem) -> bool {
-    proves_outside(g, star, &TensionBox::star_outside(&p.req, star), &p.req) || proves_outside(g, &mats().unit, &TensionBox::plain(&p.req), &p.req)
+fn proves<'a>(g: &[f64; MAXN], star: &IMat, unit: &impl Fn() -> &'a IMat, p: &Problem) -> bool {
+    proves_outside(g, star, &TensionBox::star_outside(&p.req, star), &p.req) || proves_outside(g, unit(), &TensionBox::plain(&p.req), &p.req)
 }
 
 /// Outside proof for a box from candidate directions and, failing those, the Oettli-Prager LP.
@@ -95,14 +95,14 @@ fn proves<'a>(g: &[f64; MAXN], star: &IMat, mats: &impl Fn() -> &'a BoxMatrices,
 /// of the map's instructions.)
 fn prove_outside<'a>(
     star: &IMat,
-    mats: &impl Fn() -> &'a BoxMatrices,
+    unit: &impl Fn() -> &'a IMat,
     p: &Problem,
     candidates: &[[f64; MAXN]],
     vertex: usize,
     lps: &mut usize,
 ) -> Option<[f64; MAXN]> {
     for g in candidates {
-        if proves(g, star, mats, p) {
+        if proves(g, star, unit, p) {
             return Some(*g);
         }
     }
@@ -171,16 +171,16 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     let mid_rot = OnceCell::new();
     let mid_rot = || mid_rot.get_or_init(|| rot.at_mid_orientation(&p.robot, bx));
     let star = star_matrix_rotated(&p.robot, bx, &rot);
-    let both = OnceCell::new();
-    let mats = || both.get_or_init(|| box_matrices(&p.robot, bx));
+    let unit_cell = OnceCell::new();
+    let unit = || unit_cell.get_or_init(|| unit_matrix(&p.robot, &star, &rot));
     // The box the outside proofs are for, and its matrices (the same as the box's when whole).
     let thin = opt.outside_from.map(|from| bx.fixed_at_mid_from(from)).filter(|t| t != bx);
-    let (thin_star, thin_both) = (OnceCell::new(), OnceCell::new());
+    let (thin_star, thin_unit) = (OnceCell::new(), OnceCell::new());
     let out_star = || thin.as_ref().map_or(&star, |t| thin_star.get_or_init(|| star_matrix_rotated(&p.robot, t, mid_rot())));
-    let out_mats = || thin.as_ref().map_or_else(mats, |t| thin_both.get_or_init(|| box_matrices(&p.robot, t)));
+    let out_unit = || if thin.is_some() { thin_unit.get_or_init(|| unit_matrix(&p.robot, out_star(), mid_rot())) } else { unit() };
     let mut child = Hint { depth: hint.depth + 1, last_dim: hint.last_dim, ..Hint::default() };
     if let Some(g) = hint.g {
-        if proves(&g, out_star(), &out_mats, p) {
+        if proves(&g, out_star(), &out_unit, p) {
             return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
         }
     }
@@ -199,7 +199,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         failure = first_failure(p, &mid[..n], hint.vertex, false, known(u64::MAX), &mut lps);
     }
     if !midpoint_first || failure.is_none() {
-        let ins = inside_test(p, bx, hint, opt, &star, &mats, tb_inside.as_ref(), mv.as_deref(), guide.as_ref());
+        let ins = inside_test(p, bx, hint, opt, &star, &unit, tb_inside.as_ref(), mv.as_deref(), guide.as_ref());
         lps += ins.lps;
         child.basis = ins.basis;
         child.vertex = ins.failed_vertex;
@@ -222,7 +222,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     };
     child.vertex = Some(v);
     child.g = Some(cands[0]);
-    if let Some(g) = prove_outside(out_star(), &out_mats, p, &cands, v, &mut lps) {
+    if let Some(g) = prove_outside(out_star(), &out_unit, p, &cands, v, &mut lps) {
         return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
     }
     let mut witness = None;
@@ -242,14 +242,14 @@ fn inside_test<'a>(
     hint: &Hint,
     opt: &TestOptions,
     star: &IMat,
-    mats: &impl Fn() -> &'a BoxMatrices,
+    unit: &impl Fn() -> &'a IMat,
     tb: Option<&TensionBox>,
     mv: Option<&MeanValue>,
     guide: Option<&Guide>,
 ) -> InsideOutcome {
     let iopt = InsideOptions { one_shot: opt.one_shot, flip_for_testing: opt.flip_for_testing };
     let Some(tb) = tb else {
-        return inside(&mats().unit, &p.req, &TensionBox::plain(&p.req), hint.basis, hint.vertex, &iopt);
+        return inside(unit(), &p.req, &TensionBox::plain(&p.req), hint.basis, hint.vertex, &iopt);
     };
     let mut o = InsideOutcome::default();
     if let Some(mv) = mv {
@@ -276,7 +276,7 @@ pub fn hunt(p: &Problem, bx: &PoseBox, x: &[f64; MAXN], v: usize, cands: &[[f64;
     for _ in 0..7 {
         let small = bx.around(&x[..n], &h[..n]);
         let mats = box_matrices(&p.robot, &small);
-        if let Some(g) = prove_outside(&mats.star, &|| &mats, p, cands, v, lps) {
+        if let Some(g) = prove_outside(&mats.star, &|| &mats.unit, p, cands, v, lps) {
             return Some(Witness { bx: small, pose: *x, vertex: vertex_for(&g, &p.req), g });
         }
         for hk in h.iter_mut().take(n) {

@@ -186,8 +186,9 @@ impl Rotated {
 
 /// [W*] and [W] for a pose box and the robot's tolerance box.
 pub fn box_matrices(robot: &Robot, pose: &PoseBox) -> BoxMatrices {
-    let mut unit = IMat::zeros(robot.kind.n(), robot.m());
-    let star = matrices(robot, pose, &Rotated::of(robot, pose), Some(&mut unit), (robot.tol_anchor, robot.tol_attach));
+    let rot = Rotated::of(robot, pose);
+    let star = star_matrix_rotated(robot, pose, &rot);
+    let unit = unit_matrix(robot, &star, &rot);
     BoxMatrices { star, unit }
 }
 
@@ -198,18 +199,18 @@ pub fn star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
 
 /// [W*] from the box's rotations (`Rotated::of` the same box).
 pub fn star_matrix_rotated(robot: &Robot, pose: &PoseBox, rot: &Rotated) -> IMat {
-    matrices(robot, pose, rot, None, (robot.tol_anchor, robot.tol_attach))
+    matrices(robot, pose, rot, (robot.tol_anchor, robot.tol_attach))
 }
 
 /// [W*] for the nominal geometry (the tolerances ignored).
 pub fn nominal_star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
     let rot = Rotated::with(robot, pose, trig_of(robot.kind, pose), 0.0);
-    matrices(robot, pose, &rot, None, (0.0, 0.0))
+    matrices(robot, pose, &rot, (0.0, 0.0))
 }
 
-/// [W*], and [W] into `unit` when asked for; `tol`: the anchors' and attachments' tolerances to
-/// enclose (`rot` made with the same attachment tolerance).
-fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated, mut unit: Option<&mut IMat>, tol: (f64, f64)) -> IMat {
+/// [W*]; `tol`: the anchors' and attachments' tolerances to enclose (`rot` made with the same
+/// attachment tolerance).
+fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated, tol: (f64, f64)) -> IMat {
     let kind = robot.kind;
     let n = kind.n();
     let m = robot.m();
@@ -260,15 +261,30 @@ fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated, mut unit: Option<&mut 
                 }
             }
         }
-        let Some(unit) = unit.as_deref_mut() else {
-            continue;
-        };
+    }
+    star
+}
+
+/// [W] from [W*] of the same box and its rotations: column i is l_i / rho_i and (R b_i) x d_i,
+/// each as two enclosures intersected (componentwise exact ranges of l / |l| over the box of l,
+/// and the quotients by rho where rho > 0).
+pub fn unit_matrix(robot: &Robot, star: &IMat, rot: &Rotated) -> IMat {
+    let kind = robot.kind;
+    let np = kind.npos();
+    let mut unit = IMat::zeros(star.n, star.m);
+    for i in 0..star.m {
+        let rb = rot.rb[i];
+        let rho = star.rho[i];
         unit.rho[i] = rho;
+        let mut l: V3 = [I::ZERO; 3];
+        for k in 0..np {
+            l[k] = star.w[k][i];
+        }
+        let sq: [I; 3] = [l[0].sqr(), l[1].sqr(), l[2].sqr()];
         let mut d: V3 = [I::ZERO; 3];
         for k in 0..np {
             let others = (0..np).filter(|&j| j != k).fold(I::ZERO, |acc, j| acc + sq[j]);
             d[k] = unit_component(l[k], others);
-            // Second enclosure l_k / rho where it is defined.
             if rho.lo > 0.0 {
                 d[k] = d[k].meet(l[k] / rho);
             }
@@ -286,7 +302,7 @@ fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated, mut unit: Option<&mut 
             }
         }
     }
-    star
+    unit
 }
 
 /// The float wrench matrix W(x) (n x m, row-major in `w[row][col]`) and the cable lengths at one
