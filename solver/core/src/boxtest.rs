@@ -18,7 +18,7 @@ use crate::lp::LpStatus;
 use crate::margin::Guide;
 use crate::meanvalue::{mean_value_rotated, MeanValue};
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
-use crate::point::gray;
+use crate::point::{gray, OneNullDirection};
 use crate::robot::{PoseBox, Problem, MAXN};
 use crate::tensions::TensionBox;
 use crate::wrench::{box_matrices, point_matrix, star_matrix_rotated, unit_matrix, IMat, Rotated};
@@ -125,7 +125,12 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
             w[r][j] *= scale[r];
         }
     }
-    let mut lp = crate::point::equality_lp(&w, n, m, &p.req);
+    // Built when first needed: the closed form below may settle every vertex.
+    let mut lp_cell = None;
+    // Planar robots with four cables: clear cases in closed form, the LP for the others.
+    let one_null = OneNullDirection::new(&w, n, m);
+    let room = 1e-6 * p.req.tau_max.iter().fold(1.0f64, |a, t| a.max(t.abs()));
+    let mut fs = [0.0; MAXN];
     let count = p.req.vertex_count();
     let first = first.filter(|&v| v < count);
     let rest = if only_first && first.is_some() { 0 } else { count };
@@ -137,8 +142,15 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
         }
         p.req.wrench_vertex(y, &mut f);
         for r in 0..n {
-            lp.rl[r] = f[r] * scale[r];
-            lp.ru[r] = f[r] * scale[r];
+            fs[r] = f[r] * scale[r];
+        }
+        if one_null.as_ref().is_some_and(|o| o.clearly_feasible(&fs[..n], &p.req.tau_min, &p.req.tau_max, room)) {
+            continue;
+        }
+        let lp = lp_cell.get_or_insert_with(|| crate::point::equality_lp(&w, n, m, &p.req));
+        for r in 0..n {
+            lp.rl[r] = fs[r];
+            lp.ru[r] = fs[r];
         }
         *lps += 1;
         match lp.solve() {
