@@ -365,6 +365,20 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
     res
 }
 
+/// The 2^d boxes made by halving `b` in each of the d coordinates of `cut` (bit k: coordinate k),
+/// lower halves first.
+fn halves(b: &PoseBox, cut: u32) -> Vec<PoseBox> {
+    let mut out = vec![*b];
+    for k in (0..b.n).filter(|&k| (cut >> k) & 1 == 1) {
+        let t = 0.5 * (b.lo[k] + b.hi[k]);
+        out = out.iter().flat_map(|c| {
+            let (l, r) = c.split(k, t);
+            [l, r]
+        }).collect();
+    }
+    out
+}
+
 /// FullyInside of the paper's Fig. 6: a Fig. 5 run over the orientation part of a pose box, the
 /// position part kept whole. Inside when every orientation sub-box is proven inside; outside as
 /// soon as one sub-box (whole in position) is proven outside; undecided at the first sub-box
@@ -407,16 +421,18 @@ fn orientation_test(
             // proof (at the part's mid-orientation) failed. Going down into the part would only
             // prove more of its sub-boxes inside: the position box is split instead.
             Class::Undecided if o.midpoint_fails => return undecided(b, o.hint, stack, first_hint, lps, boxes),
-            Class::Undecided => match choose_dim(&b, &cfg.eps, cfg.bisection, h.last_dim, mask) {
-                None => return undecided(b, o.hint, stack, first_hint, lps, boxes),
-                Some(k) => {
-                    let (l, r) = b.split(k, 0.5 * (b.lo[k] + b.hi[k]));
-                    let mut hh = o.hint;
-                    hh.last_dim = Some(k);
-                    stack.push((r, hh));
-                    stack.push((l, hh));
+            Class::Undecided => {
+                // Every orientation coordinate still wider than its resolution is halved at once:
+                // parts mostly pass only at the resolution, so the levels in between mostly fail
+                // (cube8's frame map: 657,114 -> 535,757 box tests, the same volumes).
+                let cut = (0..b.n).filter(|&k| (mask >> k) & 1 == 1 && b.width(k) > cfg.eps[k]).fold(0u32, |c, k| c | 1 << k);
+                if cut == 0 {
+                    return undecided(b, o.hint, stack, first_hint, lps, boxes);
                 }
-            },
+                let hh = o.hint;
+                let pieces = halves(&b, cut);
+                stack.extend(pieces.into_iter().rev().map(|piece| (piece, hh)));
+            }
         }
     }
     (BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes, midpoint_fails: false }, vec![])
