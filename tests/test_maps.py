@@ -257,7 +257,7 @@ def test_fig7_constant_orientation_map_is_produced_with_volumes_stated():
 
 def test_fig8_total_orientation_map_is_produced_with_volumes_stated():
     """The paper's Fig. 8 (phi in [-pi/5, pi/5]) at eps 0.05: measured inside 0.255 m^2, outside
-    0.428, undecided 0.278 of 0.9604."""
+    0.463, undecided 0.242 of 0.9604."""
     problem = fig8_problem()
     result = solver.total_orientation(problem, eps=0.05)
     assert result.stats.status == "complete"

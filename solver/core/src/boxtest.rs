@@ -32,6 +32,8 @@ pub struct Hint {
     pub g: Option<[f64; MAXN]>,
     /// Last bisected coordinate (for round-robin).
     pub last_dim: Option<usize>,
+    /// The box's midpoint is known to fail the point test (at `vertex`): skip the inside test.
+    pub midpoint_fails: bool,
     pub depth: u32,
 }
 
@@ -206,7 +208,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     let mid = bx.mid();
     let n = p.robot.n();
     let mut failure = None;
-    let midpoint_first = !opt.hunt && opt.outside_from.is_none();
+    let midpoint_first = (!opt.hunt && opt.outside_from.is_none()) || hint.midpoint_fails;
     if midpoint_first {
         failure = first_failure(p, &mid[..n], hint.vertex, false, known(u64::MAX), &mut lps);
     }

@@ -207,7 +207,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
     // thread, planar robots (8 vertices) lose (hp -0.1: 799 -> 10,615 boxes); parts: cube8's
     // total-orientation map at eps 0.1 (first 5,048 boxes) 4.17 -> 3.25 G instructions, planar
     // hp -0.1 +8 %.
-    let many = (0..count).filter(|&y| !req.vertex_is_duplicate(y)).count() > MANY_VERTICES;
+    let many = req.distinct_vertex_count() > MANY_VERTICES;
     if many && splittable && whole_fits_at_centre(mv, pol, tb, &fc, &fr) {
         return out;
     }
@@ -235,7 +235,7 @@ fn whole_fits_at_centre(mv: &MeanValue, pol: &Policy, tb: &TensionBox, fc: &[f64
 }
 
 /// Above this many vertices of [f], certifying them one by one is dear (see their use).
-const MANY_VERTICES: usize = 16;
+pub const MANY_VERTICES: usize = 16;
 
 /// Certificate attempts spent on parts of [f] before the remaining vertices go one by one.
 const SPLIT_BUDGET: usize = 8;

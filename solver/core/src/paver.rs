@@ -379,6 +379,34 @@ fn halves(b: &PoseBox, cut: u32) -> Vec<PoseBox> {
     out
 }
 
+/// Before proving parts inside, the point test at each pending part's midpoint, next part first:
+/// the first that fails goes to the top of the stack, marked. Its position box cannot be inside,
+/// and its thin outside proof may settle the box at once; otherwise the parts proven before
+/// reaching it would have been proven for nothing. All vertices of [f] when it has few (a few
+/// LPs, or none: `OneNullDirection`), else only the vertex each part's parent failed on.
+/// Measured: Fig. 8 at eps 0.005 85,253 -> 35,979 box tests, outside 0.553 -> 0.603 m^2;
+/// cube8's frame octant 11.66 -> 10.63 G instructions.
+fn scan_midpoints(p: &Problem, stack: &mut Parts, lps: &mut usize) {
+    if stack.len() < 2 {
+        return;
+    }
+    let n = p.robot.n();
+    let few = p.req.distinct_vertex_count() <= crate::inside::MANY_VERTICES;
+    for idx in (0..stack.len()).rev() {
+        let (b, h) = stack[idx];
+        if !few && h.vertex.is_none() {
+            continue;
+        }
+        if let Some((v, _)) = first_failure(p, &b.mid()[..n], h.vertex, !few, 0, lps) {
+            let (b, mut h) = stack.remove(idx);
+            h.vertex = Some(v);
+            h.midpoint_fails = true;
+            stack.push((b, h));
+            return;
+        }
+    }
+}
+
 /// FullyInside of the paper's Fig. 6: a Fig. 5 run over the orientation part of a pose box, the
 /// position part kept whole. Inside when every orientation sub-box is proven inside; outside as
 /// soon as one sub-box (whole in position) is proven outside; undecided at the first sub-box
@@ -398,6 +426,7 @@ fn orientation_test(
 ) -> (BoxOutcome, Parts) {
     let mut stack: Parts = if parts.is_empty() { vec![(*bx, *hint)] } else { parts.iter().rev().copied().collect() };
     let mut lps = 0;
+    scan_midpoints(p, &mut stack, &mut lps);
     let mut boxes = 0;
     let mut first_hint = None;
     let undecided = |b: PoseBox, h: Hint, mut rest: Parts, first_hint: Option<Hint>, lps, boxes| {

@@ -84,6 +84,10 @@ impl Requirements {
     pub fn vertex_count(&self) -> usize {
         1 << self.f_min.len()
     }
+    /// Number of vertices that are not duplicates.
+    pub fn distinct_vertex_count(&self) -> usize {
+        1 << self.f_min.iter().zip(&self.f_max).filter(|(a, b)| a != b).count()
+    }
     /// True when vertex y duplicates a lower-numbered vertex (a degenerate component set to max).
     pub fn vertex_is_duplicate(&self, y: usize) -> bool {
         (0..self.f_min.len()).any(|i| (y >> i) & 1 == 1 && self.f_min[i] == self.f_max[i])
