@@ -338,7 +338,8 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
                             hint.last_dim = Some(k);
                             // Orientation parts left unresolved here, cut down to each half's
                             // positions (parts proven inside for this box are inside for both).
-                            let restrict = |c: &PoseBox| parts.iter().map(|(ob, oh)| (ob.with_position_of(c, npos as usize), *oh)).collect::<Vec<_>>();
+                            // (A known midpoint failure was at the parent's positions.)
+                            let restrict = |c: &PoseBox| parts.iter().map(|(ob, oh)| (ob.with_position_of(c, npos as usize), Hint { midpoint_fails: false, ..*oh })).collect::<Vec<_>>();
                             let (pl, pr) = (restrict(&l), restrict(&r));
                             // The right half goes below the left one: left is processed first.
                             children.push((r, hint, pr));
@@ -465,4 +466,34 @@ fn orientation_test(
         }
     }
     (BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes, midpoint_fails: false }, vec![])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Halving in several coordinates at once partitions the box: 2^d pieces, each of half the
+    /// width in the cut coordinates and the whole width elsewhere, whose volumes add up and whose
+    /// midpoints are all distinct, lower halves first.
+    #[test]
+    fn halves_partition_the_box() {
+        let b = PoseBox::new(&[0.0, -1.0, 0.2, -0.5, 0.1], &[1.0, 1.0, 0.2, 0.5, 0.9]);
+        for cut in [0b00001u32, 0b11000, 0b11011] {
+            let pieces = halves(&b, cut);
+            assert_eq!(pieces.len(), 1 << cut.count_ones());
+            let total: f64 = pieces.iter().map(|c| c.volume()).sum();
+            assert!((total - b.volume()).abs() < 1e-12);
+            for c in &pieces {
+                for k in 0..b.n {
+                    let w = if (cut >> k) & 1 == 1 { 0.5 * b.width(k) } else { b.width(k) };
+                    assert!((c.width(k) - w).abs() < 1e-15, "cut {cut:b}, coordinate {k}");
+                    assert!(b.lo[k] <= c.lo[k] && c.hi[k] <= b.hi[k]);
+                }
+            }
+            for (i, c) in pieces.iter().enumerate() {
+                assert!(pieces[i + 1..].iter().all(|d| d.mid() != c.mid()), "cut {cut:b}: two pieces alike");
+            }
+            assert_eq!(pieces[0].lo, b.lo);
+        }
+    }
 }
