@@ -9,6 +9,10 @@
 //!    midpoint fails also tries to prove small boxes around the midpoint outside: one such proof
 //!    settles a verification as `false`.
 //!
+//! (Maps run 3 before 2; see `test_box`.) In a total-orientation map the outside proofs are for
+//! the box at its mid-orientation (`TestOptions::outside_from`): one orientation that fails at
+//! every position of the box is what a position box needs to be outside.
+//!
 //! Every verdict rests on an interval certificate (`certify`, `outside::proves_outside`); the float
 //! point test only decides which certificate to look for.
 
