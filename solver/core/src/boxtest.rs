@@ -199,7 +199,14 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     let mut child = Hint { depth: hint.depth + 1, last_dim: hint.last_dim, ..Hint::default() };
     if let Some(g) = hint.g {
         if proves(&g, out_star(), &out_unit, p) {
-            return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
+            return BoxOutcome {
+                class: Class::Outside { g, vertex: vertex_for(&g, &p.req) },
+                hint: child,
+                lps,
+                witness: None,
+                boxes: 1,
+                midpoint_fails: false,
+            };
         }
     }
     let tb_inside = TensionBox::star_inside(&p.req, &star);

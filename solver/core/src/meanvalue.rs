@@ -256,7 +256,6 @@ fn dot_bound(s: f64, a: f64, c0: f64, g: f64) -> f64 {
     ((s.abs() + a + g * c0.abs()) * (1.0 + g)).up() + 1e-300
 }
 
-
 /// The mean-value form of W* over the box (rho in `a0` is the range over the whole box). Filled
 /// in place, in a form kept from an earlier box of this thread: the form is large (about 12 KB),
 /// and zeroing or moving a new one for every box costs more than filling it.

@@ -339,7 +339,9 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
                             // Orientation parts left unresolved here, cut down to each half's
                             // positions (parts proven inside for this box are inside for both).
                             // (A known midpoint failure was at the parent's positions.)
-                            let restrict = |c: &PoseBox| parts.iter().map(|(ob, oh)| (ob.with_position_of(c, npos as usize), Hint { midpoint_fails: false, ..*oh })).collect::<Vec<_>>();
+                            let restrict = |c: &PoseBox| {
+                                parts.iter().map(|(ob, oh)| (ob.with_position_of(c, npos as usize), Hint { midpoint_fails: false, ..*oh })).collect::<Vec<_>>()
+                            };
                             let (pl, pr) = (restrict(&l), restrict(&r));
                             // The right half goes below the left one: left is processed first.
                             children.push((r, hint, pr));
@@ -372,10 +374,13 @@ fn halves(b: &PoseBox, cut: u32) -> Vec<PoseBox> {
     let mut out = vec![*b];
     for k in (0..b.n).filter(|&k| (cut >> k) & 1 == 1) {
         let t = 0.5 * (b.lo[k] + b.hi[k]);
-        out = out.iter().flat_map(|c| {
-            let (l, r) = c.split(k, t);
-            [l, r]
-        }).collect();
+        out = out
+            .iter()
+            .flat_map(|c| {
+                let (l, r) = c.split(k, t);
+                [l, r]
+            })
+            .collect();
     }
     out
 }
@@ -410,8 +415,9 @@ fn scan_midpoints(p: &Problem, stack: &mut Parts, lps: &mut usize) {
 
 /// FullyInside of the paper's Fig. 6: a Fig. 5 run over the orientation part of a pose box, the
 /// position part kept whole. Inside when every orientation sub-box is proven inside; outside as
-/// soon as one sub-box (whole in position) is proven outside; undecided at the first sub-box
-/// that cannot be split further. `parts`, when not empty, are the orientation sub-boxes still to
+/// soon as one sub-box (whole in position) is proven outside at one orientation; undecided at the
+/// first sub-box that cannot be split further or whose midpoint fails. Sub-boxes are halved in
+/// every orientation coordinate at once, whatever the bisection rule (which applies to positions). `parts`, when not empty, are the orientation sub-boxes still to
 /// prove (the parent's unresolved ones); an undecided outcome returns those left, the failed one
 /// first, for the children.
 #[allow(clippy::too_many_arguments)]
@@ -454,7 +460,7 @@ fn orientation_test(
             Class::Undecided => {
                 // Every orientation coordinate still wider than its resolution is halved at once:
                 // parts mostly pass only at the resolution, so the levels in between mostly fail
-                // (cube8's frame map: 657,114 -> 535,757 box tests, the same volumes).
+                // (cube8's frame map: 657,114 -> 535,593 box tests, the same volumes).
                 let cut = (0..b.n).filter(|&k| (mask >> k) & 1 == 1 && b.width(k) > cfg.eps[k]).fold(0u32, |c, k| c | 1 << k);
                 if cut == 0 {
                     return undecided(b, o.hint, stack, first_hint, lps, boxes);

@@ -5,8 +5,8 @@
 //! This is a floating-point test (a user's grid check, done well); verdicts about boxes never rest
 //! on it alone.
 
-use crate::lp::{Lp, LpStatus};
 use crate::linalg::invert;
+use crate::lp::{Lp, LpStatus};
 use crate::robot::{Requirements, Robot, MAXM, MAXN};
 use crate::wrench::point_matrix;
 
