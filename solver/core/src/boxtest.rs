@@ -105,12 +105,16 @@ fn prove_outside<'a>(
     p: &Problem,
     candidates: &[[f64; MAXN]],
     vertex: usize,
+    with_lp: bool,
     lps: &mut usize,
 ) -> Option<[f64; MAXN]> {
     for g in candidates {
         if proves(g, star, unit, p) {
             return Some(*g);
         }
+    }
+    if !with_lp {
+        return None;
     }
     let tb = TensionBox::star_outside(&p.req, star);
     let (g, k) = op_lp_proof(star, &tb, &p.req, vertex);
@@ -247,7 +251,15 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     };
     child.vertex = Some(v);
     child.g = Some(cands[0]);
-    if let Some(g) = prove_outside(out_star(), &out_unit, p, &cands, v, &mut lps) {
+    // The Oettli-Prager LP after the candidates: always for a wrench box of many vertices, where
+    // it often succeeds (cube8's frame octant: 552 proofs in 3,772 LPs; without it between
+    // levels, 27,045 -> 30,101 box tests); else only where the box cannot be split, its children's
+    // candidates being cheaper (Fig. 7's map: 10 proofs in 1,542 LPs, 12 % of its instructions;
+    // at the last level only, 255.8 -> 236.2 M instructions and the same volumes).
+    let out_box = thin.as_ref().unwrap_or(bx);
+    let last_chance = (0..bx.n).all(|k| out_box.width(k) <= opt.eps[k]);
+    let with_lp = last_chance || p.req.distinct_vertex_count() > crate::inside::MANY_VERTICES;
+    if let Some(g) = prove_outside(out_star(), &out_unit, p, &cands, v, with_lp, &mut lps) {
         return BoxOutcome { class: Class::Outside { g, vertex: vertex_for(&g, &p.req) }, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
     }
     let mut witness = None;
@@ -301,7 +313,7 @@ pub fn hunt(p: &Problem, bx: &PoseBox, x: &[f64; MAXN], v: usize, cands: &[[f64;
     for _ in 0..7 {
         let small = bx.around(&x[..n], &h[..n]);
         let mats = box_matrices(&p.robot, &small);
-        if let Some(g) = prove_outside(&mats.star, &|| &mats.unit, p, cands, v, lps) {
+        if let Some(g) = prove_outside(&mats.star, &|| &mats.unit, p, cands, v, true, lps) {
             return Some(Witness { bx: small, pose: *x, vertex: vertex_for(&g, &p.req), g });
         }
         for hk in h.iter_mut().take(n) {
