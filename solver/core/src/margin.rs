@@ -115,9 +115,12 @@ impl MarginLp {
             }
         }
         let norm = |v: &[f64; MAXM]| v[..m].iter().map(|x| x * x).sum::<f64>().sqrt();
-        let mut order: Vec<usize> = (0..m).collect();
-        order.sort_by(|&x, &y| norm(&proj[y]).total_cmp(&norm(&proj[x])));
-        for &i in &order {
+        let mut order = [0usize; MAXM];
+        for (i, o) in order.iter_mut().enumerate() {
+            *o = i;
+        }
+        order[..m].sort_by(|&x, &y| norm(&proj[y]).total_cmp(&norm(&proj[x])));
+        for &i in &order[..m] {
             if out.d == m - n {
                 break;
             }
