@@ -76,7 +76,11 @@ impl Config {
             hull_rohn: true,
             flip_for_testing: false,
             check_corners: true,
-            batch: 128,
+            // A round waits for its slowest box. A total-orientation test takes from one to
+            // hundreds of part tests, so its rounds are made longer: cube8's frame octant on two
+            // threads, medians of 8 interleaved runs, 0.858 s with 128, 0.788 s with 512; Fig. 8
+            // at eps 0.005 0.371 -> 0.356 s. Fig. 7's map is slower with 512 (25.2 -> 27.2 ms).
+            batch: if mode == Mode::Orient { 512 } else { 128 },
             report_every: 0.1,
         }
     }
