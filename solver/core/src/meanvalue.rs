@@ -265,7 +265,7 @@ pub fn mean_value(robot: &Robot, bx: &PoseBox, whole: &IMat) -> PooledMeanValue 
 }
 
 /// The same from the box's rotations (`Rotated::of` the box, which [W*] was built from too) and
-/// those at its midpoint orientation.
+/// those at its midpoint orientation (`Rotated::at_mid_orientation`), for the centre matrix.
 pub fn mean_value_rotated(robot: &Robot, bx: &PoseBox, whole: &IMat, rot: &Rotated, mid: &Rotated) -> PooledMeanValue {
     let mut mv = POOL.with(|pool| pool.borrow_mut().pop()).unwrap_or_else(|| {
         Box::new(MeanValue { a0: IMat::zeros(MAXN, MAXM), k: 0, r: [0.0; MAXN], a0f: MidRad::ZERO, df: [MidRad::ZERO; MAXN], geo: Geometry::none() })

@@ -138,7 +138,8 @@ fn unit_component(x: I, others: I) -> I {
 
 /// What the matrices of one box share: its angles' trig and each cable's R b over the box's
 /// orientations, b within the attachment tolerance. The mean-value form of the same box uses them
-/// too, and its centre matrix those of `at_centre`.
+/// too, and its centre matrix (and a total-orientation map's thin outside box) those of
+/// `at_mid_orientation`.
 #[derive(Clone, Copy, Debug)]
 pub struct Rotated {
     pub trig: [Trig; 3],
@@ -177,7 +178,8 @@ impl Rotated {
         let mut trig = self.trig;
         for (j, k) in (first..kind.n()).enumerate() {
             let t = trig[j];
-            // tm is the box's midpoint angle (trig_of): the guard only keeps this true.
+            // trig_of took tm as the box's midpoint angle, the angle `thin` has: its sin and cos
+            // are sm, cm. Should the two ever differ, the trig is evaluated afresh.
             trig[j] = if thin.lo[k] == t.tm { Trig { s: t.sm, c: t.cm, ..t } } else { trig_of(kind, &thin)[j] };
         }
         Rotated::with(robot, &thin, trig, robot.tol_attach)
