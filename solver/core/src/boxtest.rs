@@ -39,6 +39,10 @@ pub struct Hint {
     /// The box's midpoint is known to fail the point test (at `vertex`): skip the inside test.
     pub midpoint_fails: bool,
     pub depth: u32,
+    /// The last midpoints of ancestors that passed (resp. failed) the point test, in maps: a box
+    /// holding one of each is neither inside nor outside (see `test_box`).
+    pub passed_at: Option<[f64; MAXN]>,
+    pub failed_at: Option<[f64; MAXN]>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -200,7 +204,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     let (thin_star, thin_unit) = (OnceCell::new(), OnceCell::new());
     let out_star = || thin.as_ref().map_or(&star, |t| thin_star.get_or_init(|| star_matrix_rotated(&p.robot, t, mid_rot())));
     let out_unit = || if thin.is_some() { thin_unit.get_or_init(|| unit_matrix(&p.robot, out_star(), mid_rot())) } else { unit() };
-    let mut child = Hint { depth: hint.depth + 1, last_dim: hint.last_dim, ..Hint::default() };
+    let mut child = Hint { depth: hint.depth + 1, last_dim: hint.last_dim, passed_at: hint.passed_at, failed_at: hint.failed_at, ..Hint::default() };
     if let Some(g) = hint.g {
         if proves(&g, out_star(), &out_unit, p) {
             return BoxOutcome {
@@ -226,6 +230,29 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     let midpoint_first = (!opt.hunt && opt.outside_from.is_none()) || hint.midpoint_fails;
     if midpoint_first {
         failure = first_failure(p, &mid[..n], hint.vertex, false, known(u64::MAX), &mut lps);
+        // A map's box holding a pose that passes and one that fails is neither inside nor
+        // outside, so no proof is tried. Both children of a box hold its midpoint (on the face
+        // between them), and often an older ancestor's. Floats only steer here: a wrong point
+        // test costs a split, never a verdict. Fig. 7's map: the same boxes, 12 % fewer
+        // instructions (235.4 -> 206.9 M).
+        if opt.outside_from.is_none() {
+            let held = |x: &Option<[f64; MAXN]>| x.as_ref().is_some_and(|x| bx.contains(x));
+            let mixed = match &failure {
+                None => {
+                    child.passed_at = Some(mid);
+                    held(&hint.failed_at)
+                }
+                Some((v, cands)) => {
+                    child.failed_at = Some(mid);
+                    child.vertex = Some(*v);
+                    child.g = Some(cands[0]);
+                    held(&hint.passed_at)
+                }
+            };
+            if mixed {
+                return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1, midpoint_fails: failure.is_some() };
+            }
+        }
     }
     if !midpoint_first || failure.is_none() {
         let ins = inside_test(p, bx, hint, opt, &star, &unit, tb_inside.as_ref(), mv.as_deref(), guide.as_ref());

@@ -135,6 +135,10 @@ impl PoseBox {
     pub fn width(&self, k: usize) -> f64 {
         self.hi[k] - self.lo[k]
     }
+    /// Whether the point x (its first n coordinates) lies in the closed box.
+    pub fn contains(&self, x: &[f64; MAXN]) -> bool {
+        (0..self.n).all(|k| self.lo[k] <= x[k] && x[k] <= self.hi[k])
+    }
     pub fn mid(&self) -> [f64; MAXN] {
         let mut m = [0.0; MAXN];
         for k in 0..self.n {
