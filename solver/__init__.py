@@ -17,6 +17,7 @@ from solver.maps import load_map, map_workspace, total_orientation
 from solver.problem import Problem
 from solver.results import (
     Box,
+    Boxes,
     MapResult,
     PointCheckResult,
     Progress,
@@ -32,6 +33,7 @@ from solver.tension import tension_distribution
 
 __all__ = [
     "Box",
+    "Boxes",
     "MapResult",
     "OptionError",
     "PointCheckResult",

@@ -43,7 +43,7 @@ def pave(
     outside and returns it as ``witness``), ``"map"`` (Fig. 4) or ``"orient"`` (Fig. 6, total
     orientation). ``progress(dict)`` is called between batches with the GIL held; returning True
     stops the run (status ``"cancelled"``). Returns ``status``, ``inside``, ``outside``,
-    ``undecided`` (lists of (min, max)), ``witness`` (dict or None), ``boxes``, ``lps``,
+    ``undecided`` (numpy arrays of shape (k, 2, n): box i is ``[min, max]``), ``witness`` (dict or None), ``boxes``, ``lps``,
     ``bisections``, ``n_inside``, ``n_outside``, ``seconds``, ``threads`` and the volumes.
     ``flip_rohn_for_testing`` deliberately breaks the inside test (mirrored Rohn convention): it
     exists only so that the soundness tests can show they catch an unsound test."""

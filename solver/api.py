@@ -122,8 +122,9 @@ def _stats(r: dict, undecided: int) -> Stats:
     )
 
 
-def _boxes(pairs: list) -> list[Box]:
-    return [Box(min=lo, max=hi) for lo, hi in pairs]
+def _boxes(pairs: Any) -> list[Box]:
+    """Boxes from the core's (k, 2, n) array of [min, max] rows."""
+    return [Box(min=lo, max=hi) for lo, hi in pairs.tolist()]
 
 
 def verify(

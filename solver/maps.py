@@ -26,11 +26,11 @@ from solver.errors import OptionError
 from solver.problem import Problem
 from solver.results import (
     MAP_CLASSES,
+    Boxes,
     MapResult,
     Progress,
     Stats,
     Volumes,
-    boxes_from_arrays,
 )
 
 
@@ -106,7 +106,7 @@ def _pave(problem: Problem, mode: str, options: dict[str, Any]) -> MapResult:
     previous = None if options["resume"] is None else _previous(problem, mode, options["resume"])
     if previous is not None and not previous.undecided:
         return previous  # nothing left to decide
-    start = None if previous is None else [(b.min, b.max) for b in previous.undecided]
+    start = None if previous is None else list(zip(*(a.tolist() for a in previous.arrays("undecided"))))
     progress = options["progress"]
     if previous is not None and progress is not None:
         progress = _rescaled(progress, previous)
@@ -126,7 +126,7 @@ def _pave(problem: Problem, mode: str, options: dict[str, Any]) -> MapResult:
         if "unknown mode" in str(e):
             raise NotImplementedError(f"this build of the solver core has no {mode!r} mode ({e})") from None
         raise
-    lists = {name: boxes_from_arrays(*_split(r[name])) for name in MAP_CLASSES}
+    lists = {name: Boxes.from_core(r[name]) for name in MAP_CLASSES}
     volumes = _volumes(r)
     stats = Stats(
         boxes=r["boxes"],
@@ -188,10 +188,6 @@ def _rescaled(progress: ProgressCallback, previous: MapResult) -> ProgressCallba
         return progress(p)
 
     return report
-
-
-def _split(pairs: list) -> tuple[list, list]:
-    return [lo for lo, _ in pairs], [hi for _, hi in pairs]
 
 
 def _volumes(r: dict) -> Volumes:

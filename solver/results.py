@@ -7,11 +7,12 @@ migrating every reader.
 
 from __future__ import annotations
 
-import gc
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr
+from pydantic import BaseModel, ConfigDict, Field, GetCoreSchemaHandler
+from pydantic_core import core_schema
 
 from solver.errors import OptionError
 
@@ -35,6 +36,100 @@ class Box(_Model):
             if hi > lo:
                 v *= hi - lo
         return v
+
+
+class Boxes(Sequence[Box]):
+    """A map's boxes of one class, held as two read-only (k, n) float arrays ``lo`` and ``hi``;
+    :class:`Box` models are made only when boxes are read one by one. Maps run to millions of
+    boxes: as arrays they cost 16 n bytes each, and making them costs nothing per box (a model
+    per box took 1.5 to 3 us, 15 % of Fig. 7's map). In a model field, validates from a list of
+    boxes (or their dicts) and serialises to one."""
+
+    __slots__ = ("hi", "lo")
+
+    def __init__(self, lo: Any = None, hi: Any = None) -> None:
+        import numpy as np
+
+        if (lo is None) != (hi is None):
+            raise ValueError("boxes need both their lower and upper bounds")
+        lo = np.zeros((0, 0)) if lo is None else np.array(lo, dtype=float, ndmin=2)
+        hi = np.zeros((0, 0)) if hi is None else np.array(hi, dtype=float, ndmin=2)
+        if lo.size == 0 and hi.size == 0:
+            n = max(lo.shape[-1], hi.shape[-1]) if lo.ndim == 2 and hi.ndim == 2 else 0
+            lo, hi = np.zeros((0, n)), np.zeros((0, n))
+        if lo.ndim != 2 or lo.shape != hi.shape:
+            raise ValueError(f"box bounds must be two arrays of one shape (k, n), got {lo.shape} and {hi.shape}")
+        lo.flags.writeable = hi.flags.writeable = False
+        self.lo, self.hi = lo, hi
+
+    @classmethod
+    def of(cls, boxes: Iterable[Box | dict]) -> Boxes:
+        """From boxes or dicts with ``min`` and ``max``, all of one dimension."""
+        if isinstance(boxes, Boxes):
+            return boxes
+        items = [b if isinstance(b, Box) else Box.model_validate(b) for b in boxes]
+        if len({len(b.min) for b in items} | {len(b.max) for b in items}) > 1:
+            raise ValueError("every box must have min and max of one dimension")
+        return cls([b.min for b in items], [b.max for b in items]) if items else cls()
+
+    @classmethod
+    def from_core(cls, pairs: Any) -> Boxes:
+        """From the core's (k, 2, n) array of [min, max] rows."""
+        return cls(pairs[:, 0, :], pairs[:, 1, :])
+
+    @property
+    def n(self) -> int:
+        """The boxes' dimension (0 when there are none and it is unknown)."""
+        return self.lo.shape[1]
+
+    def __len__(self) -> int:
+        return self.lo.shape[0]
+
+    def __getitem__(self, i: Any) -> Any:
+        if isinstance(i, slice):
+            return Boxes(self.lo[i], self.hi[i])
+        return Box(min=self.lo[i].tolist(), max=self.hi[i].tolist())
+
+    def __iter__(self) -> Iterator[Box]:
+        for lo, hi in zip(self.lo.tolist(), self.hi.tolist()):
+            yield Box(min=lo, max=hi)
+
+    def __add__(self, other: Any) -> Boxes:
+        import numpy as np
+
+        other = Boxes.of(other)
+        if not len(other):
+            return self
+        if not len(self):
+            return other
+        return Boxes(np.concatenate([self.lo, other.lo]), np.concatenate([self.hi, other.hi]))
+
+    def __eq__(self, other: object) -> bool:
+        import numpy as np
+
+        if isinstance(other, Boxes):
+            return len(self) == len(other) and (not len(self) or (np.array_equal(self.lo, other.lo) and np.array_equal(self.hi, other.hi)))
+        if isinstance(other, list):
+            return list(self) == other
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"Boxes({len(self)} boxes of dimension {self.n})"
+
+    def to_list(self) -> list[dict[str, list[float]]]:
+        return [{"min": lo, "max": hi} for lo, hi in zip(self.lo.tolist(), self.hi.tolist())]
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> core_schema.CoreSchema:
+        as_list = handler.generate_schema(list[Box])
+        from_list = core_schema.no_info_after_validator_function(cls.of, as_list)
+        return core_schema.json_or_python_schema(
+            json_schema=from_list,
+            python_schema=core_schema.union_schema([core_schema.is_instance_schema(cls), from_list]),
+            serialization=core_schema.plain_serializer_function_ser_schema(lambda b: b.to_list()),
+        )
 
 
 class Witness(_Model):
@@ -164,21 +259,14 @@ class MapResult(_Model):
 
     kind: MapKind
     robot_kind: RobotKind | None = None
-    inside: list[Box] = Field(default_factory=list)
-    outside: list[Box] = Field(default_factory=list)
-    undecided: list[Box] = Field(default_factory=list)
+    inside: Boxes = Field(default_factory=Boxes)
+    outside: Boxes = Field(default_factory=Boxes)
+    undecided: Boxes = Field(default_factory=Boxes)
     volumes: Volumes
     stats: Stats
     eps_position: float | None = None
     eps_orientation: float | None = None
     boxes_file: str | None = None
-    # (lo, hi, the list they were made from, its length) per class: see arrays().
-    _arrays: dict[str, tuple[Any, Any, list, int]] = PrivateAttr(default_factory=dict)
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, MapResult):
-            return NotImplemented
-        return self.__dict__ == other.__dict__  # the fields; not the cache of arrays
 
     # --- arrays ----------------------------------------------------------------------------
     @property
@@ -190,29 +278,20 @@ class MapResult(_Model):
         """The pose dimension (None for a map without boxes)."""
         for name in MAP_CLASSES:
             boxes = getattr(self, name)
-            if boxes:
-                return len(boxes[0].min)
+            if len(boxes):
+                return boxes.n
         return None
 
     def arrays(self, which: str) -> tuple[Any, Any]:
-        """(lo, hi): numpy arrays (k x n) of the ``which`` boxes ("inside", "outside", "undecided").
-
-        Cached while the list is the same object of the same length: treat the boxes as read-only
-        (replace a list rather than editing boxes in place)."""
+        """(lo, hi): read-only numpy arrays (k x n) of the ``which`` boxes ("inside", "outside",
+        "undecided")."""
         import numpy as np
 
         boxes = getattr(self, _class_name(which))
-        cached = self._arrays.get(which)
-        if cached is not None and cached[2] is boxes and cached[3] == len(boxes):
-            return cached[0], cached[1]
-        n = self.n or 0
-        if not boxes:
-            lo, hi = np.zeros((0, n)), np.zeros((0, n))
-        else:
-            lo = np.array([b.min for b in boxes], dtype=float)
-            hi = np.array([b.max for b in boxes], dtype=float)
-        self._arrays[which] = (lo, hi, boxes, len(boxes))
-        return lo, hi
+        if not len(boxes):
+            n = self.n or 0
+            return np.zeros((0, n)), np.zeros((0, n))
+        return boxes.lo, boxes.hi
 
     def search_box(self) -> Box | None:
         """The smallest box holding every box of the map (the search box of a complete map)."""
@@ -246,7 +325,7 @@ class MapResult(_Model):
             arrays[f"{name}_min"], arrays[f"{name}_max"] = lo, hi
         with open(npz, "wb") as f:
             np.savez_compressed(f, **arrays)
-        summary = self.model_copy(update={"inside": [], "outside": [], "undecided": [], "boxes_file": npz.name})
+        summary = self.model_copy(update={"inside": Boxes(), "outside": Boxes(), "undecided": Boxes(), "boxes_file": npz.name})
         path.write_text(summary.model_dump_json(indent=2) + "\n")
         return [path, npz]
 
@@ -285,9 +364,7 @@ class MapResult(_Model):
                 n = lo.shape[1]
             if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi)):
                 raise OptionError("result", f"{npz}: {name} boxes must be finite with min <= max")
-            boxes = boxes_from_arrays(lo, hi)
-            setattr(self, name, boxes)
-            self._arrays[name] = (lo, hi, boxes, len(boxes))
+            setattr(self, name, Boxes(lo, hi))
         self.boxes_file = None
 
 
@@ -295,16 +372,3 @@ def _class_name(which: str) -> str:
     if which not in MAP_CLASSES:
         raise ValueError(f"expected one of {', '.join(MAP_CLASSES)}, got {which!r}")
     return which
-
-
-def boxes_from_arrays(lo: Any, hi: Any) -> list[Box]:
-    """Boxes from (k x n) arrays or lists, built with the garbage collector paused (many boxes)."""
-    lo = lo.tolist() if hasattr(lo, "tolist") else lo
-    hi = hi.tolist() if hasattr(hi, "tolist") else hi
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        return [Box(min=a, max=b) for a, b in zip(lo, hi)]
-    finally:
-        if enabled:
-            gc.enable()

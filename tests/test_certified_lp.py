@@ -40,7 +40,7 @@ def verdicts(problem, x) -> dict[str, str]:
     out = {"verify": solver.verify(p, eps=0.01, max_boxes=10).verdict}
     r = _core.pave(p.core_args(), [0.01] * p.n, mode="verify", one_shot=False, max_boxes=10)
     out["rohn"] = (
-        "false" if r["witness"] else ("true" if r["status"] == "complete" and not r["undecided"] else "unknown")
+        "false" if r["witness"] else ("true" if r["status"] == "complete" and len(r["undecided"]) == 0 else "unknown")
     )
     return out
 
@@ -170,8 +170,8 @@ def test_no_box_holding_a_pose_proven_infeasible_is_mapped_inside_nor_one_holdin
         held = [b for b in m["outside"] if _contains(b, good)]
         assert not held, f"outside box {held[0]} holds {good.tolist()}, proven feasible\nproblem {p.to_dict()}"
         counts["straddling boxes"] += 1
-        counts["with inside boxes"] += bool(m["inside"])
-        counts["with outside boxes"] += bool(m["outside"])
+        counts["with inside boxes"] += len(m["inside"]) > 0
+        counts["with outside boxes"] += len(m["outside"]) > 0
 
     run()
     assert counts["straddling boxes"] >= 3, counts

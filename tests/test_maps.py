@@ -32,9 +32,10 @@ from solver import MapResult, OptionError, examples
 from solver.results import (
     BINARY_THRESHOLD,
     MAP_CLASSES,
+    Box,
+    Boxes,
     Stats,
     Volumes,
-    boxes_from_arrays,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -336,9 +337,9 @@ def synthetic_map(count: int, n: int = 3) -> MapResult:
     return MapResult(
         kind="map",
         robot_kind="planar",
-        inside=boxes_from_arrays(lo[:third], hi[:third]),
-        outside=boxes_from_arrays(lo[third : 2 * third], hi[third : 2 * third]),
-        undecided=boxes_from_arrays(lo[2 * third :], hi[2 * third :]),
+        inside=Boxes(lo[:third], hi[:third]),
+        outside=Boxes(lo[third : 2 * third], hi[third : 2 * third]),
+        undecided=Boxes(lo[2 * third :], hi[2 * third :]),
         volumes=Volumes(inside=1.0, outside=2.0, undecided=0.5, total=3.5),
         stats=Stats(boxes=count, lps=0, seconds=0.0, threads=1),
         eps_position=0.01,
@@ -370,6 +371,36 @@ def test_large_maps_save_a_summary_and_an_npz_beside_it_and_load_back(tmp_path):
     small = synthetic_map(30)
     small.save(tmp_path / "s.json", binary=True)
     assert MapResult.load(tmp_path / "s.json") == small
+
+
+def test_boxes_read_as_a_list_of_box_models_and_validate_from_one():
+    lo = np.array([[0.0, 1.0, 2.0], [-1.0, -2.0, 0.5], [3.0, 3.0, 3.0]])
+    boxes = Boxes(lo, lo + 0.25)
+    assert len(boxes) == 3 and boxes.n == 3
+    assert boxes[1] == Box(min=[-1.0, -2.0, 0.5], max=[-0.75, -1.75, 0.75])
+    assert [b.min for b in boxes] == lo.tolist()
+    assert isinstance(boxes[1:], Boxes) and boxes[1:][0] == boxes[1]
+    with pytest.raises(ValueError):
+        boxes.lo[0, 0] = 9.0  # read-only: a map's boxes are not edited in place
+    # In a model field: from boxes or their dicts, and back to dicts.
+    as_list = [b.model_dump() for b in boxes]
+    for given_as in (list(boxes), as_list, boxes):
+        m = MapResult(kind="map", inside=given_as, volumes=Volumes(inside=0, outside=0, undecided=0, total=0), stats=Stats(boxes=0, lps=0, seconds=0, threads=1))
+        assert isinstance(m.inside, Boxes) and m.inside == boxes and m.inside == list(boxes)
+        assert m.model_dump()["inside"] == as_list and m.n == 3
+        assert MapResult.model_validate_json(m.model_dump_json()) == m
+    # Resuming adds boxes; an empty list leaves them as they are.
+    both = boxes + boxes[:1]
+    assert len(both) == 4 and both[3] == boxes[0]
+    assert Boxes() + boxes == boxes and boxes + [] == boxes
+    with pytest.raises(ValueError, match="one dimension"):
+        Boxes.of([Box(min=[0.0], max=[1.0]), Box(min=[0.0, 0.0], max=[1.0, 1.0])])
+    with pytest.raises(ValueError, match="one shape"):
+        Boxes(lo, lo[:, :2])
+    # The documents' schema is unchanged: a list of boxes.
+    schema = MapResult.model_json_schema()
+    assert schema["properties"]["inside"]["type"] == "array"
+    assert schema["properties"]["inside"]["items"] == {"$ref": "#/$defs/Box"}
 
 
 def test_a_damaged_or_missing_box_file_is_an_option_error(tmp_path):

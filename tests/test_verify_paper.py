@@ -90,7 +90,7 @@ def test_planar_hp_minus_0_1_with_tolerance_gives_a_verdict_consistent_with_samp
             b = r.undecided[k]
             assert checks.counterexample_to_inside(p, rng, box=(b.min, b.max), poses=1, corners=1, geometries=4) is None
     m = _core.pave(p.core_args(), [2 * EPS] * 3, mode="map")
-    assert m["inside"], "nothing proven inside at all"
+    assert len(m["inside"]), "nothing proven inside at all"
     for k in rng.permutation(len(m["inside"]))[:10]:
         bad = checks.counterexample_to_inside(p, rng, box=m["inside"][k], poses=1, corners=1, geometries=4)
         assert bad is None, f"inside box {m['inside'][k]}: {bad}"
@@ -181,7 +181,9 @@ def test_one_and_two_threads_map_the_same_boxes():
     p = examples.planar(hp=-0.1, tolerance=0.002)
     a = _core.pave(p.core_args(), [EPS] * 3, mode="map", threads=1)
     b = _core.pave(p.core_args(), [EPS] * 3, mode="map", threads=2)
-    for key in ("inside", "outside", "undecided", "boxes", "lps", "status"):
+    for key in ("inside", "outside", "undecided"):
+        assert np.array_equal(a[key], b[key]), key
+    for key in ("boxes", "lps", "status"):
         assert a[key] == b[key], key
 
 

@@ -149,7 +149,7 @@ def _claims_inside(problem, flip: bool) -> bool:
         flip_rohn_for_testing=flip,
         max_boxes=MAX_BOXES,
     )
-    return r["status"] == "complete" and r["witness"] is None and not r["undecided"]
+    return r["status"] == "complete" and r["witness"] is None and len(r["undecided"]) == 0
 
 
 def _caught(problem) -> bool:

@@ -1,10 +1,11 @@
 //! The only PyO3 code: converts plain Python values (the dict of `Problem.core_args()`) to the
-//! core's types, runs the core with the GIL released, and returns plain dicts and lists. The
+//! core's types, runs the core with the GIL released, and returns plain dicts and lists (boxes
+//! as numpy arrays of shape (k, 2, n), box i being [min, max]: maps hold millions). The
 //! Python package `solver` wraps these into pydantic results; users never import `solver._core`.
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyBytes, PyDict, PyList};
 
 use wfw_core::paver::{Bisection, Config, Mode, Progress, Status};
 use wfw_core::robot::{Kind, PoseBox, Problem, Requirements, Robot};
@@ -111,8 +112,17 @@ fn boxes_from(list: Option<Vec<(Vec<f64>, Vec<f64>)>>, n: usize) -> PyResult<Opt
     Ok(Some(out))
 }
 
-fn box_pairs(boxes: &[PoseBox]) -> Vec<(Vec<f64>, Vec<f64>)> {
-    boxes.iter().map(|b| (b.lo[..b.n].to_vec(), b.hi[..b.n].to_vec())).collect()
+/// Boxes as a numpy array of shape (k, 2, n), box i being [min, max], of n-coordinate boxes:
+/// one buffer, no Python object per box.
+fn box_array<'py>(py: Python<'py>, boxes: &[PoseBox], n: usize) -> PyResult<Bound<'py, PyAny>> {
+    let bytes = PyBytes::new_with(py, boxes.len() * 2 * n * 8, |buf| {
+        let values = boxes.iter().flat_map(|b| b.lo[..n].iter().chain(&b.hi[..n]));
+        for (chunk, v) in buf.chunks_exact_mut(8).zip(values) {
+            chunk.copy_from_slice(&v.to_ne_bytes());
+        }
+        Ok(())
+    })?;
+    py.import("numpy")?.getattr("frombuffer")?.call1((bytes, "float64"))?.call_method1("reshape", (boxes.len(), 2, n))
 }
 
 /// Branch and prune over the workspace (or the given start boxes). `mode` is "verify" (Fig. 5),
@@ -205,9 +215,9 @@ fn pave(
             Status::Cancelled => "cancelled",
         },
     )?;
-    out.set_item("inside", box_pairs(&r.inside))?;
-    out.set_item("outside", box_pairs(&r.outside))?;
-    out.set_item("undecided", box_pairs(&r.undecided))?;
+    out.set_item("inside", box_array(py, &r.inside, n)?)?;
+    out.set_item("outside", box_array(py, &r.outside, n)?)?;
+    out.set_item("undecided", box_array(py, &r.undecided, n)?)?;
     if let Some(w) = r.witness {
         let d = PyDict::new(py);
         d.set_item("min", w.bx.lo[..n].to_vec())?;
