@@ -24,8 +24,9 @@ use crate::meanvalue::{mean_value_rotated, MeanValue};
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::{gray, OneNullDirection};
 use crate::robot::{PoseBox, Problem, MAXN};
+use crate::rotations;
 use crate::tensions::TensionBox;
-use crate::wrench::{box_matrices, point_matrix, star_matrix_rotated, unit_matrix, IMat, Rotated};
+use crate::wrench::{box_matrices, point_matrix, star_matrix_rotated, unit_matrix, IMat};
 use std::cell::OnceCell;
 
 /// What a parent hands its children.
@@ -92,6 +93,8 @@ pub struct TestOptions {
     /// (total-orientation maps: one orientation, every position of the box). Such a proof is what
     /// a position box needs, and the thinner box is easier to prove. None: the whole box.
     pub outside_from: Option<usize>,
+    /// The run, for the memo of rotations (`rotations::new_run`; 0: none).
+    pub run: u64,
 }
 
 /// Try the outside proof g on [W*] and then, built only if needed, on the unit-vector form.
@@ -193,9 +196,9 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     let mut lps = 0usize;
     // [W*] serves the inside test; both forms (the unit-vector one costs more) only the outside
     // proofs and the fallback inside test: built when first needed.
-    let rot = Rotated::of(&p.robot, bx);
+    let rot = rotations::of(&p.robot, bx, opt.run);
     let mid_rot = OnceCell::new();
-    let mid_rot = || mid_rot.get_or_init(|| rot.at_mid_orientation(&p.robot, bx));
+    let mid_rot = || mid_rot.get_or_init(|| rotations::at_mid_orientation(&p.robot, bx, &rot, opt.run));
     let star = star_matrix_rotated(&p.robot, bx, &rot);
     let unit_cell = OnceCell::new();
     let unit = || unit_cell.get_or_init(|| unit_matrix(&p.robot, &star, &rot));

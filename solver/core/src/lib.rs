@@ -3,8 +3,8 @@
 //! Pure Rust, no Python: interval arithmetic with outward rounding (`interval`), interval wrench
 //! matrices (`wrench`), tiny LPs (`lp`) and their interval certificates (`certify`, `outside`),
 //! the mean-value certificate (`meanvalue`, with its float guides in `margin`), the inside and
-//! outside box tests (`inside`, `outside`, `boxtest`) and the paver (`paver`); `wide` compiles
-//! the hot kernels for AVX2 too.
+//! outside box tests (`inside`, `outside`, `boxtest`, with `rotations` memoised per run) and the
+//! paver (`paver`); `wide` compiles the hot kernels for AVX2 too.
 
 pub mod boxtest;
 pub mod certify;
@@ -18,6 +18,7 @@ pub mod outside;
 pub mod paver;
 pub mod point;
 pub mod robot;
+pub mod rotations;
 pub mod tensions;
 mod wide;
 pub mod wrench;

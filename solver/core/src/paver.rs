@@ -256,6 +256,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
         hull_rohn: cfg.hull_rohn,
         eps: cfg.eps,
         outside_from: (cfg.mode == Mode::Orient).then_some(npos as usize),
+        run: crate::rotations::new_run(),
     };
     let deadline = cfg.time_limit.map(|t| t0 + std::time::Duration::from_secs_f64(t));
     let mut stack: Vec<Pending> = start.into_iter().rev().map(|b| (b, Hint::default(), vec![])).collect();
