@@ -22,7 +22,7 @@ use crate::lp::LpStatus;
 use crate::margin::Guide;
 use crate::meanvalue::{mean_value_rotated, MeanValue};
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
-use crate::point::{gray, OneNullDirection};
+use crate::point::{gray, NullSpace};
 use crate::robot::{PoseBox, Problem, MAXN};
 use crate::rotations;
 use crate::tensions::TensionBox;
@@ -144,8 +144,9 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
     }
     // Built when first needed: the closed form below may settle every vertex.
     let mut lp_cell = None;
-    // Planar robots with four cables: clear cases in closed form, the LP for the others.
-    let one_null = OneNullDirection::new(&w, n, m);
+    // One or two null directions (planar robots with four cables, spatial ones with seven or
+    // eight): clear cases in closed form, the LP for the others.
+    let closed = NullSpace::new(&w, n, m);
     let room = 1e-6 * p.req.tau_max.iter().fold(1.0f64, |a, t| a.max(t.abs()));
     let mut fs = [0.0; MAXN];
     let count = p.req.vertex_count();
@@ -161,7 +162,7 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
         for r in 0..n {
             fs[r] = f[r] * scale[r];
         }
-        if one_null.as_ref().is_some_and(|o| o.clearly_feasible(&fs[..n], &p.req.tau_min, &p.req.tau_max, room)) {
+        if closed.as_ref().is_some_and(|o| o.clearly_feasible(&fs[..n], &p.req.tau_min, &p.req.tau_max, room)) {
             continue;
         }
         let lp = lp_cell.get_or_insert_with(|| crate::point::equality_lp(&w, n, m, &p.req));

@@ -394,7 +394,7 @@ fn halves(b: &PoseBox, cut: u32) -> Vec<PoseBox> {
 /// the first that fails goes to the top of the stack, marked. Its position box cannot be inside,
 /// and its thin outside proof may settle the box at once; otherwise the parts proven before
 /// reaching it would have been proven for nothing. All vertices of [f] when it has few (a few
-/// LPs, or none: `OneNullDirection`), else only the vertex each part's parent failed on.
+/// LPs, or none: `NullSpace`), else only the vertex each part's parent failed on.
 /// Measured: Fig. 8 at eps 0.005 85,253 -> 35,979 box tests, outside 0.553 -> 0.603 m^2;
 /// cube8's frame octant 11.66 -> 10.63 G instructions.
 fn scan_midpoints(p: &Problem, stack: &mut Parts, lps: &mut usize) {

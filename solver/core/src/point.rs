@@ -55,22 +55,30 @@ pub fn row_scale(w: &[[f64; crate::robot::MAXM]; MAXN], n: usize, m: usize) -> [
     s
 }
 
-/// W tau = f in closed form when the null space of W has one direction (planar robots with four
-/// cables): tau = tau0(f) + t N with tau0 = W^T (W W^T)^-1 f, and each cable's bounds make an
-/// interval of t. A float guide like the LP it spares: only a clear answer is taken.
-pub struct OneNullDirection {
+/// W tau = f in closed form when the null space of W has one or two directions (four cables of
+/// a planar robot, seven or eight of a spatial one): tau = tau0(f) + N t with
+/// tau0 = W^T (W W^T)^-1 f and N an orthonormal basis of the null space, and each cable's bounds
+/// make a slab of t. With one direction the slabs are intervals; with two, the (shrunk) polygon
+/// they make is not empty iff one of its corners, where the lines of two cables cross, lies in
+/// every slab. A float guide like the LP it spares: only a clear answer is taken.
+pub struct NullSpace {
     pinv: [[f64; MAXN]; MAXM],
-    null: [f64; MAXM],
+    /// Columns of N, row j being cable j's.
+    null: [[f64; 2]; MAXM],
+    /// Cables whose row of N is zero, to rounding.
+    flat: [bool; MAXM],
+    d: usize,
     n: usize,
     m: usize,
 }
 
-impl OneNullDirection {
-    /// None unless m = n + 1 and W W^T is invertible.
-    pub fn new(w: &[[f64; MAXM]; MAXN], n: usize, m: usize) -> Option<OneNullDirection> {
-        if m != n + 1 {
-            return None;
-        }
+/// Below this, a cable's row of N counts as zero (its tension does not move in the null space).
+const FLAT: f64 = 1e-9;
+
+impl NullSpace {
+    /// None unless m - n is 1 or 2 and W W^T is invertible.
+    pub fn new(w: &[[f64; MAXM]; MAXN], n: usize, m: usize) -> Option<NullSpace> {
+        let d = m.checked_sub(n).filter(|d| (1..=2).contains(d))?;
         let mut g = [[0.0; MAXN]; MAXN];
         for r in 0..n {
             for s in 0..n {
@@ -84,41 +92,94 @@ impl OneNullDirection {
                 pinv[j][c] = (0..n).map(|r| w[r][j] * gi[r][c]).sum();
             }
         }
-        // N: the longest column of I - pinv W, normalised.
-        let (mut null, mut best) = ([0.0; MAXM], 0.0);
-        for i in 0..m {
-            let mut v = [0.0; MAXM];
+        // The columns of I - pinv W span the null space: the longest, normalised, and then the
+        // longest of what the others keep apart from it (Gram-Schmidt).
+        let mut cols = [[0.0; MAXM]; MAXM];
+        for (i, col) in cols.iter_mut().enumerate().take(m) {
             for k in 0..m {
-                v[k] = if i == k { 1.0 } else { 0.0 } - (0..n).map(|r| pinv[k][r] * w[r][i]).sum::<f64>();
-            }
-            let norm = v[..m].iter().map(|x| x * x).sum::<f64>().sqrt();
-            if norm > best {
-                best = norm;
-                null = v.map(|x| x / norm);
+                col[k] = if i == k { 1.0 } else { 0.0 } - (0..n).map(|r| pinv[k][r] * w[r][i]).sum::<f64>();
             }
         }
-        (best > 1e-6).then_some(OneNullDirection { pinv, null, n, m })
+        let mut null = [[0.0; 2]; MAXM];
+        for c in 0..d {
+            let (mut best, mut len) = (0, 0.0);
+            for (i, col) in cols.iter().enumerate().take(m) {
+                let norm = col[..m].iter().map(|x| x * x).sum::<f64>().sqrt();
+                if norm > len {
+                    (best, len) = (i, norm);
+                }
+            }
+            if len <= 1e-6 {
+                return None;
+            }
+            let v = cols[best].map(|x| x / len);
+            for j in 0..m {
+                null[j][c] = v[j];
+            }
+            if c + 1 < d {
+                for col in cols.iter_mut().take(m) {
+                    let along: f64 = (0..m).map(|k| col[k] * v[k]).sum();
+                    for k in 0..m {
+                        col[k] -= along * v[k];
+                    }
+                }
+            }
+        }
+        let flat = null.map(|row| row.iter().all(|x| x.abs() < FLAT));
+        Some(NullSpace { pinv, null, flat, d, n, m })
     }
 
     /// Whether some tau in [lo, hi] produces f with room to spare (`room`, in tension units, on
-    /// the interval of t): true is clear; false means "ask the LP".
+    /// every cable): true is clear; false means "ask the LP".
     pub fn clearly_feasible(&self, f: &[f64], lo: &[f64], hi: &[f64], room: f64) -> bool {
-        let (mut tlo, mut thi) = (f64::NEG_INFINITY, f64::INFINITY);
+        // Slab of cable j: a_j <= N_j . t <= b_j; a cable whose tension the null space does not
+        // move (a flat row of N) needs a_j <= 0 <= b_j.
+        if self.d == 1 {
+            let (mut tlo, mut thi) = (f64::NEG_INFINITY, f64::INFINITY);
+            for j in 0..self.m {
+                let t0: f64 = (0..self.n).map(|c| self.pinv[j][c] * f[c]).sum();
+                let (a, b) = (lo[j] + room - t0, hi[j] - room - t0);
+                let nj = self.null[j][0];
+                if self.flat[j] {
+                    if a > 0.0 || b < 0.0 {
+                        return false;
+                    }
+                    continue;
+                }
+                let (p, q) = if nj > 0.0 { (a / nj, b / nj) } else { (b / nj, a / nj) };
+                tlo = tlo.max(p);
+                thi = thi.min(q);
+            }
+            return tlo <= thi;
+        }
+        let (mut a, mut b) = ([0.0; MAXM], [0.0; MAXM]);
         for j in 0..self.m {
             let t0: f64 = (0..self.n).map(|c| self.pinv[j][c] * f[c]).sum();
-            let nj = self.null[j];
-            if nj.abs() < 1e-9 {
-                if t0 < lo[j] + room || t0 > hi[j] - room {
-                    return false;
-                }
-                continue;
+            a[j] = lo[j] + room - t0;
+            b[j] = hi[j] - room - t0;
+            if a[j] > b[j] || (self.flat[j] && (a[j] > 0.0 || b[j] < 0.0)) {
+                return false;
             }
-            let (a, b) = ((lo[j] - t0) / nj, (hi[j] - t0) / nj);
-            let (a, b) = if nj > 0.0 { (a, b) } else { (b, a) };
-            tlo = tlo.max(a);
-            thi = thi.min(b);
         }
-        thi - tlo > room
+        let fits = |t: [f64; 2]| (0..self.m).all(|j| self.flat[j] || (a[j]..=b[j]).contains(&(self.null[j][0] * t[0] + self.null[j][1] * t[1])));
+        for j in 0..self.m {
+            for k in j + 1..self.m {
+                let (p, q) = (self.null[j], self.null[k]);
+                let det = p[0] * q[1] - p[1] * q[0];
+                if det.abs() < FLAT {
+                    continue; // parallel (or flat) cables: their lines do not cross
+                }
+                for (u, v) in [(a[j], a[k]), (a[j], b[k]), (b[j], a[k]), (b[j], b[k])] {
+                    // The point where N_j . t = u and N_k . t = v; with the other slabs' margins
+                    // an ulp or so off, `fits` may reject a corner: then the LP answers.
+                    let t = [(u * q[1] - v * p[1]) / det, (p[0] * v - q[0] * u) / det];
+                    if fits(t) {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
     }
 }
 
@@ -164,13 +225,14 @@ pub fn point_check(robot: &Robot, req: &Requirements, x: &[f64], stop_at_first: 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::examples::planar;
+    use crate::examples::{cube8, planar};
 
     /// The closed form's clear answers agree with the LP, and it gives many: over random poses of
-    /// feasible and infeasible planar robots and every wrench vertex, "clearly feasible" is never
-    /// said of an infeasible vertex, and is said of most feasible ones.
+    /// feasible and infeasible robots with one null direction (planar, four cables) and two
+    /// (cube8, eight cables) and every wrench vertex, "clearly feasible" is never said of an
+    /// infeasible vertex, and is said of most feasible ones.
     #[test]
-    fn one_null_direction_agrees_with_the_lp() {
+    fn the_null_space_closed_form_agrees_with_the_lp() {
         let mut seed = 11u64;
         let mut rnd = || {
             seed ^= seed << 13;
@@ -178,20 +240,23 @@ mod tests {
             seed ^= seed << 17;
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
-        let (mut clear, mut feasible, mut infeasible) = (0, 0, 0);
-        for hp in [-0.2, 0.1, 0.2] {
-            let p = planar(0.2, hp, 0.0);
+        let problems = [planar(0.2, -0.2, 0.0), planar(0.2, 0.1, 0.0), planar(0.2, 0.2, 0.0), cube8(0.2, 0.0), cube8(0.4, 0.0)];
+        for p in problems {
             let (n, m) = (p.robot.n(), p.robot.m());
+            let (mut clear, mut feasible, mut infeasible) = (0, 0, 0);
             for _ in 0..200 {
-                let x = [-0.45 + 0.9 * rnd(), -0.45 + 0.9 * rnd(), -1.0 + 2.0 * rnd()];
-                let (mut w, _) = point_matrix(&p.robot, &x);
+                let mut x = [0.0; MAXN];
+                for (k, xk) in x.iter_mut().enumerate().take(n) {
+                    *xk = if p.robot.kind.is_angle(k) { -0.6 + 1.2 * rnd() } else { -0.45 + 0.9 * rnd() };
+                }
+                let (mut w, _) = point_matrix(&p.robot, &x[..n]);
                 let scale = row_scale(&w, n, m);
                 for r in 0..n {
                     for j in 0..m {
                         w[r][j] *= scale[r];
                     }
                 }
-                let one = OneNullDirection::new(&w, n, m).expect("four cables, full rank");
+                let closed = NullSpace::new(&w, n, m).expect("one or two null directions, full rank");
                 let mut lp = equality_lp(&w, n, m, &p.req);
                 let mut f = [0.0; MAXN];
                 for y in 0..p.req.vertex_count() {
@@ -200,15 +265,16 @@ mod tests {
                     lp.rl[..n].copy_from_slice(&fs);
                     lp.ru[..n].copy_from_slice(&fs);
                     let ok = lp.solve() == LpStatus::Optimal;
-                    let says = one.clearly_feasible(&fs, &p.req.tau_min, &p.req.tau_max, 1e-6 * 50.0);
-                    assert!(!says || ok, "hp {hp}, pose {x:?}, vertex {y}: closed form feasible, LP not");
+                    let room = 1e-6 * p.req.tau_max.iter().fold(1.0f64, |a, t| a.max(t.abs()));
+                    let says = closed.clearly_feasible(&fs, &p.req.tau_min, &p.req.tau_max, room);
+                    assert!(!says || ok, "{n} x {m}, pose {x:?}, vertex {y}: closed form feasible, LP not");
                     clear += says as usize;
                     feasible += ok as usize;
                     infeasible += !ok as usize;
                 }
             }
+            assert!(infeasible > 50 && feasible > 50, "{n} x {m}: {feasible} feasible and {infeasible} infeasible vertices met");
+            assert!(clear as f64 > 0.9 * feasible as f64, "{n} x {m}: clear answers for {clear} of {feasible} feasible vertices");
         }
-        assert!(infeasible > 200, "only {infeasible} infeasible vertices met");
-        assert!(clear as f64 > 0.9 * feasible as f64, "clear answers for {clear} of {feasible} feasible vertices");
     }
 }
