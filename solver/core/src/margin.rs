@@ -5,6 +5,7 @@
 use crate::linalg::{invert, FMat};
 use crate::lp::{Lp, LpStatus};
 use crate::meanvalue::{policy, MeanValue, Policy};
+use crate::point::gray;
 use crate::robot::{Requirements, MAXM, MAXN};
 use crate::tensions::TensionBox;
 
@@ -34,19 +35,27 @@ impl Guide {
             fc[i] = 0.5 * (req.f_min[i] + req.f_max[i]);
             fr[i] = 0.5 * (req.f_max[i] - req.f_min[i]);
         }
-        // Tensions at the centre of [f], then each vertex's offset along the policy's columns.
+        // Tensions at the centre of [f], then each vertex's offset along the policy's columns,
+        // visiting the vertices in Gray-code order: each differs from the last in one component
+        // of f, so its tensions in one step per cable.
         let tc = pol.centred(mv, tb, &fc, ALPHA);
+        let mut t = [0.0; MAXM];
+        let mut inv_range = [0.0; MAXM];
+        for j in 0..m {
+            t[j] = tc[j] - (0..n).map(|i| pol.p[j][i] * fr[i]).sum::<f64>();
+            inv_range[j] = 1.0 / (tb.hi[j] - tb.lo[j]);
+        }
         let mut room = [f64::NEG_INFINITY; 64];
-        for (y, slot) in room.iter_mut().enumerate().take(count) {
-            let mut least = f64::INFINITY;
-            for j in 0..m {
-                let mut t = tc[j];
-                for i in 0..n {
-                    t += if (y >> i) & 1 == 1 { pol.p[j][i] * fr[i] } else { -pol.p[j][i] * fr[i] };
+        for k in 0..count {
+            let y = gray(k);
+            if k > 0 {
+                let i = k.trailing_zeros() as usize;
+                let step = if (y >> i) & 1 == 1 { 2.0 * fr[i] } else { -2.0 * fr[i] };
+                for j in 0..m {
+                    t[j] += pol.p[j][i] * step;
                 }
-                least = least.min((t - tb.lo[j]).min(tb.hi[j] - t) / (tb.hi[j] - tb.lo[j]));
             }
-            *slot = least;
+            room[y] = (0..m).map(|j| (t[j] - tb.lo[j]).min(tb.hi[j] - t[j]) * inv_range[j]).fold(f64::INFINITY, f64::min);
         }
         Some(Guide { pol, room })
     }
