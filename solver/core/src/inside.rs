@@ -142,6 +142,11 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
     // 0.1: 432 k single-wrench certificates -> 283 k; its first 5,048 boxes 4.60 -> 4.17 G
     // instructions; planar cases +0.5 to 1 %).
     let mut margin_first = false;
+    // Likewise the last weighted policy that proved a vertex, with its correction (the dear part):
+    // the next vertices try it with their own largest-margin tensions before making their own
+    // (the cube8 frame's inner octant x, y, z <= 0, its first 30,000 part tests: 98 % of those
+    // tries succeed, 18.71 -> 17.15 G instructions).
+    let mut weighted: Option<(Policy, Correction)> = None;
     let mut proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
         let centred = || cor.as_ref().is_some_and(|cor| certify(mv, cor, pol, f, r, tb, &pol.centred(mv, tb, f, ALPHA)));
         // The largest-margin tensions help single wrenches, rarely (measured: under 1 % of
@@ -162,12 +167,20 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
             margin_first = false;
             return true;
         }
+        if weighted.as_ref().is_some_and(|(p2, c2)| certify(mv, c2, p2, f, r, tb, &t)) {
+            return true;
+        }
         let mut w = [0.0; MAXM];
         for j in 0..mv.a0.m {
             w[j] = (t[j] - tb.lo[j]).min(tb.hi[j] - t[j]).max(1e-12);
         }
         let Some(p2) = policy_weighted(mv, &w) else { return false };
-        correction(mv, &p2).is_some_and(|c2| certify(mv, &c2, &p2, f, r, tb, &t))
+        let Some(c2) = correction(mv, &p2) else { return false };
+        let ok = certify(mv, &c2, &p2, f, r, tb, &t);
+        if ok {
+            weighted = Some((p2, c2));
+        }
+        ok
     };
     let whole = WrenchBox::whole(req);
     let (fc, fr) = whole.centre_radius();
