@@ -690,26 +690,26 @@ fn enclosure(
             np += 1;
         }
     }
+    // Sums of nonnegative products are summed in floats and inflated once, as in
+    // `krawczyk_error`: within (1 + gk) of the exact sum for up to k - 2 products.
+    let inflate = |sum: f64, terms: usize| (sum * (1.0 + (terms + 2) as f64 * f64::EPSILON)).up();
     let mut lin = [0.0f64; MAXM];
     for j in 0..m {
-        let mut s = 0.0f64;
-        for q in 0..np {
-            s = (s + (dtau[q][j].abs() * rad[q]).up()).up();
-        }
-        lin[j] = s;
+        lin[j] = inflate((0..np).map(|q| dtau[q][j].abs() * rad[q]).sum::<f64>(), np);
         // The first-order response alone leaves the tension box: nothing more can help.
         if reject.is_some_and(|tb| tau[j] - lin[j] < tb.lo[j] || tau[j] + lin[j] > tb.hi[j]) {
             return None;
         }
     }
-    // Residual r = f - W tau_policy: centre term, linear terms, products of two parameters.
+    // Residual r = f - W tau_policy: centre term, linear terms, products of two parameters. The
+    // centre term f_c - [A0] tau~ in midpoint-radius form: within `dot_bound(0, ...)` of the
+    // float f_c - mid(A0) tau~ (see `MidRad`).
+    let g = dot_gamma(m);
     let mut z = [I::ZERO; MAXN];
     for r in 0..n {
-        let mut s = I::point(f_c[r]);
-        for j in 0..m {
-            s = s - mv.a0.w[r][j].scale(tau[j]);
-        }
-        z[r] = s;
+        let s = f_c[r] - (0..m).map(|j| mv.a0f.mid[r][j] * tau[j]).sum::<f64>();
+        let d = dot_bound(0.0, (0..m).map(|j| mv.a0f.err[r][j] * tau[j].abs()).sum::<f64>(), f_c[r], g);
+        z[r] = I::new((s - d).dn(), (s + d).up());
     }
     // Single wrenches have only pose parameters (at most MAXN): a narrower kernel for them.
     let acc = if np <= MAXN {
@@ -736,18 +736,19 @@ fn enclosure(
         }
     }
     let e = krawczyk_error(&z, &cor.cmag, cor.q, n)?;
+    // tau_policy + P(x) e, with |P(x) - P| <= gs and e in em +- er: the float tau~ + P em, within
+    // (n + 2) eps (|tau~| + |P| |em|) of the exact one, plus a radius of nonnegative terms.
+    let (mut em, mut er) = ([0.0; MAXN], [0.0; MAXN]);
+    for c in 0..n {
+        (em[c], er[c]) = (e[c].mid(), e[c].rad());
+    }
+    let gc = (n + 2) as f64 * f64::EPSILON;
     let mut tension = [I::ZERO; MAXM];
     for j in 0..m {
-        // tau_policy + P(x) e, with |P(x) - P| <= gs.
-        let mut slack = lin[j];
-        for c in 0..n {
-            slack = (slack + (cor.gs[j][c] * e[c].mag()).up()).up();
-        }
-        let mut x = I::point(tau[j]) + I::new(-slack, slack);
-        for c in 0..n {
-            x = x + e[c].scale(pol.p[j][c]);
-        }
-        tension[j] = x;
+        let t = tau[j] + (0..n).map(|c| pol.p[j][c] * em[c]).sum::<f64>();
+        let spread = (0..n).map(|c| cor.gs[j][c] * e[c].mag() + pol.p[j][c].abs() * (er[c] + gc * em[c].abs())).sum::<f64>();
+        let r = inflate(lin[j] + spread + gc * tau[j].abs(), 3 * n + 3);
+        tension[j] = I::new((t - r).dn(), (t + r).up());
     }
     let tension_plain = tension;
     let mut tension_by_geometry = tension;
