@@ -13,16 +13,22 @@ fn main() {
     let eps: f64 = args.get(3).and_then(|x| x.parse().ok()).unwrap_or(0.01);
     let mut p = if which.starts_with("cube8") { cube8(s, 0.0) } else { planar(0.2, if which.starts_with("fig") { -0.2 } else { s }, 0.0) };
     // "cube8frame": the total-orientation map over the whole frame (s: seconds allowed);
-    // "cube8octant": over its octant x, y, z >= 0 (an eighth of the work, for comparisons).
+    // "cube8octant": over its octant x, y, z >= 0 (about a twentieth of the work, for
+    // comparisons); "cube8inner": over the octant x, y, z <= 0, which holds more of the inside
+    // region (540 inside boxes against 142; a fifth of the work).
     let mode = match which {
-        "cube8frame" | "cube8octant" | "fig8" => Mode::Orient,
+        "cube8frame" | "cube8octant" | "cube8inner" | "fig8" => Mode::Orient,
         "fig7" => Mode::Map,
         _ => Mode::Verify,
     };
-    if which == "cube8frame" || which == "cube8octant" {
+    if which == "cube8frame" || which == "cube8octant" || which == "cube8inner" {
         let a = std::f64::consts::PI / 12.0;
-        let lo = if which == "cube8frame" { -0.5 } else { 0.0 };
-        p.workspace = wfw_core::robot::PoseBox::new(&[lo, lo, lo, -a, -a, 0.0], &[0.5, 0.5, 0.5, a, a, 0.0]);
+        let (lo, hi) = match which {
+            "cube8frame" => (-0.5, 0.5),
+            "cube8octant" => (0.0, 0.5),
+            _ => (-0.5, 0.0),
+        };
+        p.workspace = wfw_core::robot::PoseBox::new(&[lo, lo, lo, -a, -a, 0.0], &[hi, hi, hi, a, a, 0.0]);
     }
     if which == "fig7" || which == "fig8" {
         let a = if which == "fig7" { std::f64::consts::PI / 4.0 } else { std::f64::consts::PI / 5.0 };
