@@ -58,9 +58,9 @@ pub fn row_scale(w: &[[f64; crate::robot::MAXM]; MAXN], n: usize, m: usize) -> [
 /// W tau = f in closed form when the null space of W has one or two directions (four cables of
 /// a planar robot, seven or eight of a spatial one): tau = tau0(f) + N t with
 /// tau0 = W^T (W W^T)^-1 f and N an orthonormal basis of the null space, and each cable's bounds
-/// make a slab of t. With one direction the slabs are intervals; with two, the (shrunk) polygon
-/// they make is not empty iff one of its corners, where the lines of two cables cross, lies in
-/// every slab. A float guide like the LP it spares: only a clear answer is taken.
+/// make a slab of t. With one direction the slabs are intervals; with two, whether the (shrunk)
+/// polygon they make is empty is decided by eliminating one coordinate of t. A float guide like
+/// the LP it spares: only a clear answer is taken.
 pub struct NullSpace {
     pinv: [[f64; MAXN]; MAXM],
     /// Columns of N, row j being cable j's.
@@ -161,25 +161,38 @@ impl NullSpace {
                 return false;
             }
         }
-        let fits = |t: [f64; 2]| (0..self.m).all(|j| self.flat[j] || (a[j]..=b[j]).contains(&(self.null[j][0] * t[0] + self.null[j][1] * t[1])));
-        for j in 0..self.m {
-            for k in j + 1..self.m {
-                let (p, q) = (self.null[j], self.null[k]);
-                let det = p[0] * q[1] - p[1] * q[0];
-                if det.abs() < FLAT {
-                    continue; // parallel (or flat) cables: their lines do not cross
-                }
-                for (u, v) in [(a[j], a[k]), (a[j], b[k]), (b[j], a[k]), (b[j], b[k])] {
-                    // The point where N_j . t = u and N_k . t = v; with the other slabs' margins
-                    // an ulp or so off, `fits` may reject a corner: then the LP answers.
-                    let t = [(u * q[1] - v * p[1]) / det, (p[0] * v - q[0] * u) / det];
-                    if fits(t) {
-                        return true;
-                    }
+        // Two directions: eliminate t1 (Fourier-Motzkin). Each slab not flat in t1 bounds t1
+        // above and below by lines e - s t0; every upper line must lie above every lower one,
+        // which bounds t0, as do the slabs flat in t1.
+        let (mut lo0, mut hi0) = (f64::NEG_INFINITY, f64::INFINITY);
+        let (mut above, mut below) = ([(0.0, 0.0); MAXM], [(0.0, 0.0); MAXM]);
+        let mut lines = 0;
+        for j in (0..self.m).filter(|&j| !self.flat[j]) {
+            let [c0, c1] = self.null[j];
+            if c1.abs() < FLAT {
+                let (p, q) = if c0 > 0.0 { (a[j] / c0, b[j] / c0) } else { (b[j] / c0, a[j] / c0) };
+                lo0 = lo0.max(p);
+                hi0 = hi0.min(q);
+                continue;
+            }
+            let (s, ea, eb) = (c0 / c1, a[j] / c1, b[j] / c1);
+            (above[lines], below[lines]) = if c1 > 0.0 { ((s, eb), (s, ea)) } else { ((s, ea), (s, eb)) };
+            lines += 1;
+        }
+        for &(si, ei) in &above[..lines] {
+            for &(sk, ek) in &below[..lines] {
+                // ek - sk t0 <= ei - si t0
+                let (ds, de) = (si - sk, ei - ek);
+                if ds > FLAT {
+                    hi0 = hi0.min(de / ds);
+                } else if ds < -FLAT {
+                    lo0 = lo0.max(de / ds);
+                } else if de < 0.0 {
+                    return false; // parallel lines, the upper one below the lower one
                 }
             }
         }
-        false
+        lo0 <= hi0
     }
 }
 
