@@ -466,8 +466,9 @@ pub struct Correction {
     pub cmag: FMat,
     pub q: f64,
     pub gs: [[f64; MAXN]; MAXM],
-    /// With tolerances: `Geometry::response` for this policy.
-    pub geo: [[f64; MAXM]; MAXM],
+    /// With tolerances: `Geometry::response` for this policy (boxed: 2 KB that most corrections,
+    /// returned by value, would carry for nothing).
+    pub geo: Option<Box<[[f64; MAXM]; MAXM]>>,
 }
 
 /// dp_k = mid(D_k) P and G_k = P dp_k, in floats (G_k defines P(x); it need not be exact).
@@ -602,7 +603,7 @@ fn correction_of(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
         q = q.max(rowsum);
     }
     if q < 1.0 {
-        let geo = if mv.geo.active { mv.geo.response(pol, n, m) } else { [[0.0; MAXM]; MAXM] };
+        let geo = mv.geo.active.then(|| Box::new(mv.geo.response(pol, n, m)));
         Some(Correction { cmag, q, gs, geo })
     } else {
         None
@@ -619,8 +620,20 @@ const NPAR: usize = 2 * MAXN;
 /// correction e solves (W(x) P(x)) e = f - W(x) (tau~ + ...) exactly (so that W(x) tau = f). The
 /// residual is enclosed with the parameters kept apart, and e with Krawczyk's operator on the
 /// well-conditioned W(x) P(x) ~ I.
+///
+/// (Dispatched as a whole, not through `enclose`: only a yes or no leaves the kernel, instead of
+/// a 2 KB enclosure copied out for every call.)
 pub fn certify(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tb: &TensionBox, tau: &[f64; MAXM]) -> bool {
-    enclose(mv, cor, pol, f_c, f_r, tau, Some(tb)).is_some_and(|enc| (0..mv.a0.m).all(|j| tb.lo[j] <= enc.tension[j].lo && enc.tension[j].hi <= tb.hi[j]))
+    certify_in(mv, cor, pol, f_c, f_r, tb, tau)
+}
+
+avx2_dispatch! {
+    fn certify_in(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tb: &TensionBox, tau: &[f64; MAXM]) -> bool = certify_of
+}
+
+#[inline(always)]
+fn certify_of(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tb: &TensionBox, tau: &[f64; MAXM]) -> bool {
+    enclosure(mv, cor, pol, f_c, f_r, tau, Some(tb)).is_some_and(|enc| (0..mv.a0.m).all(|j| tb.lo[j] <= enc.tension[j].lo && enc.tension[j].hi <= tb.hi[j]))
 }
 
 /// What the certificate encloses, for all poses of the box and all f in f_c +- f_r: the
@@ -752,7 +765,7 @@ fn enclosure(
     }
     let tension_plain = tension;
     let mut tension_by_geometry = tension;
-    if mv.geo.active {
+    if let (true, Some(geo)) = (mv.geo.active, cor.geo.as_deref()) {
         // The same tensions with the geometry's part of the residual taken apart: e = r + C e
         // exactly (C = I - W P(x)), and r = r_g + r' with r_g = -(A0(g) - A0_nom) tau~ and
         // r' in zp = f_c - A0_nom tau~ +- acc (acc bounds r - (f_c - A0(g) tau~) for every g).
@@ -771,7 +784,7 @@ fn enclosure(
                 slack = (slack + (pol.p[j][c].abs() * ce[c]).up()).up();
             }
             for i in 0..m {
-                slack = (slack + (cor.geo[j][i] * tau[i].abs()).up()).up();
+                slack = (slack + (geo[j][i] * tau[i].abs()).up()).up();
             }
             let mut x = I::point(tau[j]) + I::new(-slack, slack);
             for c in 0..n {
@@ -1173,8 +1186,9 @@ mod tests {
                 assert!(geo.active && geo.slots == 2 * np);
                 let centre = PoseBox::point(&bx.mid()[..n]);
                 // The tensions' response bound of the correction, for this box's policy.
-                let response =
-                    TensionBox::star_inside(&p.req, &whole).and_then(|tb| policy(&mv, &tb)).and_then(|pol| correction(&mv, &pol).map(|cor| (pol, cor.geo)));
+                let response = TensionBox::star_inside(&p.req, &whole)
+                    .and_then(|tb| policy(&mv, &tb))
+                    .and_then(|pol| correction(&mv, &pol).map(|cor| (pol, *cor.geo.expect("tolerances"))));
                 for sample in 0..10 {
                     let mut g = p.robot.clone();
                     g.tol_anchor = 0.0;
