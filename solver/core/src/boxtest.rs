@@ -39,6 +39,9 @@ pub struct Hint {
     pub last_dim: Option<usize>,
     /// The box's midpoint is known to fail the point test (at `vertex`): skip the inside test.
     pub midpoint_fails: bool,
+    /// The box's midpoint is known to pass the point test at every vertex of [f]: a box that is
+    /// not proven inside is undecided, no outside proof to look for.
+    pub midpoint_passes: bool,
     pub depth: u32,
     /// The last midpoints of ancestors that passed (resp. failed) the point test, in maps: a box
     /// holding one of each is neither inside nor outside (see `test_box`).
@@ -266,7 +269,7 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         if ins.proven {
             return BoxOutcome { class: Class::Inside, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
         }
-        if midpoint_first {
+        if midpoint_first || hint.midpoint_passes {
             return BoxOutcome { class: Class::Undecided, hint: child, lps, witness: None, boxes: 1, midpoint_fails: false };
         }
         let only_first = opt.hunt && hint.depth % 3 != 0;

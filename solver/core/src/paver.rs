@@ -343,9 +343,12 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
                             hint.last_dim = Some(k);
                             // Orientation parts left unresolved here, cut down to each half's
                             // positions (parts proven inside for this box are inside for both).
-                            // (A known midpoint failure was at the parent's positions.)
+                            // (A known midpoint failure or pass was at the parent's positions.)
                             let restrict = |c: &PoseBox| {
-                                parts.iter().map(|(ob, oh)| (ob.with_position_of(c, npos as usize), Hint { midpoint_fails: false, ..*oh })).collect::<Vec<_>>()
+                                parts
+                                    .iter()
+                                    .map(|(ob, oh)| (ob.with_position_of(c, npos as usize), Hint { midpoint_fails: false, midpoint_passes: false, ..*oh }))
+                                    .collect::<Vec<_>>()
                             };
                             let (pl, pr) = (restrict(&l), restrict(&r));
                             // The right half goes below the left one: left is processed first.
@@ -415,6 +418,9 @@ fn scan_midpoints(p: &Problem, stack: &mut Parts, lps: &mut usize) {
             stack.push((b, h));
             return;
         }
+        // Every vertex passed: the part's own test need not check its midpoint again (Fig. 8 at
+        // eps 0.05: 222.3 -> 220.2 M instructions; at eps 0.005 3.27 -> 3.24 G).
+        stack[idx].1.midpoint_passes = few;
     }
 }
 
