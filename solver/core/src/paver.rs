@@ -186,9 +186,11 @@ fn thread_pool(threads: usize) -> Arc<rayon::ThreadPool> {
 /// Orientation sub-boxes of a position box still to prove, with their hints.
 type Parts = Vec<(PoseBox, Hint)>;
 
-/// A box waiting on the stack: its hint and, in total-orientation maps, its parts (empty: the
-/// whole orientation range).
-type Pending = (PoseBox, Hint, Parts);
+/// A box waiting on the stack: its hint and, in total-orientation maps, its parent's unresolved
+/// parts (None: the whole orientation range). Both halves of a box share them, and each cuts
+/// them down to its own positions when tested, in parallel (cutting them here, for each half,
+/// was 4 % of Fig. 8's map at eps 0.05, all in the sequential step between rounds).
+type Pending = (PoseBox, Hint, Option<Arc<Parts>>);
 
 pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn FnMut(&Progress) -> bool) -> PaveResult {
     let t0 = Instant::now();
@@ -259,7 +261,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
         run: crate::rotations::new_run(),
     };
     let deadline = cfg.time_limit.map(|t| t0 + std::time::Duration::from_secs_f64(t));
-    let mut stack: Vec<Pending> = start.into_iter().rev().map(|b| (b, Hint::default(), vec![])).collect();
+    let mut stack: Vec<Pending> = start.into_iter().rev().map(|b| (b, Hint::default(), None)).collect();
     let mut last_report = 0.0f64;
     let report = |res: &PaveResult, pending: &[Pending], secs: f64| Progress {
         boxes: res.boxes,
@@ -297,7 +299,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
                 .par_iter()
                 .map(|(b, h, parts)| {
                     if cfg.mode == Mode::Orient {
-                        orientation_test(p, b, h, parts, &opt, cfg, inner_mask, deadline)
+                        orientation_test(p, b, h, parts.as_deref().map_or(&[], |v| &v[..]), &opt, cfg, inner_mask, deadline)
                     } else {
                         (test_box(p, b, h, &opt), vec![])
                     }
@@ -341,19 +343,12 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
                             let (l, r) = b.split(k, t);
                             let mut hint = o.hint;
                             hint.last_dim = Some(k);
-                            // Orientation parts left unresolved here, cut down to each half's
-                            // positions (parts proven inside for this box are inside for both).
-                            // (A known midpoint failure or pass was at the parent's positions.)
-                            let restrict = |c: &PoseBox| {
-                                parts
-                                    .iter()
-                                    .map(|(ob, oh)| (ob.with_position_of(c, npos as usize), Hint { midpoint_fails: false, midpoint_passes: false, ..*oh }))
-                                    .collect::<Vec<_>>()
-                            };
-                            let (pl, pr) = (restrict(&l), restrict(&r));
+                            // Orientation parts left unresolved here, for both halves (parts
+                            // proven inside for this box are inside for both).
+                            let parts = (!parts.is_empty()).then(|| Arc::new(parts));
                             // The right half goes below the left one: left is processed first.
-                            children.push((r, hint, pr));
-                            children.push((l, hint, pl));
+                            children.push((r, hint, parts.clone()));
+                            children.push((l, hint, parts));
                         }
                     }
                 }
@@ -428,9 +423,10 @@ fn scan_midpoints(p: &Problem, stack: &mut Parts, lps: &mut usize) {
 /// position part kept whole. Inside when every orientation sub-box is proven inside; outside as
 /// soon as one sub-box (whole in position) is proven outside at one orientation; undecided at the
 /// first sub-box that cannot be split further or whose midpoint fails. Sub-boxes are halved in
-/// every orientation coordinate at once, whatever the bisection rule (which applies to positions). `parts`, when not empty, are the orientation sub-boxes still to
-/// prove (the parent's unresolved ones); an undecided outcome returns those left, the failed one
-/// first, for the children.
+/// every orientation coordinate at once, whatever the bisection rule (which applies to
+/// positions). `parts`, when not empty, are the orientation sub-boxes still to prove (the
+/// parent's unresolved ones, at the parent's positions); an undecided outcome returns those
+/// left, the failed one first, for the children.
 #[allow(clippy::too_many_arguments)]
 fn orientation_test(
     p: &Problem,
@@ -442,7 +438,14 @@ fn orientation_test(
     mask: u32,
     deadline: Option<Instant>,
 ) -> (BoxOutcome, Parts) {
-    let mut stack: Parts = if parts.is_empty() { vec![(*bx, *hint)] } else { parts.iter().rev().copied().collect() };
+    // The parent's parts cut down to this box's positions (a midpoint failure or pass known for a
+    // part was at the parent's positions).
+    let npos = p.robot.kind.npos();
+    let mut stack: Parts = if parts.is_empty() {
+        vec![(*bx, *hint)]
+    } else {
+        parts.iter().rev().map(|(ob, oh)| (ob.with_position_of(bx, npos), Hint { midpoint_fails: false, midpoint_passes: false, ..*oh })).collect()
+    };
     let mut lps = 0;
     scan_midpoints(p, &mut stack, &mut lps);
     let mut boxes = 0;
