@@ -3,6 +3,7 @@
     python -m bench.bench_verify [--cases PATTERNS] [--runs 5] [--threads N] [--time-limit 60]
                                  [--eps E | --eps-position E --eps-orientation E] [--grid 3,5]
                                  [--grid-max-poses N] [--threads-compare] [--quick] [--json FILE]
+                                 [--geometry-splits K]
 
 For each case of :mod:`bench.cases`: the verdict, boxes, LPs and the median wall time of ``--runs``
 calls of ``solver.verify`` (a run that ends at the time or box limit is not repeated); then the
@@ -45,12 +46,15 @@ def _eps(case: Case, a: argparse.Namespace) -> dict[str, float]:
     return eps
 
 
-def run_verify(problem, eps: dict, runs: int, threads: int | None, time_limit: float | None) -> dict:
+def run_verify(
+    problem, eps: dict, runs: int, threads: int | None, time_limit: float | None, geometry_splits: int | None = None
+) -> dict:
     times: list[float] = []
     result = None
+    extra = {} if geometry_splits is None else {"geometry_splits": geometry_splits}
     for _ in range(runs):
         t0 = time.perf_counter()
-        result = solver.verify(problem, threads=threads, time_limit=time_limit, **eps)
+        result = solver.verify(problem, threads=threads, time_limit=time_limit, **eps, **extra)
         times.append(time.perf_counter() - t0)
         if result.stats.status != "complete":
             break  # hit a limit: the time is the limit; repeating says nothing new
@@ -66,6 +70,8 @@ def run_verify(problem, eps: dict, runs: int, threads: int | None, time_limit: f
         "runs": len(times),
         "seconds": statistics.median(times),
         "times": times,
+        "geometry_splits": sum(s.geometry_splits.values()),
+        "geometry_proven": s.geometry_proven,
     }
 
 
@@ -129,6 +135,28 @@ def main_table(rows: list[dict], ks: list[int]) -> str:
     return "\n".join(out)
 
 
+#: The paper's times (Section VIII-C) for its near-boundary case with uncertainty boxes of edge
+#: 2, 4 and 6 mm, against the issue-17 rows.
+PAPER_SECONDS = {"cube8-s0.3-tol0.001": 128.0, "cube8-s0.2-tol0.002": 297.0, "cube8-s0.2-tol0.003": 1095.0}
+
+
+def tolerance_table(rows: list[dict]) -> str:
+    out = [
+        "| case | verdict | undecided | verify (median) | paper | paper/verify | geometry splits | boxes proven by them |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        paper = PAPER_SECONDS.get(r["case"])
+        if paper is None:
+            continue
+        v = r["verify"]
+        out.append(
+            f"| {r['case']} | **{v['verdict']}** | {v['undecided']} | {_t(v['seconds'])}{_status(v)} | {_t(paper)} "
+            f"| {_ratio(paper / v['seconds'])} | {v['geometry_splits']:,} | {v['geometry_proven']:,} |"
+        )
+    return "\n".join(out) if len(out) > 2 else ""
+
+
 def _status(v: dict) -> str:
     return "" if v["status"] == "complete" else f" ({v['status']})"
 
@@ -160,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads-compare", action="store_true", help="also time verify at 1 and 2 threads")
     ap.add_argument("--quick", action="store_true", help="1 run, 10 s limit, grids sampled to 30 poses")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--geometry-splits", type=int, help="geometry splits per pose box (default: the core's; 0: none)")
     ap.add_argument("--json", metavar="FILE", help="also write every number as JSON")
     a = ap.parse_args(argv)
     if a.quick:
@@ -180,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         problem = case.problem()
         eps = _eps(case, a)
         print(f"  {case.name}: verify {eps} ...", file=sys.stderr, flush=True)
-        row = {"case": case.name, "eps": eps, "verify": run_verify(problem, eps, a.runs, a.threads, a.time_limit)}
+        row = {"case": case.name, "eps": eps, "verify": run_verify(problem, eps, a.runs, a.threads, a.time_limit, a.geometry_splits)}
         row["grid"] = []
         for k in ks:
             print(f"  {case.name}: grid k = {k} ...", file=sys.stderr, flush=True)
@@ -200,6 +229,10 @@ def main(argv: list[str] | None = None) -> int:
         "grid/verify: grid check time over verify time (higher: verify is cheaper). "
         "'~': grid time extrapolated from a sample."
     )
+    tol = tolerance_table(rows)
+    if tol:
+        print("\nNear the boundary with tolerances, against the paper's times (its machine):\n")
+        print(tol)
     if a.threads_compare:
         print("\nVerify time at 1 and 2 threads (median of the same runs):\n")
         print(threads_table(rows))

@@ -57,3 +57,20 @@ def emit_problem(problem: Problem, output: str | None, header: str) -> bool:
     except OSError as exc:
         raise CliError(f"{output}: cannot write file: {exc.strerror or exc}") from None
     return True
+
+
+def engine_options(f: Any) -> Any:
+    """``--engine local|ray`` and ``--ray-address``, for the commands that can spread a run over
+    a Ray cluster (docs/distributed.md)."""
+    f = click.option(
+        "--ray-address",
+        metavar="ADDR",
+        help="The Ray cluster to run on (host:port, or ray://host:port).  [default: RAY_ADDRESS, else a Ray instance started here]",
+    )(f)
+    return click.option(
+        "--engine",
+        type=click.Choice(["local", "ray"]),
+        default="local",
+        show_default=True,
+        help="Run on this machine's cores, or spread over a Ray cluster (pip install 'wfw[ray]').",
+    )(f)

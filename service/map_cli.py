@@ -17,7 +17,7 @@ from typing import Any
 
 import click
 
-from service.cli_common import CliError, load_problem_or_exit, parse_vector
+from service.cli_common import CliError, engine_options, load_problem_or_exit, parse_vector
 from service.progress import check_writable, run_live
 
 POSITIVE = click.FloatRange(min=0.0, min_open=True)
@@ -63,6 +63,7 @@ def _run_options(f: Any) -> Any:
             help="Write the result here (with a .npz of the boxes beside it for large maps).",
         ),
         click.option("--json", "as_json", is_flag=True, help="Print the whole result document as JSON on stdout."),
+        engine_options,
         click.pass_context,
     ]
     for option in reversed(options):

@@ -13,7 +13,7 @@ from typing import Any
 
 import click
 
-from service.cli_common import WRENCH_NAMES, CliError, load_problem_or_exit
+from service.cli_common import WRENCH_NAMES, CliError, engine_options, load_problem_or_exit
 from service.progress import PROGRESS_DELAY  # noqa: F401 (re-exported)
 from service.progress import check_writable as _check_writable
 from service.progress import run_live
@@ -69,6 +69,13 @@ def _print_text(problem: Any, file: str, result: Any, resumed: str | None, outpu
         f"status {s.status} (inside {s.inside}, outside {s.outside}, undecided {s.undecided}, "
         f"bisections {s.bisections})"
     )
+    if s.geometry_splits:
+        top = sorted(s.geometry_splits.items(), key=lambda kv: (-kv[1], kv[0]))
+        shown = ", ".join(f"{k} {v}" for k, v in top[:6]) + (f", {len(top) - 6} more" if len(top) > 6 else "")
+        click.echo(
+            f"geometry: {sum(s.geometry_splits.values())} tolerance splits, {s.geometry_proven} boxes proven "
+            f"by them ({shown})"
+        )
 
 
 POSITIVE = click.FloatRange(min=0.0, min_open=True)
@@ -102,6 +109,7 @@ POSITIVE = click.FloatRange(min=0.0, min_open=True)
     metavar="CERT",
     help="Also write a certificate of a true or false verdict, for `wfw audit FILE CERT` to re-check.",
 )
+@engine_options
 @click.pass_context
 def verify_cmd(
     ctx: click.Context,
@@ -117,6 +125,8 @@ def verify_cmd(
     output: str | None,
     as_json: bool,
     certificate: str | None = None,
+    engine: str = "local",
+    ray_address: str | None = None,
 ) -> None:
     """Prove that every pose of FILE's workspace is wrench-feasible, for every geometry within
     tolerance, or find a box of poses that is certainly not.
@@ -148,6 +158,8 @@ def verify_cmd(
             bisection=bisection,
             progress=display,
             cancel=cancel,
+            engine=engine,
+            ray_address=ray_address,
         ),
     )
 

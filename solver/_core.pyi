@@ -39,6 +39,9 @@ def pave(
     check_corners: bool = True,
     progress: Callable[[dict[str, Any]], bool] | None = None,
     flip_rohn_for_testing: bool = False,
+    pending: dict[str, Any] | None = None,
+    keep_pending: bool = False,
+    geometry_splits: int | None = None,
 ) -> dict[str, Any]:
     """Branch and prune over the workspace (or ``start`` boxes) at resolution ``eps`` (one value
     per pose coordinate). ``mode``: ``"verify"`` (the paper's Fig. 5: stops at the first box proven
@@ -48,4 +51,15 @@ def pave(
     ``undecided`` (numpy arrays of shape (k, 2, n): box i is ``[min, max]``), ``witness`` (dict or None), ``boxes``, ``lps``,
     ``bisections``, ``n_inside``, ``n_outside``, ``seconds``, ``threads`` and the volumes.
     ``flip_rohn_for_testing`` deliberately breaks the inside test (mirrored Rohn convention): it
-    exists only so that the soundness tests can show they catch an unsound test."""
+    exists only so that the soundness tests can show they catch an unsound test.
+    ``geometry_splits``: in verification with tolerances, the tolerance box may be halved this many
+    times per pose box undecided at the resolution (None: the core's default, 0: never); the
+    result's ``geometry_splits`` counts the halvings per parameter (``"anchors[3].z"``) and
+    ``geometry_proven`` the pose boxes they proved inside.
+
+    ``keep_pending``: the boxes still pending when the run stopped are not counted undecided but
+    returned as ``pending``, a state of plain numpy arrays: ``boxes`` (k, 2, n), ``hints`` (k, 30:
+    what each box's parent handed it), ``offsets`` (k + 1) into ``part_boxes`` (P, 2, n) and
+    ``part_hints`` (P, 30), the orientation parts each box's parent left unresolved. Passed back
+    as ``pending`` (instead of ``start``), a run continues exactly as if never stopped: slices of
+    a state run anywhere give the boxes of one run together (solver/distributed.py)."""

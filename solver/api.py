@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from solver import _core
+from solver.distributed import pave_function
 from solver.errors import OptionError
 from solver.problem import Problem
 from solver.results import (
@@ -26,6 +27,7 @@ from solver.results import (
 )
 
 ProgressCallback = Callable[[Progress], Any]
+Engine = Literal["local", "ray"]
 CancelCheck = Callable[[], bool]
 Bisection = Literal["largest", "round-robin"]
 
@@ -122,6 +124,8 @@ def _stats(r: dict, undecided: int, status: str) -> Stats:
         outside=r["n_outside"],
         undecided=undecided,
         bisections=r["bisections"],
+        geometry_splits=dict(r.get("geometry_splits", {})),
+        geometry_proven=r.get("geometry_proven", 0),
     )
 
 
@@ -196,6 +200,9 @@ def verify(
     progress: ProgressCallback | None = None,
     cancel: CancelCheck | None = None,
     bisection: Bisection = "largest",
+    engine: Engine = "local",
+    ray_address: str | None = None,
+    geometry_splits: int | None = None,
 ) -> VerifyResult:
     """Is the problem's workspace fully inside the wrench-feasible workspace, for every geometry
     within tolerance? (The paper's Fig. 5, with a proof.)
@@ -208,10 +215,20 @@ def verify(
     ``resume`` must be a result of this same problem (its fingerprint) and unchanged since it was
     written (its checksum), else :class:`OptionError`: a resumed ``true`` rests on the earlier
     run's proofs of the boxes it did not hand on. ``time_limit`` bounds the whole call.
+
+    ``geometry_splits``: with tolerances, how many times the tolerance box may be halved for each
+    pose box left undecided at the resolution (None: the core's default, 16; 0: never). The
+    halvings per parameter are in ``stats.geometry_splits`` (docs/numerics.md).
     """
     budget = Budget(time_limit)
     eps_vec, ep, eo = resolution(problem, eps, eps_position, eps_orientation)
     _check_budget(max_boxes, time_limit, threads)
+    if geometry_splits is not None and (
+        not isinstance(geometry_splits, int) or isinstance(geometry_splits, bool) or not 0 <= geometry_splits < 2**32
+    ):
+        raise OptionError("geometry_splits", f"must be a nonnegative integer, got {geometry_splits!r}")
+    extra = {} if geometry_splits is None else {"geometry_splits": geometry_splits}
+    pave = pave_function(engine, ray_address)
     start, resumed_from = None, None
     if resume is not None:
         previous = load_result(resume)
@@ -221,7 +238,7 @@ def verify(
         if not len(previous.undecided):
             raise OptionError("resume", "an 'unknown' result without undecided boxes is inconsistent")
         start, resumed_from = start_boxes(problem, previous.undecided), previous.checksum
-    r = _core.pave(
+    r = pave(
         problem.core_args(),
         eps_vec,
         mode="verify",
@@ -231,6 +248,7 @@ def verify(
         threads=threads or 0,
         bisection=bisection,
         progress=budget.hook(_callback(progress, cancel), lambda d: d["undecided"] + d["pending"]),
+        **extra,
     )
     status = budget.status(r["status"])
     undecided = Boxes.from_core(r["undecided"])

@@ -11,17 +11,18 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from solver import _core
 from solver.api import (
     Bisection,
     Budget,
     CancelCheck,
+    Engine,
     ProgressCallback,
     _callback,
     _check_budget,
     resolution,
     start_boxes,
 )
+from solver.distributed import pave_function
 from solver.errors import OptionError
 from solver.problem import Problem
 from solver.results import (
@@ -48,6 +49,8 @@ def map_workspace(
     progress: ProgressCallback | None = None,
     cancel: CancelCheck | None = None,
     bisection: Bisection = "largest",
+    engine: Engine = "local",
+    ray_address: str | None = None,
 ) -> MapResult:
     """The wrench-feasible workspace over the problem's workspace box (the paper's Fig. 4).
 
@@ -55,6 +58,8 @@ def map_workspace(
     undecided (too small to bisect at ``eps``, or still pending when the budget ran out); their
     volumes add up to the search box's. ``resume`` (a map result, its dict or its file) continues
     from its undecided boxes, e.g. with a finer eps, and keeps its inside and outside boxes.
+    ``engine="ray"`` spreads the run over a Ray cluster at ``ray_address`` (docs/distributed.md):
+    the same boxes, counts and volumes.
     """
     return _pave(problem, "map", locals())
 
@@ -72,6 +77,8 @@ def total_orientation(
     progress: ProgressCallback | None = None,
     cancel: CancelCheck | None = None,
     bisection: Bisection = "largest",
+    engine: Engine = "local",
+    ray_address: str | None = None,
 ) -> MapResult:
     """The total-orientation workspace (the paper's Fig. 6): position boxes at every position of
     which every orientation of the problem's orientation range is wrench-feasible (inside), at
@@ -102,6 +109,7 @@ def _pave(problem: Problem, mode: str, options: dict[str, Any]) -> MapResult:
     budget = Budget(options["time_limit"])
     eps_vec, ep, eo = resolution(problem, options["eps"], options["eps_position"], options["eps_orientation"])
     _check_budget(options["max_boxes"], options["time_limit"], options["threads"])
+    pave = pave_function(options["engine"], options["ray_address"])
     previous = None if options["resume"] is None else _previous(problem, mode, options["resume"])
     if previous is not None and not previous.undecided:
         return previous  # nothing left to decide
@@ -110,7 +118,7 @@ def _pave(problem: Problem, mode: str, options: dict[str, Any]) -> MapResult:
     if previous is not None and progress is not None:
         progress = _rescaled(progress, previous)
     held = 0 if previous is None else previous.n_boxes
-    r = _core.pave(
+    r = pave(
         problem.core_args(),
         eps_vec,
         mode=mode,

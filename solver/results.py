@@ -267,6 +267,13 @@ class Stats(_Model):
     outside: int = 0
     undecided: int = 0
     bisections: int = 0
+    geometry_splits: dict[str, int] = Field(
+        default_factory=dict,
+        description="verification with tolerances: how often each geometry parameter's tolerance interval "
+        "was halved (keys name the problem's fields, 'anchors[3].z'), over the pose boxes bisected in "
+        "the geometry (docs/numerics.md)",
+    )
+    geometry_proven: int = Field(0, description="pose boxes proven inside by bisecting the geometry")
 
 
 class Progress(_Model):

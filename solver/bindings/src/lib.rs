@@ -7,7 +7,11 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 
-use wfw_core::paver::{Bisection, Config, Mode, Progress, Status};
+use std::sync::Arc;
+
+use wfw_core::boxtest::Hint;
+use wfw_core::meanvalue::GEO_PARAMS;
+use wfw_core::paver::{Bisection, Config, Mode, Parts, Pending, Progress, Status};
 use wfw_core::robot::{Kind, PoseBox, Problem, Requirements, Robot};
 
 fn item<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
@@ -22,7 +26,7 @@ fn problem_from(d: &Bound<'_, PyDict>) -> PyResult<Problem> {
     let kind = Kind::parse(&kind).ok_or_else(|| PyValueError::new_err(format!("unknown robot kind {kind}")))?;
     let anchors: Vec<[f64; 3]> = item(d, "anchors")?;
     let attachments: Vec<[f64; 3]> = item(d, "attachments")?;
-    let robot = Robot { kind, anchors, attachments, tol_anchor: item(d, "tol_anchor")?, tol_attach: item(d, "tol_attach")? };
+    let robot = Robot::new(kind, anchors, attachments, item(d, "tol_anchor")?, item(d, "tol_attach")?);
     let req = Requirements { tau_min: item(d, "tau_min")?, tau_max: item(d, "tau_max")?, f_min: item(d, "f_min")?, f_max: item(d, "f_max")? };
     let ws_min: Vec<f64> = item(d, "ws_min")?;
     let ws_max: Vec<f64> = item(d, "ws_max")?;
@@ -125,13 +129,134 @@ fn box_array<'py>(py: Python<'py>, boxes: &[PoseBox], n: usize) -> PyResult<Boun
     py.import("numpy")?.getattr("frombuffer")?.call1((bytes, "float64"))?.call_method1("reshape", (boxes.len(), 2, n))
 }
 
+/// Floats as a numpy array of the given shape (one buffer).
+fn f64_array<'py>(py: Python<'py>, values: &[f64], shape: Vec<usize>) -> PyResult<Bound<'py, PyAny>> {
+    let bytes = PyBytes::new_with(py, values.len() * 8, |buf| {
+        for (chunk, v) in buf.chunks_exact_mut(8).zip(values) {
+            chunk.copy_from_slice(&v.to_ne_bytes());
+        }
+        Ok(())
+    })?;
+    py.import("numpy")?.getattr("frombuffer")?.call1((bytes, "float64"))?.call_method1("reshape", (pyo3::types::PyTuple::new(py, shape)?,))
+}
+
+/// Any array-like as flat float64 values (C order), through numpy's own conversion.
+fn f64_values(obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    let np = obj.py().import("numpy")?;
+    let a = np.getattr("ascontiguousarray")?.call1((obj, "float64"))?;
+    let bytes: Vec<u8> = a.call_method0("tobytes")?.extract()?;
+    Ok(bytes.chunks_exact(8).map(|c| f64::from_ne_bytes(c.try_into().unwrap())).collect())
+}
+
+/// Floats per hint in a pending state: presence flags and values of every field of `Hint`.
+const HINT_LEN: usize = 30;
+const MAXN: usize = wfw_core::robot::MAXN;
+
+fn opt_vec(out: &mut Vec<f64>, v: &Option<[f64; MAXN]>) {
+    out.push(if v.is_some() { 1.0 } else { 0.0 });
+    out.extend_from_slice(&v.unwrap_or([0.0; MAXN]));
+}
+
+fn hint_encode(h: &Hint, out: &mut Vec<f64>) {
+    let opt = |v: Option<f64>| [if v.is_some() { 1.0 } else { 0.0 }, v.unwrap_or(0.0)];
+    out.extend(opt(h.basis.map(|b| b as f64)));
+    out.extend(opt(h.vertex.map(|v| v as f64)));
+    opt_vec(out, &h.g);
+    out.extend(opt(h.last_dim.map(|v| v as f64)));
+    out.push(h.midpoint_fails as u8 as f64);
+    out.push(h.midpoint_passes as u8 as f64);
+    out.push(h.depth as f64);
+    opt_vec(out, &h.passed_at);
+    opt_vec(out, &h.failed_at);
+}
+
+fn hint_decode(v: &[f64]) -> Hint {
+    let arr = |i: usize| -> Option<[f64; MAXN]> { (v[i] != 0.0).then(|| v[i + 1..i + 1 + MAXN].try_into().unwrap()) };
+    Hint {
+        basis: (v[0] != 0.0).then_some(v[1] as u32),
+        vertex: (v[2] != 0.0).then_some(v[3] as usize),
+        g: arr(4),
+        last_dim: (v[11] != 0.0).then_some(v[12] as usize),
+        midpoint_fails: v[13] != 0.0,
+        midpoint_passes: v[14] != 0.0,
+        depth: v[15] as u32,
+        passed_at: arr(16),
+        failed_at: arr(23),
+    }
+}
+
+fn pose_box(v: &[f64], n: usize) -> PoseBox {
+    PoseBox::new(&v[..n], &v[n..2 * n])
+}
+
+/// A pending state (see `pending_dict`) back into the core's pending boxes.
+fn pending_from(d: &Bound<'_, PyDict>, n: usize) -> PyResult<Vec<Pending>> {
+    let get = |k: &str| -> PyResult<Vec<f64>> {
+        match d.get_item(k)? {
+            Some(v) => f64_values(&v),
+            None => Err(PyValueError::new_err(format!("pending state: {k} is missing"))),
+        }
+    };
+    let (boxes, hints, offsets, part_boxes, part_hints) = (get("boxes")?, get("hints")?, get("offsets")?, get("part_boxes")?, get("part_hints")?);
+    let k = boxes.len() / (2 * n);
+    let parts_n = part_boxes.len() / (2 * n);
+    let bad = boxes.len() != k * 2 * n
+        || hints.len() != k * HINT_LEN
+        || offsets.len() != k + 1
+        || part_hints.len() != parts_n * HINT_LEN
+        || offsets.first().is_some_and(|&o| o != 0.0)
+        || offsets.windows(2).any(|w| !(w[0] <= w[1]))
+        || offsets.last().is_some_and(|&o| o != parts_n as f64)
+        || boxes.iter().chain(&part_boxes).any(|v| !v.is_finite());
+    if bad {
+        return Err(PyValueError::new_err(format!("pending state: inconsistent arrays for {n} coordinates")));
+    }
+    let part = |j: usize| (pose_box(&part_boxes[j * 2 * n..(j + 1) * 2 * n], n), hint_decode(&part_hints[j * HINT_LEN..(j + 1) * HINT_LEN]));
+    Ok((0..k)
+        .map(|i| {
+            let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
+            let parts: Option<Arc<Parts>> = (b > a).then(|| Arc::new((a..b).map(part).collect()));
+            (pose_box(&boxes[i * 2 * n..(i + 1) * 2 * n], n), hint_decode(&hints[i * HINT_LEN..(i + 1) * HINT_LEN]), parts)
+        })
+        .collect())
+}
+
+/// Pending boxes as plain arrays: ``boxes`` (k, 2, n), ``hints`` (k, HINT_LEN), ``offsets``
+/// (k + 1: box i's orientation parts are rows offsets[i]..offsets[i+1] of) ``part_boxes``
+/// (P, 2, n) and ``part_hints`` (P, HINT_LEN).
+fn pending_dict<'py>(py: Python<'py>, pending: &[Pending], n: usize) -> PyResult<Bound<'py, PyDict>> {
+    let (mut boxes, mut hints, mut offsets, mut part_boxes, mut part_hints) = (vec![], vec![], vec![0.0], vec![], vec![]);
+    let mut count = 0usize;
+    for (b, h, parts) in pending {
+        boxes.extend_from_slice(&b.lo[..n]);
+        boxes.extend_from_slice(&b.hi[..n]);
+        hint_encode(h, &mut hints);
+        for (pb, ph) in parts.as_deref().map_or(&[][..], |v| &v[..]) {
+            part_boxes.extend_from_slice(&pb.lo[..n]);
+            part_boxes.extend_from_slice(&pb.hi[..n]);
+            hint_encode(ph, &mut part_hints);
+            count += 1;
+        }
+        offsets.push(count as f64);
+    }
+    let d = PyDict::new(py);
+    d.set_item("boxes", f64_array(py, &boxes, vec![pending.len(), 2, n])?)?;
+    d.set_item("hints", f64_array(py, &hints, vec![pending.len(), HINT_LEN])?)?;
+    d.set_item("offsets", f64_array(py, &offsets, vec![pending.len() + 1])?)?;
+    d.set_item("part_boxes", f64_array(py, &part_boxes, vec![count, 2, n])?)?;
+    d.set_item("part_hints", f64_array(py, &part_hints, vec![count, HINT_LEN])?)?;
+    Ok(d)
+}
+
 /// Branch and prune over the workspace (or the given start boxes). `mode` is "verify" (Fig. 5),
 /// "map" (Fig. 4) or "orient" (Fig. 6, total orientation).
 /// `progress(dict) -> bool` is called between batches with the GIL held; True stops the run.
+/// `pending` (a state from an earlier run's result) replaces `start`; `keep_pending` returns the
+/// boxes still pending when the run stopped as `pending` instead of counting them undecided.
 #[pyfunction]
 #[pyo3(signature = (problem, eps, mode="verify", start=None, max_boxes=None, time_limit=None, threads=0,
                     bisection="largest", one_shot=true, check_corners=true, progress=None,
-                    flip_rohn_for_testing=false))]
+                    flip_rohn_for_testing=false, pending=None, keep_pending=false, geometry_splits=None))]
 #[allow(clippy::too_many_arguments)]
 fn pave(
     py: Python<'_>,
@@ -147,6 +272,9 @@ fn pave(
     check_corners: bool,
     progress: Option<Py<PyAny>>,
     flip_rohn_for_testing: bool,
+    pending: Option<Bound<'_, PyDict>>,
+    keep_pending: bool,
+    geometry_splits: Option<u32>,
 ) -> PyResult<Py<PyDict>> {
     let p = problem_from(problem)?;
     let n = p.robot.n();
@@ -168,12 +296,18 @@ fn pave(
     cfg.one_shot = one_shot;
     cfg.check_corners = check_corners;
     cfg.flip_for_testing = flip_rohn_for_testing;
+    if let Some(k) = geometry_splits {
+        cfg.geometry_splits = k;
+    }
     cfg.bisection = match bisection {
         "largest" => Bisection::LargestScaled,
         "round-robin" => Bisection::RoundRobin,
         _ => return Err(PyValueError::new_err(format!("unknown bisection rule {bisection}"))),
     };
-    let start = boxes_from(start, n)?.unwrap_or_else(|| vec![p.workspace]);
+    let start: Vec<Pending> = match pending {
+        Some(d) => pending_from(&d, n)?,
+        None => boxes_from(start, n)?.unwrap_or_else(|| vec![p.workspace]).into_iter().map(|b| (b, Hint::default(), None)).collect(),
+    };
     let mut callback_error: Option<PyErr> = None;
     let r = py.detach(|| {
         let mut cb = |pr: &Progress| -> bool {
@@ -200,8 +334,9 @@ fn pave(
                 }
             })
         };
-        wfw_core::paver::pave(&p, start, &cfg, &mut cb)
+        wfw_core::paver::pave_pending(&p, start, &cfg, &mut cb, keep_pending)
     });
+    let (r, kept) = r;
     if let Some(err) = callback_error {
         return Err(err);
     }
@@ -242,6 +377,19 @@ fn pave(
     out.set_item("volume_outside", r.volume_outside)?;
     out.set_item("volume_undecided", r.volume_undecided)?;
     out.set_item("volume_total", r.volume_total)?;
+    // Geometry splits by parameter, named by the problem file's fields: "anchors[3].z".
+    let splits = PyDict::new(py);
+    let np = p.robot.kind.npos();
+    for (g, &count) in r.geometry_splits.iter().enumerate().filter(|(_, c)| **c > 0) {
+        let (i, s) = (g / GEO_PARAMS, g % GEO_PARAMS);
+        let (field, c) = if s < np { ("anchors", s) } else { ("attachments", s - np) };
+        splits.set_item(format!("{field}[{i}].{}", ["x", "y", "z"][c]), count)?;
+    }
+    out.set_item("geometry_splits", splits)?;
+    out.set_item("geometry_proven", r.geometry_proven)?;
+    if keep_pending {
+        out.set_item("pending", pending_dict(py, &kept, n)?)?;
+    }
     Ok(out.unbind())
 }
 

@@ -1,7 +1,8 @@
 //! Run one verification for profiling (one thread unless THREADS is set; BATCH sets the batch
 //! size, MAX_BOXES a box budget), e.g. under `valgrind --tool=callgrind`:
 //!     cargo build --release --example profile && valgrind --tool=callgrind target/release/examples/profile cube8 0.2 0.05 [rohn|no-rohn] [largest|round-robin]
-//! (TOL sets the tolerance of anchors and attachments, e.g. TOL=0.001.)
+//! (TOL sets the tolerance of anchors and attachments, e.g. TOL=0.001; GEOMETRY_SPLITS the
+//! budget of geometry splits per pose box.)
 //! The maps of the paper's Fig. 7 and Fig. 8 (planar lp 0.2, hp -0.2): `profile fig7 0 EPS`,
 //! `profile fig8 0 EPS`.
 use wfw_core::examples::{cube8, planar};
@@ -46,6 +47,10 @@ fn main() {
     if let Some(b) = std::env::var("BATCH").ok().and_then(|v| v.parse().ok()) {
         cfg.batch = b;
     }
+    // GEOMETRY_SPLITS: the budget of geometry splits per pose box (with TOL; 0: none).
+    if let Some(k) = std::env::var("GEOMETRY_SPLITS").ok().and_then(|v| v.parse().ok()) {
+        cfg.geometry_splits = k;
+    }
     cfg.hull_rohn = args.get(4).map(String::as_str) != Some("no-rohn");
     if let Some(rule) = args.get(5) {
         cfg.bisection = match rule.as_str() {
@@ -55,6 +60,9 @@ fn main() {
     }
     let r = pave(&p, vec![p.workspace], &cfg, &mut |_| false);
     println!("witness {} undecided {} boxes {} lps {} seconds {:.4}", r.witness.is_some(), r.undecided.len(), r.boxes, r.lps, r.seconds);
+    if !r.geometry_splits.is_empty() {
+        println!("geometry splits {} boxes proven by them {}", r.geometry_splits.iter().sum::<u64>(), r.geometry_proven);
+    }
     if mode != Mode::Verify {
         println!("inside {} outside {} volumes {:.4} / {:.4} / {:.4}", r.n_inside, r.n_outside, r.volume_inside, r.volume_outside, r.volume_undecided);
     }

@@ -303,6 +303,44 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
     BoxOutcome { class: Class::Undecided, hint: child, lps, witness, boxes: 1, midpoint_fails: true }
 }
 
+/// The inside test alone, for a geometry piece of `geosplit` (its robot is not the run's: no memo
+/// of rotations), and on failure the geometry parameters' scores (`geosplit::sensitivity`) at the
+/// vertex that failed (the wrench box's centre when none did).
+pub fn prove_inside_only(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> (InsideOutcome, Option<crate::geosplit::Scores>) {
+    let rot = rotations::of(&p.robot, bx, 0);
+    let mid_rot = rotations::at_mid_orientation(&p.robot, bx, &rot, 0);
+    let star = star_matrix_rotated(&p.robot, bx, &rot);
+    let unit_cell = OnceCell::new();
+    let unit = || unit_cell.get_or_init(|| unit_matrix(&p.robot, &star, &rot));
+    let tb = TensionBox::star_inside(&p.req, &star);
+    let mv = (opt.mean_value && tb.is_some()).then(|| mean_value_rotated(&p.robot, bx, &star, &rot, &mid_rot));
+    let guide = match (&mv, &tb) {
+        (Some(mv), Some(tb)) => Guide::new(mv, tb, &p.req),
+        _ => None,
+    };
+    let o = inside_test(p, bx, hint, opt, &star, &unit, tb.as_ref(), mv.as_deref(), guide.as_ref());
+    if o.proven {
+        return (o, None);
+    }
+    let scores = match (&mv, &guide, &tb) {
+        (Some(mv), Some(guide), Some(tb)) if mv.geo.active => {
+            let n = p.robot.n();
+            let mut f = [0.0; MAXN];
+            match o.failed_vertex {
+                Some(y) => p.req.wrench_vertex(y, &mut f),
+                None => {
+                    for i in 0..n {
+                        f[i] = 0.5 * (p.req.f_min[i] + p.req.f_max[i]);
+                    }
+                }
+            }
+            Some(crate::geosplit::sensitivity(mv, &guide.pol, tb, &f))
+        }
+        _ => None,
+    };
+    (o, scores)
+}
+
 /// The inside test: the mean-value certificate first (no LP; it wins wherever its correction
 /// contracts), Rohn on the hull (2^n certified LPs) where it does not (large boxes), or always
 /// when a test asks for the deliberately broken Rohn convention.

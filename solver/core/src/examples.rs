@@ -8,7 +8,7 @@ pub fn planar(lp: f64, hp: f64, tol: f64) -> Problem {
     let b = [[lp / 2.0, hp / 2.0, 0.0], [-lp / 2.0, hp / 2.0, 0.0], [-lp / 2.0, -hp / 2.0, 0.0], [lp / 2.0, -hp / 2.0, 0.0]];
     let t = std::f64::consts::PI / 5.0;
     Problem {
-        robot: Robot { kind: Kind::Planar, anchors: a.to_vec(), attachments: b.to_vec(), tol_anchor: tol, tol_attach: tol },
+        robot: Robot::new(Kind::Planar, a.to_vec(), b.to_vec(), tol, tol),
         req: Requirements { tau_min: vec![1.0; 4], tau_max: vec![50.0; 4], f_min: vec![-10.0, -10.0, -0.5], f_max: vec![10.0, 10.0, 0.5] },
         workspace: PoseBox::new(&[-0.2, -0.2, -t], &[0.2, 0.2, t]),
     }
@@ -24,7 +24,7 @@ pub fn cube8(s: f64, tol: f64) -> Problem {
     let t = std::f64::consts::PI / 12.0;
     let h = s / 2.0;
     Problem {
-        robot: Robot { kind: Kind::Spatial, anchors: a.to_vec(), attachments: b, tol_anchor: tol, tol_attach: tol },
+        robot: Robot::new(Kind::Spatial, a.to_vec(), b, tol, tol),
         req: Requirements {
             tau_min: vec![1.0; 8],
             tau_max: vec![540.0; 8],

@@ -4,7 +4,7 @@
 //! matrices (`wrench`), tiny LPs (`lp`) and their interval certificates (`certify`, `outside`),
 //! the mean-value certificate (`meanvalue`, with its float guides in `margin`), the inside and
 //! outside box tests (`inside`, `outside`, `boxtest`, with `rotations` memoised per run) and the
-//! paver (`paver`); `wide` compiles the hot kernels for AVX2 too.
+//! paver (`paver`, bisecting the geometry too: `geosplit`); `wide` compiles the hot kernels for AVX2 too.
 
 pub mod boxtest;
 pub mod certify;
@@ -24,3 +24,4 @@ mod wide;
 pub mod wrench;
 
 pub mod examples;
+pub mod geosplit;

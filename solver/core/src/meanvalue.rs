@@ -179,11 +179,10 @@ impl MeanValue {
             }
             _ => {}
         }
-        let ta = robot.tol_anchor;
         for i in 0..m {
             let mut q: V3 = [I::ZERO; 3];
             for c in 0..np {
-                q[c] = I::around(robot.anchors[i][c], ta) - p[c];
+                q[c] = I::around(robot.anchors[i][c], robot.tol_anchors[i][c]) - p[c];
             }
             let rb = rot.rb[i];
             for (slot, &c) in coords[..mv.k].iter().enumerate() {
@@ -897,9 +896,7 @@ mod tests {
     /// `Geometry` slot: each coordinate at an extreme offset when `corner`, anywhere within
     /// tolerance otherwise.
     fn sampled_geometry(robot: &Robot, corner: bool, seed: &mut u64) -> (Robot, [[f64; GEO_PARAMS]; MAXM]) {
-        let mut g = robot.clone();
-        g.tol_anchor = 0.0;
-        g.tol_attach = 0.0;
+        let mut g = robot.exact();
         let np = robot.kind.npos();
         let mut delta = [[0.0; GEO_PARAMS]; MAXM];
         let mut offset = |t: f64| {
@@ -915,8 +912,8 @@ mod tests {
         };
         for i in 0..robot.m() {
             for c in 0..np {
-                delta[i][c] = offset(robot.tol_anchor);
-                delta[i][np + c] = offset(robot.tol_attach);
+                delta[i][c] = offset(robot.tol_anchors[i][c]);
+                delta[i][np + c] = offset(robot.tol_attachments[i][c]);
                 g.anchors[i][c] += delta[i][c];
                 g.attachments[i][c] += delta[i][np + c];
             }
@@ -1053,9 +1050,7 @@ mod tests {
                     (pol, gp)
                 });
                 for sample in 0..10 {
-                    let mut g = p.robot.clone();
-                    g.tol_anchor = 0.0;
-                    g.tol_attach = 0.0;
+                    let mut g = p.robot.exact();
                     let mut delta = [[0.0; GEO_PARAMS]; MAXM];
                     for i in 0..m {
                         for c in 0..np {
@@ -1070,8 +1065,8 @@ mod tests {
                                     (2.0 * rnd(seed) - 1.0) * t
                                 }
                             };
-                            delta[i][c] = draw(&mut seed, p.robot.tol_anchor);
-                            delta[i][np + c] = draw(&mut seed, p.robot.tol_attach);
+                            delta[i][c] = draw(&mut seed, p.robot.tol_anchors[i][c]);
+                            delta[i][np + c] = draw(&mut seed, p.robot.tol_attachments[i][c]);
                             g.anchors[i][c] += delta[i][c];
                             g.attachments[i][c] += delta[i][np + c];
                         }

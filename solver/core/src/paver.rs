@@ -13,6 +13,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::boxtest::{first_failure, hunt, test_box, BoxOutcome, Class, Hint, TestOptions, Witness};
+use crate::geosplit::{prove_inside_by_geometry, SplitOutcome, MAXG};
 use crate::robot::{PoseBox, Problem, MAXN};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -60,6 +61,9 @@ pub struct Config {
     pub batch: usize,
     /// Seconds between progress reports.
     pub report_every: f64,
+    /// Verification with tolerances: geometry splits allowed per pose box that is undecided at
+    /// the resolution (`geosplit`; 0: none).
+    pub geometry_splits: u32,
 }
 
 impl Config {
@@ -82,9 +86,16 @@ impl Config {
             // at eps 0.005 0.371 -> 0.356 s. Fig. 7's map is slower with 512 (25.2 -> 27.2 ms).
             batch: if mode == Mode::Orient { 512 } else { 128 },
             report_every: 0.1,
+            geometry_splits: DEFAULT_GEOMETRY_SPLITS,
         }
     }
 }
+
+/// The default budget of geometry splits per pose box (each split adds two inside tests). cube8
+/// s = 0.3 with +-1 mm at eps 0.01, 334 boxes undecided without: 16 splits prove 178 of them, 64
+/// prove 216, 256 prove 248 (docs/numerics.md, "Bisection in the geometry"); with 64 the run took
+/// 3.1 times as long (13.5 -> 41.4 s, loaded machine), planar hp = -0.1 with 3 mm 17 times.
+pub const DEFAULT_GEOMETRY_SPLITS: u32 = 16;
 
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Progress {
@@ -117,6 +128,11 @@ pub struct PaveResult {
     pub volume_outside: f64,
     pub volume_undecided: f64,
     pub volume_total: f64,
+    /// Geometry splits per parameter (index i * GEO_PARAMS + s, `geosplit`), over the whole run;
+    /// empty when there were none.
+    pub geometry_splits: Vec<u64>,
+    /// Pose boxes proven inside by bisecting the geometry.
+    pub geometry_proven: u64,
 }
 
 /// Which coordinate to cut among those allowed by `mask` (bit k: coordinate k), or None when
@@ -184,15 +200,31 @@ fn thread_pool(threads: usize) -> Arc<rayon::ThreadPool> {
 }
 
 /// Orientation sub-boxes of a position box still to prove, with their hints.
-type Parts = Vec<(PoseBox, Hint)>;
+pub type Parts = Vec<(PoseBox, Hint)>;
 
 /// A box waiting on the stack: its hint and, in total-orientation maps, its parent's unresolved
 /// parts (None: the whole orientation range). Both halves of a box share them, and each cuts
 /// them down to its own positions when tested, in parallel (cutting them here, for each half,
 /// was 4 % of Fig. 8's map at eps 0.05, all in the sequential step between rounds).
-type Pending = (PoseBox, Hint, Option<Arc<Parts>>);
+pub type Pending = (PoseBox, Hint, Option<Arc<Parts>>);
 
 pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn FnMut(&Progress) -> bool) -> PaveResult {
+    let start = start.into_iter().map(|b| (b, Hint::default(), None)).collect();
+    pave_pending(p, start, cfg, progress, false).0
+}
+
+/// [`pave`] from boxes that carry what their parents handed them (hints, unresolved orientation
+/// parts), and, with `keep_pending`, handing back the boxes still pending when the run stopped
+/// (next first) instead of counting them undecided. A run cut into pieces this way classifies
+/// every box as one uninterrupted run does: a box's outcome depends only on the box and what its
+/// parent handed it, never on the order or the batches (docs/distributed.md).
+pub fn pave_pending(
+    p: &Problem,
+    start: Vec<Pending>,
+    cfg: &Config,
+    progress: &mut dyn FnMut(&Progress) -> bool,
+    keep_pending: bool,
+) -> (PaveResult, Vec<Pending>) {
     let t0 = Instant::now();
     let pool = thread_pool(cfg.threads);
     let threads = pool.current_num_threads();
@@ -205,7 +237,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
             b.volume()
         }
     };
-    let volume_total: f64 = start.iter().map(vol).sum();
+    let volume_total: f64 = start.iter().map(|(b, _, _)| vol(b)).sum();
     let mut res = PaveResult {
         status: Status::Complete,
         inside: vec![],
@@ -223,13 +255,15 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
         volume_outside: 0.0,
         volume_undecided: 0.0,
         volume_total,
+        geometry_splits: vec![],
+        geometry_proven: 0,
     };
     let verify = cfg.mode == Mode::Verify;
     if verify && cfg.check_corners {
         let found = pool.install(|| {
             start
                 .par_iter()
-                .map(|b| {
+                .map(|(b, _, _)| {
                     let mut lps = 0;
                     (corner_witness(p, b, &mut lps), lps)
                 })
@@ -243,7 +277,7 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
         }
         if res.witness.is_some() {
             res.seconds = t0.elapsed().as_secs_f64();
-            return res;
+            return (res, vec![]);
         }
     }
     let npos = npos as u32;
@@ -261,7 +295,8 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
         run: crate::rotations::new_run(),
     };
     let deadline = cfg.time_limit.map(|t| t0 + std::time::Duration::from_secs_f64(t));
-    let mut stack: Vec<Pending> = start.into_iter().rev().map(|b| (b, Hint::default(), None)).collect();
+    let split_geometry = verify && cfg.geometry_splits > 0 && p.robot.has_tolerance();
+    let mut stack: Vec<Pending> = start.into_iter().rev().collect();
     let mut last_report = 0.0f64;
     let report = |res: &PaveResult, pending: &[Pending], secs: f64| Progress {
         boxes: res.boxes,
@@ -294,22 +329,44 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
             }
         }
         let batch: Vec<Pending> = stack.split_off(stack.len() - take);
-        let outcomes: Vec<(BoxOutcome, Parts)> = pool.install(|| {
+        let outcomes: Vec<(BoxOutcome, Parts, Option<SplitOutcome>)> = pool.install(|| {
             batch
                 .par_iter()
                 .map(|(b, h, parts)| {
                     if cfg.mode == Mode::Orient {
-                        orientation_test(p, b, h, parts.as_deref().map_or(&[], |v| &v[..]), &opt, cfg, inner_mask, deadline)
-                    } else {
-                        (test_box(p, b, h, &opt), vec![])
+                        let (o, parts) = orientation_test(p, b, h, parts.as_deref().map_or(&[], |v| &v[..]), &opt, cfg, inner_mask, deadline);
+                        return (o, parts, None);
                     }
+                    let mut o = test_box(p, b, h, &opt);
+                    // Undecided at the resolution, with no failing midpoint to show that it holds
+                    // an infeasible pose: the geometry is bisected instead of the pose.
+                    let at_eps = || choose_dim(b, &cfg.eps, cfg.bisection, h.last_dim, outer_mask).is_none();
+                    if split_geometry && o.class == Class::Undecided && !o.midpoint_fails && o.witness.is_none() && at_eps() {
+                        let s = prove_inside_by_geometry(p, b, &o.hint, &opt, cfg.geometry_splits);
+                        if s.proven {
+                            o.class = Class::Inside;
+                        }
+                        return (o, vec![], Some(s));
+                    }
+                    (o, vec![], None)
                 })
                 .collect()
         });
         let mut children: Vec<Pending> = Vec::new();
-        for ((b, h, _), (o, parts)) in batch.iter().zip(outcomes) {
+        for ((b, h, _), (o, parts, split)) in batch.iter().zip(outcomes) {
             res.boxes += o.boxes;
             res.lps += o.lps as u64;
+            if let Some(s) = split {
+                res.boxes += s.tests;
+                res.lps += s.lps as u64;
+                res.geometry_proven += s.proven as u64;
+                if !s.splits.is_empty() {
+                    res.geometry_splits.resize(MAXG, 0);
+                    for (total, k) in res.geometry_splits.iter_mut().zip(&s.splits) {
+                        *total += *k as u64;
+                    }
+                }
+            }
             match o.class {
                 Class::Inside => {
                     res.n_inside += 1;
@@ -359,16 +416,21 @@ pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn F
         }
         stack.extend(children);
     }
+    let mut kept = vec![];
     if res.witness.is_none() {
-        for (b, _, _) in stack.into_iter().rev() {
-            res.volume_undecided += vol(&b);
-            res.undecided.push(b);
+        if keep_pending {
+            kept = stack.into_iter().rev().collect();
+        } else {
+            for (b, _, _) in stack.into_iter().rev() {
+                res.volume_undecided += vol(&b);
+                res.undecided.push(b);
+            }
         }
     }
     res.seconds = t0.elapsed().as_secs_f64();
     let secs = res.seconds;
     progress(&report(&res, &[], secs));
-    res
+    (res, kept)
 }
 
 /// The 2^d boxes made by halving `b` in each of the d coordinates of `cut` (bit k: coordinate k),

@@ -45,17 +45,33 @@ impl Kind {
 }
 
 /// A robot: anchors a_i (base frame) and attachments b_i (platform frame), each padded to 3
-/// coordinates, with half-width tolerances on every coordinate.
+/// coordinates, with half-width tolerances on every coordinate. Problems have one tolerance for
+/// all anchor coordinates and one for all attachment coordinates; a sub-box of that tolerance box
+/// (`geosplit`) is a robot whose nominal geometry is the sub-box's centre, with its own
+/// half-width per coordinate.
 #[derive(Clone, Debug)]
 pub struct Robot {
     pub kind: Kind,
     pub anchors: Vec<[f64; 3]>,
     pub attachments: Vec<[f64; 3]>,
-    pub tol_anchor: f64,
-    pub tol_attach: f64,
+    pub tol_anchors: Vec<[f64; 3]>,
+    pub tol_attachments: Vec<[f64; 3]>,
 }
 
 impl Robot {
+    /// A robot with tolerance `ta` on every anchor coordinate and `tb` on every attachment one.
+    pub fn new(kind: Kind, anchors: Vec<[f64; 3]>, attachments: Vec<[f64; 3]>, ta: f64, tb: f64) -> Robot {
+        let m = anchors.len();
+        Robot { kind, anchors, attachments, tol_anchors: vec![[ta; 3]; m], tol_attachments: vec![[tb; 3]; m] }
+    }
+    /// The same geometry without tolerances.
+    pub fn exact(&self) -> Robot {
+        let m = self.m();
+        Robot { tol_anchors: vec![[0.0; 3]; m], tol_attachments: vec![[0.0; 3]; m], ..self.clone() }
+    }
+    pub fn has_tolerance(&self) -> bool {
+        self.tol_anchors.iter().chain(&self.tol_attachments).any(|t| t.iter().any(|&x| x > 0.0))
+    }
     pub fn m(&self) -> usize {
         self.anchors.len()
     }

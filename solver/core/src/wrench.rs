@@ -148,16 +148,17 @@ pub struct Rotated {
 
 impl Rotated {
     pub fn of(robot: &Robot, pose: &PoseBox) -> Rotated {
-        Rotated::with(robot, pose, trig_of(robot.kind, pose), robot.tol_attach)
+        Rotated::with(robot, pose, trig_of(robot.kind, pose), true)
     }
 
-    fn with(robot: &Robot, pose: &PoseBox, trig: [Trig; 3], tol_attach: f64) -> Rotated {
+    /// `tolerant`: b within the attachment tolerances, else the nominal b.
+    fn with(robot: &Robot, pose: &PoseBox, trig: [Trig; 3], tolerant: bool) -> Rotated {
         let kind = robot.kind;
         let mut rb = [[I::ZERO; 3]; MAXM];
         for (i, b) in robot.attachments.iter().enumerate() {
             let mut bi: V3 = [I::ZERO; 3];
             for k in 0..kind.npos() {
-                bi[k] = I::around(b[k], tol_attach);
+                bi[k] = I::around(b[k], if tolerant { robot.tol_attachments[i][k] } else { 0.0 });
             }
             rb[i] = rotated_attachment(kind, &bi, pose, &trig);
         }
@@ -182,7 +183,7 @@ impl Rotated {
             // are sm, cm. Should the two ever differ, the trig is evaluated afresh.
             trig[j] = if thin.lo[k] == t.tm { Trig { s: t.sm, c: t.cm, ..t } } else { trig_of(kind, &thin)[j] };
         }
-        Rotated::with(robot, &thin, trig, robot.tol_attach)
+        Rotated::with(robot, &thin, trig, true)
     }
 }
 
@@ -201,18 +202,18 @@ pub fn star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
 
 /// [W*] from the box's rotations (`Rotated::of` the same box).
 pub fn star_matrix_rotated(robot: &Robot, pose: &PoseBox, rot: &Rotated) -> IMat {
-    matrices(robot, pose, rot, (robot.tol_anchor, robot.tol_attach))
+    matrices(robot, pose, rot, true)
 }
 
 /// [W*] for the nominal geometry (the tolerances ignored).
 pub fn nominal_star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
-    let rot = Rotated::with(robot, pose, trig_of(robot.kind, pose), 0.0);
-    matrices(robot, pose, &rot, (0.0, 0.0))
+    let rot = Rotated::with(robot, pose, trig_of(robot.kind, pose), false);
+    matrices(robot, pose, &rot, false)
 }
 
-/// [W*]; `tol`: the anchors' and attachments' tolerances to enclose (`rot` made with the same
-/// attachment tolerance).
-fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated, tol: (f64, f64)) -> IMat {
+/// [W*]; `tolerant`: the anchors' and attachments' tolerances enclosed, else the nominal geometry
+/// (`rot` made alike).
+fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated, tolerant: bool) -> IMat {
     let kind = robot.kind;
     let n = kind.n();
     let m = robot.m();
@@ -223,15 +224,15 @@ fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated, tol: (f64, f64)) -> IM
     for k in 0..np {
         p[k] = I::new(pose.lo[k], pose.hi[k]);
     }
-    let (ta, tb) = tol;
     for i in 0..m {
         let a = robot.anchors[i];
         let b = robot.attachments[i];
+        let (ta, tb) = if tolerant { (robot.tol_anchors[i], robot.tol_attachments[i]) } else { ([0.0; 3], [0.0; 3]) };
         let mut ai: V3 = [I::ZERO; 3];
         let mut bi: V3 = [I::ZERO; 3];
         for k in 0..np {
-            ai[k] = I::around(a[k], ta);
-            bi[k] = I::around(b[k], tb);
+            ai[k] = I::around(a[k], ta[k]);
+            bi[k] = I::around(b[k], tb[k]);
         }
         let rb = rot.rb[i];
         let mut q: V3 = [I::ZERO; 3];

@@ -38,8 +38,8 @@ pub struct Geometry {
     /// `jac` as midpoints and error radii (as `MidRad`'s), for float bounds of P J.
     pub jmid: [[[f64; MAXN]; GEO_PARAMS]; MAXM],
     pub jerr: [[[f64; MAXN]; GEO_PARAMS]; MAXM],
-    /// Half-widths of the parameters (the tolerances), by slot.
-    pub t: [f64; GEO_PARAMS],
+    /// Half-widths of the parameters (the tolerances), by cable and slot.
+    pub t: [[f64; GEO_PARAMS]; MAXM],
     pub slots: usize,
     pub q: [[I; MAXN]; MAXM],
     /// `a0nom` as midpoints and error radii.
@@ -56,7 +56,7 @@ impl Geometry {
             jac: [[[I::ZERO; MAXN]; GEO_PARAMS]; MAXM],
             jmid: [[[0.0; MAXN]; GEO_PARAMS]; MAXM],
             jerr: [[[0.0; MAXN]; GEO_PARAMS]; MAXM],
-            t: [0.0; GEO_PARAMS],
+            t: [[0.0; GEO_PARAMS]; MAXM],
             slots: 0,
             q: [[I::ZERO; MAXN]; MAXM],
             a0nomf: MidRad::ZERO,
@@ -66,8 +66,7 @@ impl Geometry {
 
     /// The terms at the centre pose `centre` (a point box).
     pub fn fill(&mut self, robot: &Robot, centre: &PoseBox) {
-        let (ta, tb) = (robot.tol_anchor, robot.tol_attach);
-        self.active = ta > 0.0 || tb > 0.0;
+        self.active = robot.has_tolerance();
         if !self.active {
             return;
         }
@@ -75,9 +74,11 @@ impl Geometry {
         let (n, m, np) = (kind.n(), robot.m(), kind.npos());
         let trig = trig_of(kind, centre);
         self.slots = 2 * np;
-        for c in 0..np {
-            self.t[c] = ta;
-            self.t[np + c] = tb;
+        for i in 0..m {
+            for c in 0..np {
+                self.t[i][c] = robot.tol_anchors[i][c];
+                self.t[i][np + c] = robot.tol_attachments[i][c];
+            }
         }
         let unit = |c: usize| {
             let mut e: V3 = [I::ZERO; 3];
@@ -89,13 +90,6 @@ impl Geometry {
         for (c, col) in rcol.iter_mut().enumerate().take(np) {
             *col = rotated_attachment(kind, &unit(c), centre, &trig);
         }
-        let mut dbox: V3 = [I::ZERO; 3];
-        let mut abox: V3 = [I::ZERO; 3];
-        for c in 0..np {
-            dbox[c] = I::new(-tb, tb);
-            abox[c] = I::new(-ta, ta);
-        }
-        let rdb = rotated_attachment(kind, &dbox, centre, &trig);
         // The moment rows of a column: the planar moment is the z component of the cross product.
         let set_moment = |col: &mut [I; MAXN], v: V3| match kind {
             Kind::Planar => col[2] = v[2],
@@ -126,13 +120,21 @@ impl Geometry {
                 set_moment(&mut col, cross(&rcol[c], &q));
                 self.jac[i][np + c] = col;
             }
+            let mut dbox: V3 = [I::ZERO; 3];
+            let mut abox: V3 = [I::ZERO; 3];
+            for c in 0..np {
+                let (ta, tb) = (self.t[i][c], self.t[i][np + c]);
+                dbox[c] = I::new(-tb, tb);
+                abox[c] = I::new(-ta, ta);
+            }
+            let rdb = rotated_attachment(kind, &dbox, centre, &trig);
             let mut qi = [I::ZERO; MAXN];
             set_moment(&mut qi, cross(&rdb, &abox));
             self.q[i] = qi;
             for r in 0..n {
                 let mut s = qi[r].mag();
                 for slot in 0..self.slots {
-                    s = (s + (self.jac[i][slot][r].mag() * self.t[slot]).up()).up();
+                    s = (s + (self.jac[i][slot][r].mag() * self.t[i][slot]).up()).up();
                 }
                 self.spread[r][i] = s;
             }
@@ -190,15 +192,16 @@ impl GeoPolicy {
         }
         // (The last term covers underflow, whose error the relative bound does not.)
         let inflate = |x: f64, terms: usize| (x * (1.0 + (terms + 2) as f64 * f64::EPSILON)).up() + 1e-300;
-        let mut rts = [[0.0f64; GEO_PARAMS]; MAXN];
-        for k in 0..mv.k {
-            for slot in 0..geo.slots {
-                rts[k][slot] = (mv.r[k] * geo.t[slot]).up();
-            }
-        }
         const S: usize = GEO_PARAMS;
         let slots = geo.slots;
         for i in 0..m {
+            let t = &geo.t[i];
+            let mut rts = [[0.0f64; GEO_PARAMS]; MAXN];
+            for k in 0..mv.k {
+                for slot in 0..slots {
+                    rts[k][slot] = (mv.r[k] * t[slot]).up();
+                }
+            }
             // u_(i,s) for the cable's slots, slot-minor: the loops below run over the slots.
             let mut ug = [[0.0f64; S]; MAXM];
             let mut ua = [[0.0f64; S]; MAXM];
@@ -215,7 +218,7 @@ impl GeoPolicy {
             for j in 0..m {
                 let mut x = 0.0f64;
                 for slot in 0..slots {
-                    x += ua[j][slot] * geo.t[slot];
+                    x += ua[j][slot] * t[slot];
                 }
                 out.u[j][i] = inflate(x, slots);
             }
@@ -232,7 +235,7 @@ impl GeoPolicy {
                 for slot in 0..slots {
                     let jm = geo.jmid[i][slot][r];
                     let rho = (dot_bound(jm - sd[slot], ad[slot], jm, g) + geo.jerr[i][slot][r]).up();
-                    x += rho * geo.t[slot];
+                    x += rho * t[slot];
                 }
                 out.lin_res[r][i] = inflate(x, slots);
                 let mut x = 0.0f64;
@@ -390,13 +393,11 @@ mod tests {
                 let full = gp.residual_bound(&mv, &tau, &lin, &lin_geo);
                 for sample in 0..12 {
                     let corner = sample < 8;
-                    let mut g = p.robot.clone();
-                    g.tol_anchor = 0.0;
-                    g.tol_attach = 0.0;
+                    let mut g = p.robot.exact();
                     let mut delta = [[0.0; GEO_PARAMS]; MAXM];
                     for i in 0..m {
                         for c in 0..2 * np {
-                            let t = geo_t(&mv, c);
+                            let t = geo_t(&mv, i, c);
                             delta[i][c] = if corner {
                                 if rnd(&mut seed) < 0.5 {
                                     -t
@@ -489,13 +490,11 @@ mod tests {
                     }
                 }
                 for _ in 0..10 {
-                    let mut g = p.robot.clone();
-                    g.tol_anchor = 0.0;
-                    g.tol_attach = 0.0;
+                    let mut g = p.robot.exact();
                     let mut delta = [[0.0; GEO_PARAMS]; MAXM];
                     for i in 0..m {
                         for c in 0..2 * np {
-                            let t = mv.geo.t[c];
+                            let t = mv.geo.t[i][c];
                             delta[i][c] = if rnd(&mut seed) < 0.5 { -t } else { t };
                             if c < np {
                                 g.anchors[i][c] += delta[i][c];
@@ -525,7 +524,7 @@ mod tests {
         assert!(checked > 500, "only {checked} samples");
     }
 
-    fn geo_t(mv: &MeanValue, slot: usize) -> f64 {
-        mv.geo.t[slot]
+    fn geo_t(mv: &MeanValue, cable: usize, slot: usize) -> f64 {
+        mv.geo.t[cable][slot]
     }
 }

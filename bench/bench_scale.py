@@ -1,0 +1,162 @@
+"""One map over Ray (issue 16, docs/distributed.md): the cube8 frame's total-orientation map with
+the local engine and with Ray on this machine at 1 and 2 worker processes, and a simulated
+scale-up from the recorded per-shard costs.
+
+    python bench/bench_scale.py [--eps 0.05[,0.02]] [--runs 3] [--workers 1,2] [--simulate 8,64,512]
+                                [--json FILE]
+
+For each eps: the local engine's time (all cores), then for each Ray size (a Ray instance started
+here with that many CPUs, one worker process per CPU; its start is not timed) the time, the number
+of shards, the largest shard's share of the work (its box tests over the run's) and whether the
+boxes equal the local run's (the sorted arrays). Medians of ``--runs`` runs each, local and Ray
+interleaved (the same-run baseline). Then, from the per-shard costs the last Ray run recorded (the
+CPU seconds of each task, and the split tree), the makespan the splitting policy would give on W workers:
+a list scheduler taking shards in path order as the driver does, a shard ready once its parent is
+back, each plus ``--overhead`` seconds (default 5 ms: Ray's dispatch and the arrays' transfer);
+against the ideal (seed + total shard work / W), and the efficiency ideal / makespan.
+
+Targets (issue 16): Ray with 2 workers within 15 % of the local engine; simulated efficiency
+>= 80 % at 64 workers at eps 0.05 and 0.02.
+"""
+
+from __future__ import annotations
+
+import argparse
+import heapq
+import json
+import math
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):  # ``python bench/bench_scale.py``: make ``bench`` importable
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np
+
+import solver
+from solver import distributed, examples
+
+
+def cube8_frame() -> solver.Problem:
+    a = math.pi / 12
+    return examples.cube8().with_workspace([-0.5, -0.5, -0.5, -a, -a, 0.0], [0.5, 0.5, 0.5, a, a, 0.0])
+
+
+def _sorted(boxes) -> np.ndarray:
+    a = np.concatenate([boxes.lo, boxes.hi], axis=1)
+    return a[np.lexsort(a.T[::-1])] if len(a) else a
+
+
+def same_boxes(a, b) -> bool:
+    return all(np.array_equal(_sorted(getattr(a, c)), _sorted(getattr(b, c))) for c in ("inside", "outside", "undecided"))
+
+
+def simulate(log: distributed.RunLog, workers: int, overhead: float = 0.0) -> dict:
+    """Makespan of the recorded split tree on ``workers`` workers: shards in path order, each
+    ready when its parent shard is back (the first ones when the seed is done), each costing its
+    recorded CPU seconds (its work, not the waits of a loaded machine) plus ``overhead`` (Ray's
+    dispatch and the arrays' transfer)."""
+    shards = sorted(log.shards, key=lambda s: s.path)
+    by_path = {s.path: s for s in shards}
+    children: dict[tuple, list] = {}
+    for s in shards:
+        children.setdefault(s.path[:-1], []).append(s)
+    ready = [(s.path, s) for s in shards if s.path[:-1] not in by_path]
+    heapq.heapify(ready)
+    running: list[tuple[float, tuple]] = []
+    t, idle = log.seed_seconds, workers
+    while True:
+        while idle and ready:
+            _, s = heapq.heappop(ready)
+            heapq.heappush(running, (t + s.cpu_seconds + overhead, s.path))
+            idle -= 1
+        if not running:
+            break
+        t, path = heapq.heappop(running)
+        idle += 1
+        for c in children.get(path, []):
+            heapq.heappush(ready, (c.path, c))
+    end = t
+    work = sum(s.cpu_seconds for s in shards)
+    ideal = log.seed_seconds + work / workers
+    return {"workers": workers, "makespan": end, "ideal": ideal, "efficiency": ideal / end if end > 0 else 1.0}
+
+
+def run_eps(eps: float, a: argparse.Namespace) -> dict:
+    import ray
+
+    problem = cube8_frame()
+    local_times, ray_rows = [], {}
+    local = None
+    for w in a.workers:
+        if ray.is_initialized():
+            ray.shutdown()
+        ray.init(num_cpus=w, include_dashboard=False, logging_level="warning", log_to_driver=False)
+        times = []
+        for _ in range(a.runs):
+            t0 = time.perf_counter()
+            local = solver.total_orientation(problem, eps=eps)
+            local_times.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            far = solver.total_orientation(problem, eps=eps, engine="ray")
+            times.append(time.perf_counter() - t0)
+        log = distributed.LAST_RUN
+        boxes = log.seed_boxes + sum(s.boxes for s in log.shards)
+        ray_rows[w] = {
+            "workers": w,
+            "seconds": statistics.median(times),
+            "shards": len(log.shards),
+            "largest_share": max((s.boxes for s in log.shards), default=0) / max(boxes, 1),
+            "same_boxes": same_boxes(local, far),
+            "log": log,
+        }
+    ray.shutdown()
+    t_local = statistics.median(local_times)
+    last = ray_rows[a.workers[-1]]["log"]
+    sims = [simulate(last, w, a.overhead) for w in a.simulate]
+    v = local.volumes
+    return {
+        "eps": eps,
+        "local_seconds": t_local,
+        "box_tests": local.stats.boxes,
+        "volumes": [v.inside, v.outside, v.undecided],
+        "ray": [{k: r[k] for k in r if k != "log"} | {"vs_local": r["seconds"] / t_local - 1} for r in ray_rows.values()],
+        "simulated": sims,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--eps", default="0.05", help="comma-separated resolutions (default 0.05; 0.02 takes long)")
+    p.add_argument("--runs", type=int, default=3)
+    p.add_argument("--workers", default="1,2")
+    p.add_argument("--simulate", default="8,64,512")
+    p.add_argument("--overhead", type=float, default=0.005, help="seconds added to each simulated task")
+    p.add_argument("--json", metavar="FILE")
+    a = p.parse_args(argv)
+    a.workers = [int(w) for w in a.workers.split(",")]
+    a.simulate = [int(w) for w in a.simulate.split(",")]
+    rows = [run_eps(float(e), a) for e in a.eps.split(",")]
+    print(f"# cube8 frame total-orientation map over Ray ({platform.node()}, {platform.processor() or platform.machine()})\n")
+    print("| eps | engine | s (median) | vs local | shards | largest shard | same boxes |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['eps']:g} | local | {r['local_seconds']:.2f} | | | | |")
+        for q in r["ray"]:
+            print(f"| {r['eps']:g} | ray x{q['workers']} | {q['seconds']:.2f} | {q['vs_local']:+.1%} | {q['shards']} "
+                  f"| {q['largest_share']:.1%} | {q['same_boxes']} |")
+    print("\n| eps | simulated workers | makespan s | ideal s | efficiency |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        for s in r["simulated"]:
+            print(f"| {r['eps']:g} | {s['workers']} | {s['makespan']:.2f} | {s['ideal']:.2f} | {s['efficiency']:.0%} |")
+    if a.json:
+        Path(a.json).write_text(json.dumps(rows, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,414 @@
+"""One verification, map or campaign over a real Ray cluster (issue 16, docs/distributed.md): two
+nodes started here as separate processes on loopback (``ray start --head`` and ``ray start
+--address``, one CPU each), torn down at the end. The results must be the local run's: the same
+verdict, the same boxes (as sets: the order is the shards'), counts and volumes; a worker killed
+mid-map loses nothing; a cancelled run can be resumed; a campaign's folder is the local one's."""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from commands import wfw
+
+import solver
+from solver import _core, distributed, examples
+from solver.api import resolution
+from solver.errors import OptionError
+
+try:
+    import ray
+except ImportError:
+    if os.environ.get("CI"):
+        raise  # CI installs the [ray] extra: a missing Ray is a broken setup, not a skip
+    ray = None
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+# The ``ray`` command of this interpreter's Ray (beside it in a virtualenv), else the one on PATH.
+RAY = str(Path(sys.executable).with_name("ray")) if Path(sys.executable).with_name("ray").exists() else shutil.which("ray") or "ray"
+
+pytestmark = pytest.mark.timeout(600)
+
+
+# --- the cluster ----------------------------------------------------------------------------------
+def _free_ports(k: int) -> list[int]:
+    socks = [socket.socket() for _ in range(k)]
+    for s in socks:
+        s.bind(("127.0.0.1", 0))
+    ports = [s.getsockname()[1] for s in socks]
+    for s in socks:
+        s.close()
+    return ports
+
+
+class Cluster:
+    """Two Ray nodes, each a ``ray start --block`` process in its own process group, so that
+    stopping a group stops every process of that node (and no other Ray on the machine)."""
+
+    def __init__(self) -> None:
+        self.tmp = tempfile.mkdtemp(prefix="wfwray", dir="/tmp")  # sockets: short paths
+        self.nodes: list[subprocess.Popen] = []
+        self.port = _free_ports(1)[0]
+        self.address = f"127.0.0.1:{self.port}"
+
+    def _start(self, head: bool) -> subprocess.Popen:
+        ports = _free_ports(7)
+        cmd = [RAY, "start", "--block", "--node-ip-address", "127.0.0.1", "--num-cpus", "1",
+               "--object-store-memory", str(100 * 2**20), "--disable-usage-stats",
+               "--node-manager-port", str(ports[0]), "--object-manager-port", str(ports[1]),
+               "--dashboard-agent-listen-port", str(ports[2]), "--dashboard-agent-grpc-port", str(ports[3]),
+               "--metrics-export-port", str(ports[4]), "--runtime-env-agent-port", str(ports[5])]
+        if head:
+            cmd += ["--head", "--port", str(self.port), "--include-dashboard", "false",
+                    "--ray-client-server-port", str(ports[6]), "--temp-dir", self.tmp]
+        else:
+            cmd += ["--address", self.address]
+        # A loaded machine starts a raylet slowly: give it time rather than fail the node.
+        env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_raylet_start_wait_time_s": "180"}
+        env.pop("RAY_ADDRESS", None)
+        with open(Path(self.tmp) / f"node{len(self.nodes)}.log", "w") as log:
+            proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        self.nodes.append(proc)
+        return proc
+
+    def start(self) -> None:
+        self._start(head=True)
+        self._wait(lambda: ray.is_initialized() or self._connect(), "the head node")
+        self._start(head=False)
+        self._wait(lambda: ray.cluster_resources().get("CPU", 0) >= 2, "the second node")
+
+    def _connect(self) -> bool:
+        try:
+            ray.init(address=self.address, logging_level="warning", log_to_driver=False)
+            return True
+        except (ConnectionError, RuntimeError):
+            return False
+
+    def _wait(self, ready, what: str, seconds: float = 240.0) -> None:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < seconds:
+            for proc in self.nodes:
+                if proc.poll() is not None:
+                    raise RuntimeError(f"a ray node exited early: {self.log()}")
+            if ready():
+                return
+            time.sleep(0.5)
+        raise RuntimeError(f"{what} did not come up in {seconds:.0f} s: {self.log()}")
+
+    def log(self) -> str:
+        return "\n".join(p.read_text()[-2000:] for p in sorted(Path(self.tmp).glob("node*.log")))
+
+    @staticmethod
+    def _session(proc: subprocess.Popen) -> list[tuple[int, str]]:
+        """Every process of a node: its ``ray start`` began a session, which they all keep (Ray's
+        workers get process groups of their own)."""
+        out = subprocess.run(["ps", "-eo", "pid=,sid=,args="], capture_output=True, text=True).stdout
+        rows = [line.split(None, 2) for line in out.splitlines()]
+        return [(int(r[0]), r[2] if len(r) > 2 else "") for r in rows if int(r[1]) == proc.pid]
+
+    def second_node_workers(self) -> list[int]:
+        """Processes of the second node running a shard (Ray names them after the task)."""
+        return [pid for pid, args in self._session(self.nodes[1]) if args.startswith("ray::run_shard")]
+
+    def stop(self) -> None:
+        if ray.is_initialized():
+            ray.shutdown()
+        for proc in reversed(self.nodes):
+            self._signal(proc, signal.SIGTERM)
+        for proc in reversed(self.nodes):
+            try:
+                proc.wait(timeout=40)  # a node drains before it stops
+            except subprocess.TimeoutExpired:
+                pass
+            self._signal(proc, signal.SIGKILL)  # whatever SIGTERM left
+            proc.wait(timeout=15)
+
+    def _signal(self, proc: subprocess.Popen, sig: int) -> None:
+        for pid, _ in self._session(proc):
+            try:
+                os.kill(pid, sig)
+            except ProcessLookupError:
+                pass
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    if ray is None:
+        pytest.skip("Ray is not installed (pip install 'wfw[ray]')")
+    c = Cluster()
+    try:
+        c.start()
+        yield c
+    finally:
+        c.stop()
+
+
+@pytest.fixture
+def fine_shards(monkeypatch):
+    """A split policy fine enough that these small runs go through many shards and re-splits."""
+    monkeypatch.setattr(distributed, "SEED_STEP", 64)
+    monkeypatch.setattr(distributed, "SEED_PENDING", 8)
+    monkeypatch.setattr(distributed, "SEED_SHARDS", 6)
+    monkeypatch.setattr(distributed, "TASK_BOXES", 300)
+    monkeypatch.setattr(distributed, "RESPLIT", 3)
+
+
+# --- cases ----------------------------------------------------------------------------------------
+def fig7():
+    q = math.pi / 4
+    return examples.planar(lp=0.2, hp=-0.2).with_workspace([-0.49, -0.49, q], [0.49, 0.49, q])
+
+
+def fig8():
+    a = math.pi / 5
+    return examples.planar(lp=0.2, hp=-0.2).with_workspace([-0.49, -0.49, -a], [0.49, 0.49, a])
+
+
+def cube8_frame():
+    a = math.pi / 12
+    return examples.cube8().with_workspace([-0.5, -0.5, -0.5, -a, -a, 0.0], [0.5, 0.5, 0.5, a, a, 0.0])
+
+
+def cube8_position():
+    return examples.cube8().with_workspace([-0.5, -0.5, -0.5, 0, 0, 0], [0.5, 0.5, 0.5, 0, 0, 0])
+
+
+def sorted_rows(boxes) -> np.ndarray:
+    a = np.concatenate([boxes.lo, boxes.hi], axis=1)
+    return a[np.lexsort(a.T[::-1])] if len(a) else a
+
+
+def assert_same_map(local, far) -> None:
+    assert far.stats.status == local.stats.status == "complete"
+    for c in ("inside", "outside", "undecided"):
+        assert np.array_equal(sorted_rows(getattr(far, c)), sorted_rows(getattr(local, c))), c
+        # The same boxes, summed in another order: equal to rounding.
+        assert getattr(far.volumes, c) == pytest.approx(getattr(local.volumes, c), rel=1e-12, abs=1e-15)
+    assert (far.stats.inside, far.stats.outside, far.stats.undecided) == (
+        local.stats.inside, local.stats.outside, local.stats.undecided)
+    assert far.volumes.total == local.volumes.total
+
+
+# --- the core's pending state (no Ray needed) ------------------------------------------------------
+@pytest.mark.parametrize("make, mode, eps", [(fig7, "map", 0.01), (fig8, "orient", 0.05)], ids=["map", "orient"])
+def test_a_run_cut_into_slices_of_its_pending_state_gives_the_boxes_of_one_run(make, mode, eps):
+    problem = make()
+    args = problem.core_args()
+    ev, _, _ = resolution(problem, eps, None, None)
+    whole = _core.pave(args, ev, mode=mode)
+    first = _core.pave(args, ev, mode=mode, max_boxes=100, keep_pending=True)
+    assert first["status"] == "box_limit" and distributed.state_size(first["pending"]) > 3
+    got = {c: [first[c]] for c in ("inside", "outside", "undecided")}
+    todo = distributed.split_state(first["pending"], 3)
+    while todo:  # slices run in any order, each stopped and split again
+        r = _core.pave(args, ev, mode=mode, pending=todo.pop(), max_boxes=150, keep_pending=True, check_corners=False)
+        for c in got:
+            got[c].append(r[c])
+        todo += distributed.split_state(r["pending"], 2)
+    for c in got:
+        parts = np.concatenate(got[c]).reshape(-1, 2 * problem.n)
+        mine = whole[c].reshape(-1, 2 * problem.n)
+        assert np.array_equal(parts[np.lexsort(parts.T[::-1])], mine[np.lexsort(mine.T[::-1])]), c
+
+
+def test_a_pending_state_that_does_not_fit_is_refused():
+    problem = fig7()
+    args = problem.core_args()
+    ev, _, _ = resolution(problem, 0.01, None, None)
+    state = _core.pave(args, ev, mode="map", max_boxes=50, keep_pending=True)["pending"]
+    with pytest.raises(ValueError, match="pending state"):
+        _core.pave(args, ev, mode="map", pending={**state, "offsets": state["offsets"][:-1]})
+
+
+# --- identical results ----------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "make, eps, verdict",
+    [(lambda: examples.planar(hp=-0.1), 0.02, "true"), (lambda: examples.cube8(s=0.3), 0.05, "unknown")],
+    ids=["planar", "cube8"],
+)
+def test_verify_on_ray_gives_the_local_verdict_and_counts(cluster, fine_shards, make, eps, verdict):
+    problem = make()
+    local = solver.verify(problem, eps=eps)
+    far = solver.verify(problem, eps=eps, engine="ray", ray_address=cluster.address)
+    assert len(distributed.LAST_RUN.shards) > 1  # the run was spread
+    assert local.verdict == far.verdict == verdict
+    assert (far.stats.inside, far.stats.outside, far.stats.undecided) == (
+        local.stats.inside, local.stats.outside, local.stats.undecided)
+    assert np.array_equal(sorted_rows(far.undecided), sorted_rows(local.undecided))
+
+
+@pytest.mark.parametrize("make, eps", [(fig7, 0.01), (cube8_position, 0.1)], ids=["planar", "cube8"])
+def test_map_on_ray_gives_the_local_boxes(cluster, fine_shards, make, eps):
+    problem = make()
+    local = solver.map_workspace(problem, eps=eps)
+    far = solver.map_workspace(problem, eps=eps, engine="ray", ray_address=cluster.address)
+    assert len(distributed.LAST_RUN.shards) > 1
+    assert_same_map(local, far)
+
+
+@pytest.mark.parametrize("make, eps", [(fig8, 0.05), (cube8_frame, 0.1)], ids=["planar", "cube8"])
+def test_orient_on_ray_gives_the_local_boxes(cluster, fine_shards, make, eps):
+    problem = make()
+    local = solver.total_orientation(problem, eps=eps)
+    far = solver.total_orientation(problem, eps=eps, engine="ray", ray_address=cluster.address)
+    assert len(distributed.LAST_RUN.shards) > 1
+    assert any(len(s.path) > 2 for s in distributed.LAST_RUN.shards)  # shards were split again
+    assert_same_map(local, far)
+
+
+def test_a_false_verdict_on_ray_is_the_local_one_with_the_same_witness_every_time(cluster, fine_shards):
+    # Without the corner check, the box proven outside is found deep in the search, by a shard.
+    problem = examples.planar(hp=-0.1).with_workspace([-0.2, -0.2, -0.8], [0.2, 0.2, 0.4])
+    args = problem.core_args()
+    eps, _, _ = resolution(problem, 0.02, None, None)
+    local = _core.pave(args, eps, mode="verify", check_corners=False)
+    runs = [distributed.ray_pave(args, eps, mode="verify", check_corners=False, address=cluster.address)
+            for _ in range(2)]
+    assert local["witness"] is not None and local["boxes"] > distributed.SEED_STEP
+    assert all(r["witness"] is not None for r in runs)
+    # Whichever task finished first, the witness is the first one in shard order: the same.
+    assert runs[0]["witness"] == runs[1]["witness"]
+    assert [runs[0][k] for k in ("boxes", "n_inside", "n_outside")] == [runs[1][k] for k in ("boxes", "n_inside", "n_outside")]
+    # ... and a proof: no tensions produce its wrench at its pose.
+    assert not solver.point_check(problem, runs[0]["witness"]["pose"]).feasible
+
+
+# --- faults, cancel, resume -----------------------------------------------------------------------
+def test_a_worker_killed_mid_map_loses_nothing(cluster, monkeypatch):
+    monkeypatch.setattr(distributed, "TASK_BOXES", 500)
+    problem = cube8_frame()
+    local = solver.total_orientation(problem, eps=0.1)
+    killed: list[int] = []
+
+    def kill_one() -> None:
+        t0 = time.monotonic()
+        while not killed and time.monotonic() - t0 < 60:
+            for pid in cluster.second_node_workers():
+                os.kill(pid, signal.SIGKILL)  # one worker process of the second node, mid-shard
+                killed.append(pid)
+                break
+            time.sleep(0.02)
+
+    killer = threading.Thread(target=kill_one)
+    killer.start()
+    try:
+        far = solver.total_orientation(problem, eps=0.1, engine="ray", ray_address=cluster.address)
+    finally:
+        killer.join()
+    assert killed, "no shard ran on the second node"
+    assert_same_map(local, far)
+
+
+def test_a_cancelled_run_keeps_its_boxes_and_resumes_as_locally(cluster, fine_shards):
+    problem = cube8_frame()
+    calls = []
+
+    def cancel() -> bool:
+        calls.append(1)
+        return len(calls) > 3
+
+    part = solver.total_orientation(problem, eps=0.1, engine="ray", ray_address=cluster.address, cancel=cancel)
+    assert part.stats.status == "cancelled" and len(part.undecided)
+    v = part.volumes
+    assert v.inside + v.outside + v.undecided == pytest.approx(v.total, rel=1e-12)
+    # Resumed from the same boxes, the Ray run and the local run agree.
+    local = solver.total_orientation(problem, eps=0.1, resume=part)
+    far = solver.total_orientation(problem, eps=0.1, resume=part, engine="ray", ray_address=cluster.address)
+    assert_same_map(local, far)
+
+
+def test_a_time_limit_on_ray_stops_with_a_partition(cluster, fine_shards):
+    problem = cube8_frame()
+    t0 = time.perf_counter()
+    part = solver.total_orientation(problem, eps=0.05, time_limit=2.0, engine="ray", ray_address=cluster.address)
+    assert part.stats.status == "time_limit"
+    v = part.volumes
+    assert v.inside + v.outside + v.undecided == pytest.approx(v.total, rel=1e-12)
+    assert time.perf_counter() - t0 < 10.0  # stopped, not run to the end (a loose bound: a loaded machine)
+
+
+# --- the command line, campaigns, errors ----------------------------------------------------------
+def test_wfw_verify_and_orient_with_engine_ray(cluster, tmp_path):
+    import json
+
+    problem = EXAMPLES / "cube8-s0.3.yaml"
+    local = json.loads(wfw("verify", problem, "--eps", "0.05", "--json").stdout)
+    proc = wfw("verify", problem, "--eps", "0.05", "--json", "--engine", "ray", "--ray-address", cluster.address)
+    assert proc.returncode == 3, proc.stderr  # unknown, as locally
+    far = json.loads(proc.stdout)
+    assert far["verdict"] == local["verdict"]
+    assert [far["stats"][k] for k in ("inside", "outside", "undecided")] == [
+        local["stats"][k] for k in ("inside", "outside", "undecided")]
+    # RAY_ADDRESS is the default address.
+    env = {**os.environ, "RAY_ADDRESS": cluster.address}
+    proc = subprocess.run([sys.executable, "-m", "service", "orient", str(EXAMPLES / "planar-hp-0.1.yaml"), "--eps",
+                           "0.05", "--engine", "ray", "--json"], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["stats"]["status"] == "complete"
+
+
+def test_a_campaign_on_ray_writes_the_local_folder_and_resumes(cluster, tmp_path):
+    pytest.importorskip("casadi")
+    camp = tmp_path / "campaign.yaml"
+    camp.write_text(
+        f"name: tiny\nspecs: [{EXAMPLES / 'synthesis' / 'point-mass-4.yaml'}]\nseeds: [0]\n"
+        "grid: {delta: [0.02, 0.05]}\noptions: {max_iterations: 5}\nworkers: 2\n"
+    )
+    local = wfw("campaign", camp, "-o", tmp_path / "local")
+    far = wfw("campaign", camp, "-o", tmp_path / "far", "--engine", "ray", "--ray-address", cluster.address)
+    assert far.returncode == local.returncode == 0, far.stderr
+    assert sorted(p.name for p in (tmp_path / "far" / "runs").iterdir()) == sorted(
+        p.name for p in (tmp_path / "local" / "runs").iterdir())
+
+    def rows(folder: str) -> list[list[str]]:
+        lines = (tmp_path / folder / "summary.csv").read_text().splitlines()
+        header = lines[0].split(",")
+        keep = [i for i, h in enumerate(header) if not h.endswith("_seconds")]
+        return [[line.split(",")[i] for i in keep] for line in lines]
+
+    assert rows("far") == rows("local")
+    again = wfw("campaign", camp, "-o", tmp_path / "far", "--engine", "ray", "--ray-address", cluster.address)
+    assert again.returncode == 0 and again.stderr.count("skipped, finished earlier") == 2
+
+
+def test_engine_errors_name_the_option(monkeypatch):
+    problem = examples.planar(hp=-0.1)
+    with pytest.raises(OptionError, match="engine"):
+        solver.verify(problem, engine="spark")
+    with pytest.raises(OptionError, match="ray_address"):
+        solver.map_workspace(problem, ray_address="127.0.0.1:1")
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if Ray were not installed
+    with pytest.raises(OptionError, match=r"wfw\[ray\]"):
+        solver.total_orientation(problem, engine="ray")
+
+
+def test_a_service_worker_with_wfw_engine_ray_runs_its_jobs_on_the_cluster(cluster, fine_shards, monkeypatch):
+    from service.jobs import runners
+    from service.settings import get_settings
+
+    problem = fig8()
+    local = solver.total_orientation(problem, eps=0.05)
+    monkeypatch.setenv("WFW_ENGINE", "ray")
+    monkeypatch.setenv("WFW_RAY_ADDRESS", cluster.address)
+    get_settings.cache_clear()
+    try:
+        distributed.LAST_RUN.shards.clear()
+        run = runners.get("orient").run
+        hooks = runners.Hooks(progress=lambda p: None, cancel=lambda: False)
+        outcome = run(problem.to_dict(), {"eps": 0.05}, hooks)
+    finally:
+        get_settings.cache_clear()
+    assert len(distributed.LAST_RUN.shards) > 1  # the job went over the cluster
+    assert outcome.boxes == {"inside": len(local.inside), "outside": len(local.outside), "undecided": len(local.undecided)}
+    assert outcome.result["volumes"]["inside"] == pytest.approx(local.volumes.inside, rel=1e-12)
