@@ -18,11 +18,13 @@ from fastapi.middleware.cors import CORSMiddleware
 from service.api import errors
 from service.api.auth import ApiKeyGuard
 from service.api.body_limit import BodyLimit
+from service.api.rate_limit import RateLimit
 from service.api.deps import Services, reject_unknown_query, require_api_key
 from service.api.openapi import build_openapi
-from service.api.routes import check, docs, health, jobs
+from service.api.routes import check, docs, health, jobs, web
 from service.jobs import runners
 from service.jobs.db import init_db, make_engine
+from service.jobs.keys import KeyTable
 from service.jobs.queue import JobQueue, make_huey
 from service.jobs.results import make_result_store
 from service.jobs.store import JobStore
@@ -54,7 +56,9 @@ async def _lifespan(app: FastAPI) -> AsyncIterator[None]:
     engine = make_engine(settings.resolved_database_url)
     init_db(engine)
     queue = JobQueue(make_huey(settings))
-    app.state.services = Services(store=JobStore(engine), queue=queue, results=make_result_store(settings, engine))
+    app.state.services = Services(
+        store=JobStore(engine), queue=queue, results=make_result_store(settings, engine), keys=KeyTable(engine)
+    )
     try:
         yield
     finally:
@@ -84,6 +88,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(BodyLimit, max_bytes=settings.max_request_bytes)
     # Outside the body limit and everything that reads the body: no key, no work.
     app.state.tenant_keys = settings.tenant_keys
+    app.add_middleware(RateLimit, per_minute=settings.rate_limit)  # inside the key check: per tenant
     app.add_middleware(ApiKeyGuard, keys=app.state.tenant_keys)
     if settings.cors_origins:  # off by default; outermost, so that error answers carry its headers
         app.add_middleware(
@@ -98,6 +103,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     v1 = APIRouter(prefix="/v1", dependencies=[Depends(require_api_key)])
     v1.include_router(jobs.router)
     v1.include_router(check.router)
+    web.install(app, v1)  # the page at /; its helpers under /v1, outside the schema
     app.include_router(v1)
     app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
     return app

@@ -180,7 +180,7 @@ def main(argv: list[str] | None = None) -> None:
 # Add one line per module; each module exposes ``COMMANDS: list[click.Command]`` and may import
 # ``load_problem_or_exit``, ``parse_vector`` and ``CliError`` from here. Planned: verify, map,
 # orient, plot, synth, campaign, serve, worker. A listed module that does not exist yet is skipped.
-_COMMAND_MODULES: list[str] = ["service.verify_cli", "service.serve_cli", "service.map_cli", "service.synth_cli", "service.audit_cli", "service.tensions_cli", "service.formats_cli"]
+_COMMAND_MODULES: list[str] = ["service.verify_cli", "service.serve_cli", "service.map_cli", "service.synth_cli", "service.audit_cli", "service.tensions_cli", "service.formats_cli", "service.keys_cli"]
 
 
 def _register_commands() -> None:

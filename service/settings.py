@@ -13,7 +13,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, SecretStr, field_validator
+from pydantic import Field, SecretStr, ValidationError, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 
@@ -86,8 +86,19 @@ class Settings(BaseSettings):
         100, ge=1, description="upper bound of a synthesis job's exchange iterations (options.max_iterations)"
     )
     max_active_jobs: int = Field(10_000, ge=1, description="queued + running jobs before 429")
+    max_active_jobs_per_tenant: int = Field(
+        1_000, ge=1, description="queued + running jobs of one tenant before 429"
+    )
+    rate_limit: int = Field(0, ge=0, description="requests a minute per tenant on /v1 before 429; 0: no limit")
     max_result_boxes: int = Field(
         5_000_000, ge=0, description="boxes a job's result may store; more: the job fails as too_large, summary kept"
+    )
+
+    checkpoint_boxes: int = Field(
+        2_097_152,
+        ge=0,
+        description="verify and map jobs run in slices of this many boxes and checkpoint after each, so that "
+        "a requeued job resumes from its last checkpoint; 0: no checkpoints",
     )
 
     # --- workers: leases, retries, polling -----------------------------------------------------
@@ -95,9 +106,21 @@ class Settings(BaseSettings):
     heartbeat_seconds: float = Field(2.0, gt=0)
     lease_seconds: float = Field(30.0, gt=0, description="a running job without heartbeat this long is lost")
     sweep_seconds: float = Field(5.0, gt=0, description="how often a worker looks for lost jobs")
+    orphan_seconds: float = Field(
+        3600.0, gt=0, description="stored results no job names are deleted when this old (at worker start and then "
+        "this often)"
+    )
     cancel_poll_seconds: float = Field(0.25, gt=0)
     progress_seconds: float = Field(0.5, ge=0, description="least time between stored progress reports")
     poll_max_delay: float = Field(0.5, gt=0, description="longest wait of an idle worker between polls")
+
+    # --- one job over many machines (docs/distributed.md) ------------------------------------------
+    engine: Literal["local", "ray"] = Field(
+        "local", description="verify, map and orient jobs run on the worker's cores (local) or over a Ray cluster"
+    )
+    ray_address: str | None = Field(
+        None, description="the Ray cluster of engine 'ray'; default RAY_ADDRESS, else a Ray instance the worker starts"
+    )
 
     runner_plugins: Annotated[list[str], NoDecode] = Field(
         default_factory=list, description="comma-separated modules that register extra job runners"
@@ -108,6 +131,20 @@ class Settings(BaseSettings):
     def _comma_list(cls, v: Any) -> Any:
         if isinstance(v, str):
             return [s.strip() for s in v.split(",") if s.strip()]
+        return v
+
+    @field_validator("database_url", mode="after")
+    @classmethod
+    def _check_database_url(cls, v: str | None) -> str | None:
+        # At startup rather than at the first query, where it would be a traceback in a worker.
+        if v is not None:
+            from sqlalchemy.engine import make_url
+            from sqlalchemy.exc import ArgumentError, NoSuchModuleError
+
+            try:
+                make_url(v).get_dialect()
+            except (ArgumentError, NoSuchModuleError, ValueError) as exc:
+                raise ValueError(f"not a database URL SQLAlchemy can use ({str(exc).splitlines()[0]})") from None
         return v
 
     @field_validator("api_keys", mode="after")
@@ -139,7 +176,24 @@ class Settings(BaseSettings):
         return self.data_dir / "queue.sqlite3"
 
 
+class SettingsError(ValueError):
+    """A ``WFW_*`` variable that cannot be used; the message names it, on one line."""
+
+
+def settings_error(exc: ValidationError) -> SettingsError:
+    """One line naming each bad variable (values are not repeated: they may be secrets)."""
+    parts = []
+    for e in exc.errors(include_url=False, include_input=False):
+        name = "WFW_" + str(e["loc"][0]).upper() if e["loc"] else "WFW_*"
+        parts.append(f"{name}: {e['msg'].removeprefix('Value error, ')}")
+    return SettingsError("; ".join(parts))
+
+
 @lru_cache
 def get_settings() -> Settings:
-    """The settings of this process (read once from the environment)."""
-    return Settings()
+    """The settings of this process (read once from the environment); bad ones raise
+    :class:`SettingsError`."""
+    try:
+        return Settings()
+    except ValidationError as exc:
+        raise settings_error(exc) from None

@@ -14,6 +14,7 @@ from fastapi.security import APIKeyHeader
 
 from service.api.auth import key_error, tenant_of
 from service.api.errors import ApiError
+from service.jobs.keys import KeyTable
 from service.jobs.queue import JobQueue
 from service.jobs.results import ResultStore
 from service.jobs.store import JobStore
@@ -27,6 +28,7 @@ class Services:
     store: JobStore
     queue: JobQueue
     results: ResultStore
+    keys: KeyTable | None = None
 
 
 async def get_settings(request: Request) -> Settings:
@@ -65,6 +67,8 @@ async def require_api_key(
     """Declares the key in the OpenAPI document. The check that counts runs before the body is
     read (``service.api.auth.ApiKeyGuard``); this one is a second line for routes mounted elsewhere,
     and sets the request's tenant when the guard did not."""
+    if getattr(request.state, "tenant", None) is not None:  # the guard found it (keys table included)
+        return
     tenant = tenant_of(key, request.app.state.tenant_keys)
     if tenant is None:
         detail, errors = key_error(key)

@@ -7,7 +7,10 @@
 - the API key is declared as required only when the server has one (``WFW_API_KEY``); without it,
   the key is optional (``security: [{}, {APIKeyHeader: []}]``);
 - error answers are ``ProblemDetail`` documents, with their headers (``WWW-Authenticate`` on 401,
-  ``Retry-After`` on 429 and 503); every ``/v1`` operation declares 500 and 503.
+  ``Retry-After`` on 429 and 503); every ``/v1`` operation declares 429 (the per-tenant rate
+  limit), 500 and 503;
+- numeric bounds are JSON Schema's keywords (``exclusiveMinimum``, ...) everywhere, also where
+  pydantic leaves its own names (``gt``, ...), so that the document refuses what the server refuses.
 """
 
 from __future__ import annotations
@@ -71,6 +74,31 @@ def _models() -> list[tuple[str, dict[str, Any], Any]]:
     return [("Problem", PROBLEM_SCHEMA_MARK, Problem), ("Spec", SPEC_SCHEMA_MARK, Spec)]
 
 
+#: pydantic's names of numeric bounds and their JSON Schema keywords. pydantic leaves its own
+#: names in the schema of an optional number whose type carries a validator (``Num | None`` with
+#: ``Field(gt=0)``, as in ``synthesis.spec.IpoptOptions``); JSON Schema ignores unknown keywords, so
+#: the document would allow 0 and negative values that the server refuses.
+_BOUNDS = {"gt": "exclusiveMinimum", "ge": "minimum", "lt": "exclusiveMaximum", "le": "maximum"}
+
+
+def _bound_keywords(node: Any) -> Any:
+    """``node`` with pydantic's bound names on numeric schemas turned into JSON Schema keywords."""
+    if isinstance(node, list):
+        return [_bound_keywords(v) for v in node]
+    if not isinstance(node, dict):
+        return node
+    numeric = node.get("type") in ("number", "integer")
+    out = {}
+    for key, value in node.items():
+        if key == "properties" and isinstance(value, dict):  # names of fields, not keywords
+            out[key] = {name: _bound_keywords(v) for name, v in value.items()}
+        elif numeric and key in _BOUNDS and isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[_BOUNDS[key]] = value
+        else:
+            out[key] = _bound_keywords(value)
+    return out
+
+
 def _operations(schema: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
     return [(path, op) for path, ops in schema["paths"].items() for op in ops.values() if isinstance(op, dict)]
 
@@ -112,7 +140,7 @@ def _headers(schema: dict[str, Any]) -> None:
     for path, op in _operations(schema):
         responses = op.setdefault("responses", {})
         if path.startswith("/v1"):
-            for code, entry in problem_responses(500, 503).items():
+            for code, entry in problem_responses(429, 500, 503).items():  # 429: WFW_RATE_LIMIT
                 responses.setdefault(str(code), entry)
         for code, names in _ERROR_HEADERS.items():
             if code in responses:
@@ -132,6 +160,7 @@ def build_openapi(app: FastAPI, version: str, key_required: bool) -> dict[str, A
     schemas["FieldError"] = FieldError.model_json_schema()
     for name, mark, model in _models():
         _component(schema, name, mark, model)
+    schema["components"]["schemas"] = _bound_keywords(schema["components"]["schemas"])
     _headers(schema)
     _responses_required(schema)
     _security(schema, key_required)

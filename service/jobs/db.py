@@ -62,7 +62,9 @@ class JobRow(Base):
     box lists empty): the boxes are in the result store under ``result_ref``, and
     ``result_boxes`` counts them per list ({"inside": 812, ...}; see ``service.jobs.results``).
     ``tenant`` owns the job (the tenant of the API key that made it); idempotency keys are unique
-    per tenant."""
+    per tenant. A sliced run's last checkpoint is in the result store under ``checkpoint_ref``,
+    described by ``checkpoint``; ``resumed_from`` is the checkpoint the current attempt started
+    from (see ``service.jobs.checkpoint``)."""
 
     __tablename__ = "jobs"
 
@@ -80,6 +82,9 @@ class JobRow(Base):
     result_ref: Mapped[str | None] = mapped_column(String(255))
     result_boxes: Mapped[dict[str, int] | None] = mapped_column(JSON)
     error: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    checkpoint_ref: Mapped[str | None] = mapped_column(String(255))
+    checkpoint: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    resumed_from: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     max_attempts: Mapped[int] = mapped_column(Integer)
@@ -96,6 +101,21 @@ class JobRow(Base):
         Index("ix_jobs_tenant_seq", "tenant", "seq"),
         Index("uq_jobs_tenant_idempotency_key", "tenant", "idempotency_key", unique=True),
     )
+
+
+class ApiKeyRow(Base):
+    """An API key of the keys table (``wfw keys``): only the SHA-256 of the key is kept, with the
+    tenant it names; ``key_id`` is its public name (for ``list`` and ``revoke``). A revoked key
+    stays, with ``revoked_at`` set (see ``service.jobs.keys``)."""
+
+    __tablename__ = "api_keys"
+
+    key_id: Mapped[str] = mapped_column(String(16), primary_key=True)
+    key_hash: Mapped[str] = mapped_column(String(64), unique=True)
+    tenant: Mapped[str] = mapped_column(String(64))
+    label: Mapped[str | None] = mapped_column(String(255))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime)
+    revoked_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
 
 
 class ResultChunk(Base):

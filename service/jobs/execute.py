@@ -15,12 +15,14 @@ import math
 import threading
 import time
 import traceback
+import uuid
 from collections.abc import Mapping
 from typing import Any
 
 from service.jobs import runners
 from service.jobs.db import utcnow
-from service.jobs.results import ResultStore, make_result_store, new_ref, temp_path, write_npz
+from service.jobs.checkpoint import SLICED_KINDS, Checkpoint, rebuild
+from service.jobs.results import ResultStore, make_result_store, new_ref, split, temp_path, write_npz
 from service.jobs.store import JobStore
 from service.settings import Settings
 
@@ -30,8 +32,19 @@ log = logging.getLogger("wfw.worker")
 class RunningJob:
     """The hooks of one running job and its lease keeper (a thread renewing the heartbeat)."""
 
-    def __init__(self, job_id: str, worker: str, store: JobStore, settings: Settings):
+    def __init__(
+        self,
+        job_id: str,
+        worker: str,
+        store: JobStore,
+        settings: Settings,
+        results: ResultStore | None = None,
+        attempt: int = 1,
+        checkpoint_ref: str | None = None,
+    ):
         self.job_id, self.worker, self.store, self.settings = job_id, worker, store, settings
+        self.results, self.attempt = results, attempt
+        self.checkpoint_ref = checkpoint_ref  # the job's latest checkpoint in the result store
         self.stop = threading.Event()  # set: lease lost or worker shutting down; the run should end
         self.lease_lost = False
         self.last_progress: dict[str, Any] | None = None
@@ -59,6 +72,36 @@ class RunningJob:
             self._last_poll = now
             self._cancel_seen = self.store.cancel_requested(self.job_id)
         return self._cancel_seen
+
+    def save_checkpoint(self, checkpoint: Checkpoint) -> None:
+        """Store a sliced run's state (its boxes in the result store, its summary in the row, fenced
+        by ownership), then delete the one before. A checkpoint that cannot be stored is skipped:
+        the run goes on, a resumed attempt starts from the one before."""
+        if self.results is None or self.stop.is_set():
+            return
+        summary, arrays, _ = split(checkpoint.result)
+        ref = f"{self.job_id}.ckpt.{self.attempt}.{checkpoint.slices}.{uuid.uuid4().hex[:8]}.npz"
+        tmp = temp_path(self.settings)
+        try:
+            write_npz(tmp, arrays)
+            self.results.put(ref, tmp)
+        except Exception:  # noqa: BLE001 - a full disk: no checkpoint this time
+            log.exception("job %s: checkpoint %d not stored", self.job_id, checkpoint.slices)
+            with contextlib.suppress(Exception):
+                self.results.delete(ref)
+            return
+        finally:
+            tmp.unlink(missing_ok=True)
+        info = {**checkpoint.info(), "attempt": self.attempt, "created_at": utcnow().isoformat(), "document": summary}
+        if not self.store.set_checkpoint(self.job_id, self.worker, ref, info):
+            self.results.delete(ref)
+            self._owned(False)
+            return
+        old, self.checkpoint_ref = self.checkpoint_ref, ref
+        if old is not None:
+            with contextlib.suppress(Exception):
+                self.results.delete(old)
+        log.info("job %s: checkpoint %d (%d boxes)", self.job_id, checkpoint.slices, checkpoint.boxes)
 
     # lease --------------------------------------------------------------------------------------
     def _owned(self, still: bool) -> None:
@@ -196,7 +239,8 @@ def execute_job(
         log.info("job %s: not queued any more, message dropped", job_id)
         return
     log.info("job %s (%s): started, attempt %d of %d", job_id, row.kind, row.attempts, row.max_attempts)
-    job = RunningJob(job_id, worker, store, settings)
+    checkpoint = load_checkpoint(row, results)
+    job = RunningJob(job_id, worker, store, settings, results, row.attempts, row.checkpoint_ref)
     running[job_id] = job
     try:
         with job:
@@ -206,7 +250,13 @@ def execute_job(
             if reason is not None or runner is None:
                 store.finish(job_id, worker, "failed", error={"type": "unavailable", "message": reason})
                 return
-            hooks = runners.Hooks(progress=job.progress, cancel=job.cancel)
+            hooks = runners.Hooks(
+                progress=job.progress,
+                cancel=job.cancel,
+                slice_boxes=settings.checkpoint_boxes,
+                checkpoint=checkpoint,
+                save_checkpoint=job.save_checkpoint,
+            )
             try:
                 outcome = runner.run(request.get("input", {}), request.get("options", {}), hooks)
             except Exception as exc:  # noqa: BLE001 - any failure of a run is recorded, not raised
@@ -217,3 +267,30 @@ def execute_job(
             finish_with_result(job_id, worker, state, outcome, row.attempts, job, store, results, settings)
     finally:
         running.pop(job_id, None)
+        if job.checkpoint_ref is not None and not job.lease_lost:
+            drop_checkpoint(job_id, job.checkpoint_ref, store, results)
+
+
+def load_checkpoint(row: Any, results: ResultStore) -> Checkpoint | None:
+    """The checkpoint a claimed job resumes from (None: none, or it cannot be read: start over)."""
+    if row.kind not in SLICED_KINDS or not row.checkpoint_ref or not row.checkpoint:
+        return None
+    import numpy as np
+
+    try:
+        with results.open(row.checkpoint_ref) as f, np.load(f, allow_pickle=False) as data:
+            arrays = {name: np.asarray(data[name], dtype=float) for name in data.files}
+        checkpoint = rebuild(row.kind, row.checkpoint["document"], arrays, row.checkpoint)
+    except Exception:  # noqa: BLE001 - a lost or damaged checkpoint costs time, not the job
+        log.exception("job %s: checkpoint %s unreadable; starting over", row.id, row.checkpoint_ref)
+        return None
+    log.info("job %s: resuming from checkpoint %d (%d boxes done)", row.id, checkpoint.slices, checkpoint.boxes)
+    return checkpoint
+
+
+def drop_checkpoint(job_id: str, ref: str, store: JobStore, results: ResultStore) -> None:
+    """Delete a job's checkpoint once the job is final (its row no longer names it)."""
+    row = store.get(job_id)
+    if row is not None and row.checkpoint_ref != ref:
+        with contextlib.suppress(Exception):
+            results.delete(ref)

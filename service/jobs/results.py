@@ -116,6 +116,11 @@ class ResultStore:
     def delete(self, ref: str) -> None:
         raise NotImplementedError
 
+    def refs(self) -> list[tuple[str, float | None]]:
+        """Every stored name, with the time it was last written (seconds since the epoch; None when
+        the store does not know)."""
+        raise NotImplementedError
+
 
 class FileResultStore(ResultStore):
     """One file per result in a folder (``WFW_DATA_DIR/results``)."""
@@ -142,6 +147,15 @@ class FileResultStore(ResultStore):
 
     def delete(self, ref: str) -> None:
         self._path(ref).unlink(missing_ok=True)
+
+    def refs(self) -> list[tuple[str, float | None]]:
+        out = []
+        for path in self.root.glob("*.npz") if self.root.is_dir() else ():
+            try:
+                out.append((path.name, path.stat().st_mtime))
+            except OSError:  # deleted meanwhile
+                pass
+        return out
 
 
 class DatabaseResultStore(ResultStore):
@@ -180,6 +194,11 @@ class DatabaseResultStore(ResultStore):
     def delete(self, ref: str) -> None:
         with Session(self.engine) as s, s.begin():
             s.execute(delete(ResultChunk).where(ResultChunk.ref == ref))
+
+    def refs(self) -> list[tuple[str, float | None]]:
+        # a result's chunks are written in one transaction: a name seen here is complete
+        with Session(self.engine) as s:
+            return [(str(ref), None) for ref in s.scalars(select(ResultChunk.ref).distinct())]
 
 
 class _ChunkReader(io.RawIOBase):

@@ -31,10 +31,15 @@ class InputError(ValueError):
 
 @dataclass(frozen=True)
 class Hooks:
-    """What a running job may call: ``progress(report)`` between batches, ``cancel()`` to poll."""
+    """What a running job may call: ``progress(report)`` between batches, ``cancel()`` to poll.
+    For sliced runs (``service.jobs.checkpoint``): ``slice_boxes`` (0: not sliced), the
+    ``checkpoint`` to start from, and ``save_checkpoint(checkpoint)`` after each slice."""
 
     progress: Callable[[Mapping[str, Any]], None]
     cancel: Callable[[], bool]
+    slice_boxes: int = 0
+    checkpoint: Any = None
+    save_checkpoint: Callable[[Any], None] | None = None
 
 
 @dataclass(frozen=True)
@@ -145,23 +150,53 @@ def _was_cancelled(result: Any) -> bool:
 
 
 # --- runs -------------------------------------------------------------------------------------
-def budgeted(entry: str, loader: Callable[[dict[str, Any]], Any] = load_problem) -> Run:
+def budgeted(entry: str, loader: Callable[[dict[str, Any]], Any] = load_problem, sliced: str | None = None) -> Run:
     """A run that calls ``function(problem, **options, progress=..., cancel=...)``: the shape of
-    ``solver.verify``, ``solver.map_workspace`` and ``solver.total_orientation``."""
+    ``solver.verify``, ``solver.map_workspace`` and ``solver.total_orientation``. ``sliced`` (a
+    kind of ``service.jobs.checkpoint.SLICED_KINDS``): the function also takes ``resume``, and runs
+    in checkpointed slices when the hooks ask for them."""
 
     def run(doc: dict[str, Any], options: dict[str, Any], hooks: Hooks) -> Outcome:
-        result = _function(entry)(
-            loader(doc), **options, progress=lambda p: hooks.progress(_as_json(p)), cancel=hooks.cancel
-        )
+        function = _function(entry)
+        options = {**options, **_engine(entry)}
+        progress = lambda p: hooks.progress(_as_json(p))  # noqa: E731
+        problem = loader(doc)
+        from service.jobs.checkpoint import run_sliced, sliceable
+
+        if sliced is not None and hooks.slice_boxes > 0 and sliceable(sliced, problem):
+            result = run_sliced(
+                sliced,
+                function,
+                problem,
+                options,
+                slice_boxes=hooks.slice_boxes,
+                progress=progress,
+                cancel=hooks.cancel,
+                start=hooks.checkpoint,
+                save=hooks.save_checkpoint,
+            )
+        else:
+            result = function(problem, **options, progress=progress, cancel=hooks.cancel)
         return Outcome.of(result, cancelled=_was_cancelled(result))
 
     return run
 
 
+def _engine(entry: str) -> dict[str, Any]:
+    """The worker's engine (``WFW_ENGINE``, ``WFW_RAY_ADDRESS``) for the solver's runs: a job spread
+    over a Ray cluster gives the result the worker's own cores would (docs/distributed.md)."""
+    if not entry.startswith("solver"):
+        return {}
+    from service.settings import get_settings
+
+    s = get_settings()
+    return {} if s.engine == "local" else {"engine": s.engine, "ray_address": s.ray_address}
+
+
 def run_synthesis(doc: dict[str, Any], options: dict[str, Any], hooks: Hooks) -> Outcome:
     """``synthesis.synthesize(spec)``: every budget is in the stored spec (the job's options were
     written into it, within the server's limits, when the job was submitted)."""
-    result = _function("synthesis:synthesize")(
+    result = _function("synthesis.loop:synthesize")(
         load_spec(doc), progress=lambda p: hooks.progress(_as_json(p)), cancel=hooks.cancel
     )
     return Outcome(_as_json(result), cancelled=getattr(result, "status", None) == "cancelled")
@@ -189,10 +224,10 @@ def load_plugins(modules: list[str]) -> None:
 
 
 for _runner in (
-    Runner("verify", "solver:verify", prepare_problem, budgeted("solver:verify")),
+    Runner("verify", "solver:verify", prepare_problem, budgeted("solver:verify", sliced="verify")),
     Runner("check", "solver:point_check", prepare_point, run_point_check),
-    Runner("map", "solver:map_workspace", prepare_problem, budgeted("solver:map_workspace")),
+    Runner("map", "solver:map_workspace", prepare_problem, budgeted("solver:map_workspace", sliced="map")),
     Runner("orient", "solver:total_orientation", prepare_problem, budgeted("solver:total_orientation")),
-    Runner("synthesize", "synthesis:synthesize", prepare_spec, run_synthesis),
+    Runner("synthesize", "synthesis.loop:synthesize", prepare_spec, run_synthesis),
 ):
     register(_runner)

@@ -140,9 +140,13 @@ class JobStore:
         with self._session() as s:
             return list(s.scalars(q))
 
-    def count_active(self) -> int:
+    def count_active(self, tenant: str | None = None) -> int:
+        """Queued and running jobs (of ``tenant`` only, unless it is None)."""
+        q = select(func.count()).select_from(JobRow).where(JobRow.state.in_(ACTIVE_STATES))
+        if tenant is not None:
+            q = q.where(JobRow.tenant == tenant)
         with self._session() as s:
-            return s.scalar(select(func.count()).select_from(JobRow).where(JobRow.state.in_(ACTIVE_STATES))) or 0
+            return s.scalar(q) or 0
 
     def request_cancel(self, job_id: str) -> JobRow | None:
         """Queued: cancelled at once. Running: flagged; the worker's cancel check sees the flag."""
@@ -179,6 +183,7 @@ class JobStore:
                 state="running",
                 worker=worker,
                 attempts=JobRow.attempts + 1,
+                resumed_from=JobRow.checkpoint,  # the checkpoint this attempt starts from, if any
                 heartbeat_at=now,
                 started_at=now,
                 updated_at=now,
@@ -198,6 +203,13 @@ class JobStore:
     def set_progress(self, job_id: str, worker: str, progress: dict[str, Any]) -> bool:
         now = utcnow()
         return self._write(self._owned(job_id, worker).values(progress=progress, heartbeat_at=now, updated_at=now))
+
+    def set_checkpoint(self, job_id: str, worker: str, ref: str, info: dict[str, Any]) -> bool:
+        """Record this worker's new checkpoint (its document already in the result store)."""
+        now = utcnow()
+        return self._write(
+            self._owned(job_id, worker).values(checkpoint_ref=ref, checkpoint=info, heartbeat_at=now, updated_at=now)
+        )
 
     def finish(
         self,
@@ -222,6 +234,7 @@ class JobStore:
             result_ref=result_ref,
             result_boxes=result_boxes,
             error=error,
+            checkpoint_ref=None,  # the finished job's checkpoint is deleted by its worker
             finished_at=now,
             updated_at=now,
         )
@@ -231,7 +244,8 @@ class JobStore:
 
     def release(self, job_id: str, worker: str) -> bool:
         """Give a running job back to the queue (the worker is shutting down); not counted as an
-        attempt. Its progress is cleared: the next run starts from the beginning."""
+        attempt. Its progress is cleared: the next run starts from the job's last checkpoint (kept), or
+        from the beginning."""
         now = utcnow()
         return self._write(
             self._owned(job_id, worker).values(
@@ -246,7 +260,7 @@ class JobStore:
 
     def reap_stale(self, lease: timedelta, now: datetime | None = None) -> Reaped:
         """Running jobs whose lease expired: back to the queue (progress cleared: the next attempt
-        starts from the beginning) while attempts remain, else failed with the reason (the last
+        starts from the job's last checkpoint, or from the beginning) while attempts remain, else failed with the reason (the last
         progress kept); cancelled when a cancel had been asked for."""
         now = now or utcnow()
         cutoff = now - lease
@@ -278,6 +292,17 @@ class JobStore:
                 bucket = out.failed
             if self._write(fence.values(updated_at=now, **values)):
                 bucket.append(job_id)
+        return out
+
+    def referenced(self, refs: Iterable[str]) -> set[str]:
+        """Those of ``refs`` that a job row names (as its result or its checkpoint)."""
+        refs = list(refs)
+        out: set[str] = set()
+        with self._session() as s:
+            for i in range(0, len(refs), 500):
+                part = refs[i : i + 500]
+                out |= set(s.scalars(select(JobRow.result_ref).where(JobRow.result_ref.in_(part))))
+                out |= set(s.scalars(select(JobRow.checkpoint_ref).where(JobRow.checkpoint_ref.in_(part))))
         return out
 
     def queued_ids(self, *, older_than: datetime, limit: int = 10_000) -> list[str]:

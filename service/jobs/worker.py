@@ -5,7 +5,9 @@ The sweeper runs at start and then every ``sweep_seconds``:
 - running jobs whose lease expired (their worker was killed, lost its machine, hung) go back to the
   queue while attempts remain, or fail with the reason; never stuck in ``running``;
 - queued jobs that the queue does not hold (a message lost with a crashed broker, or never sent
-  because the API died between storing and enqueuing) are enqueued again.
+  because the API died between storing and enqueuing) are enqueued again;
+- every ``orphan_seconds`` (and at start), stored results and checkpoints that no job row names
+  (a worker killed while storing, an attempt superseded) are deleted once that old.
 
 SIGINT stops after the running jobs end (a second SIGINT stops at once); SIGTERM stops at once and
 hands this worker's running jobs back to the queue, so that another worker takes them up.
@@ -44,6 +46,8 @@ class Worker:
         self.results = make_result_store(settings, self.engine)
         self.queue = JobQueue(make_huey(settings), self._handle)
         self.running: dict[str, RunningJob] = {}
+        self._unnamed_since: dict[str, float] = {}  # orphan candidates the store cannot date
+        self._last_orphan_sweep = time.monotonic()
         self._stop = threading.Event()
 
     def _handle(self, job_id: str) -> None:
@@ -71,6 +75,9 @@ class Worker:
         while not self._stop.wait(self.settings.sweep_seconds):
             try:
                 self.sweep()
+                if time.monotonic() - self._last_orphan_sweep >= self.settings.orphan_seconds:
+                    self._last_orphan_sweep = time.monotonic()
+                    self.clean_orphans(self.settings.orphan_seconds)
             except Exception:  # noqa: BLE001 - keep sweeping; the database may be back next time
                 log.exception("sweep failed")
 
@@ -87,9 +94,38 @@ class Worker:
             except OSError:
                 pass
 
+    def clean_orphans(self, older_than: float = 3600.0) -> list[str]:
+        """Delete stored results and checkpoints that no job row names: written by a worker that
+        was killed (or lost its lease) between storing them and recording them, or by an attempt
+        that another one superseded. A name is kept while it is younger than ``older_than``
+        seconds (it may be about to be recorded); names the store cannot date (database chunks,
+        written in one transaction just before the row) are kept until a second look at least
+        ``older_than`` later still finds them unnamed."""
+        now = time.time()
+        listed = self.results.refs()
+        named = self.store.referenced(ref for ref, _ in listed)
+        deleted = []
+        for ref, written in listed:
+            if ref in named:
+                self._unnamed_since.pop(ref, None)
+                continue
+            first = self._unnamed_since.setdefault(ref, now) if written is None else written
+            if now - first < older_than:
+                continue
+            try:
+                self.results.delete(ref)
+            except Exception:  # noqa: BLE001 - try again at the next sweep
+                log.exception("could not delete orphaned result %s", ref)
+                continue
+            self._unnamed_since.pop(ref, None)
+            deleted.append(ref)
+            log.info("deleted %s: no job names it", ref)
+        return deleted
+
     def run(self) -> None:
         log.info("worker %s starting (%d concurrent jobs)", self.id, self.concurrency)
         self.clean_temp()
+        self.clean_orphans(self.settings.orphan_seconds)
         self.sweep()
         sweeper = threading.Thread(target=self._sweep_loop, name="sweeper", daemon=True)
         sweeper.start()

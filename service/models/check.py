@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 from pydantic import Field
 
 from service.models.common import ProblemDoc, Strict
-from solver.results import PointCheckResult
+from solver.results import PointCheckResult, TensionResult
 
 
 class CheckRequest(Strict):
@@ -21,4 +21,4 @@ class CheckRequest(Strict):
 
 class CheckResponse(Strict):
     point: PointCheckResult
-    tensions: dict[str, Any] | None = Field(None, description="the tension distribution, when a wrench was given")
+    tensions: TensionResult | None = Field(None, description="the tension distribution, when a wrench was given")

@@ -4,13 +4,24 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, WithJsonSchema
 
 
 class Strict(BaseModel):
     """No unknown fields, no NaN or infinity, no coercion (``true`` is not a number, ``"1"`` neither)."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
+
+
+def _integral(value: Any) -> Any:
+    """A float without a fractional part as the integer it is: JSON has one number type, and
+    JSON Schema's ``integer`` (so the OpenAPI document) accepts ``2.0``. Anything else (``2.5``,
+    ``true``, ``"2"``) is left for the strict check to refuse."""
+    return int(value) if isinstance(value, float) and value.is_integer() else value
+
+
+#: An integer field of a request: ``2`` or ``2.0``, nothing else.
+JsonInt = Annotated[int, BeforeValidator(_integral)]
 
 
 #: The schemas of a problem and of a synthesis specification as pydantic writes them (any value, any
@@ -34,6 +45,6 @@ class Resolution(Strict):
 
 
 class Budget(Strict):
-    max_boxes: int | None = Field(None, ge=1, description="at most this many boxes (server default: its cap)")
+    max_boxes: JsonInt | None = Field(None, ge=1, description="at most this many boxes (server default: its cap)")
     time_limit: float | None = Field(None, gt=0, description="seconds (server default: its cap)")
-    threads: int | None = Field(None, ge=1, description="threads of the solver")
+    threads: JsonInt | None = Field(None, ge=1, description="threads of the solver")

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from service.models.common import Budget, ProblemDoc, Resolution, SpecDoc, Strict
+from service.models.common import Budget, JsonInt, ProblemDoc, Resolution, SpecDoc, Strict
 from service.models.problem_detail import FieldError
-from solver.results import PointCheckResult, VerifyResult
+from solver.results import MapResult, PointCheckResult, VerifyResult
+from synthesis.results import SynthesisResult
 
 JobState = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 JobKind = Literal["verify", "check", "map", "orient", "synthesize"]
@@ -42,8 +43,8 @@ class SynthesizeOptions(Budget):
     ``max_boxes`` and ``time_limit`` become ``verify_max_boxes`` (per verifier call) and
     ``time_limit`` (the whole synthesis). The server caps these and the spec's own budgets."""
 
-    max_iterations: int | None = Field(None, ge=1, description="exchange iterations (NLP proposals)")
-    seed: int | None = Field(None, ge=0, description="seed of the random starts")
+    max_iterations: JsonInt | None = Field(None, ge=1, description="exchange iterations (NLP proposals)")
+    seed: JsonInt | None = Field(None, ge=0, description="seed of the random starts")
 
 
 # --- create: one model per kind, told apart by ``kind`` ----------------------------------------
@@ -105,6 +106,17 @@ class JobError(BaseModel):
     errors: list[FieldError] = Field(default_factory=list)
 
 
+class JobCheckpoint(BaseModel):
+    """A checkpoint of a sliced verify or map run (see WFW_CHECKPOINT_BOXES): the state after
+    ``slices`` slices, ``boxes`` boxes tested in all."""
+
+    boxes: int = Field(description="boxes tested up to this checkpoint, over every attempt")
+    slices: int = Field(description="slices of WFW_CHECKPOINT_BOXES boxes done")
+    attempt: int = Field(description="the attempt that wrote it")
+    checksum: str | None = Field(None, description="checksum of the checkpointed result document")
+    created_at: datetime | None = None
+
+
 class JobLinks(BaseModel):
     self: str
     result: str
@@ -123,6 +135,10 @@ class JobPublic(BaseModel):
     cancel_requested: bool
     attempts: int = Field(description="runs started so far")
     max_attempts: int
+    checkpoint: JobCheckpoint | None = Field(None, description="the run's latest checkpoint, if any")
+    resumed_from: JobCheckpoint | None = Field(
+        None, description="the checkpoint the current attempt resumed from (null: it started from the beginning)"
+    )
     error: JobError | None = None
     result_available: bool
     links: JobLinks
@@ -164,9 +180,34 @@ class CheckJobResult(_ResultBase):
     result: PointCheckResult
 
 
-class OtherJobResult(_ResultBase):
-    kind: Literal["map", "orient", "synthesize"]
-    result: dict[str, Any]
+class MapJobResult(_ResultBase):
+    kind: Literal["map"]
+    result: MapResult
 
 
-JobResult = Annotated[VerifyJobResult | CheckJobResult | OtherJobResult, Field(discriminator="kind")]
+class OrientJobResult(_ResultBase):
+    kind: Literal["orient"]
+    result: MapResult = Field(description='a total-orientation map: `result.kind` is "orient"')
+
+
+class SynthesisJobOutput(SynthesisResult):
+    """``synthesis.SynthesisResult`` as the contract states it: its design and its spec are the
+    ``Problem`` and ``Spec`` components (they are ``Problem.to_dict()`` and the spec's own dump),
+    so that a generated client reads the design as a problem it can submit again."""
+
+    problem: ProblemDoc = Field(description="the design (or best candidate) as a problem file")
+    spec: SpecDoc = Field(description="the specification that ran (the job's options and the server's limits in it)")
+
+
+class SynthesizeJobResult(_ResultBase):
+    kind: Literal["synthesize"]
+    result: SynthesisJobOutput = Field(
+        description="the certified design (or the best candidate, `certified` false); "
+        "`problem` re-checks with wfw verify"
+    )
+
+
+JobResult = Annotated[
+    VerifyJobResult | CheckJobResult | MapJobResult | OrientJobResult | SynthesizeJobResult,
+    Field(discriminator="kind"),
+]

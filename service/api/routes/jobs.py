@@ -23,7 +23,7 @@ from service.jobs import runners
 from service.jobs.db import JobRow
 from service.jobs.results import CHUNK_BYTES, read_rows
 from service.jobs.store import FINAL_STATES, IdempotencyConflict, JobStore
-from service.models.jobs import JobCreate, JobKind, JobLinks, JobPublic, JobResult, JobsPage, JobState
+from service.models.jobs import JobCheckpoint, JobCreate, JobKind, JobLinks, JobPublic, JobResult, JobsPage, JobState
 from service.settings import Settings
 
 log = logging.getLogger("wfw.api")
@@ -47,10 +47,18 @@ def to_public(row: JobRow) -> JobPublic:
         cancel_requested=row.cancel_requested,
         attempts=row.attempts,
         max_attempts=row.max_attempts,
+        checkpoint=_checkpoint(row.checkpoint),
+        resumed_from=_checkpoint(row.resumed_from),
         error=row.error,  # type: ignore[arg-type]
         result_available=row.has_result,
         links=JobLinks(self=base, result=f"{base}/result", cancel=f"{base}/cancel"),
     )
+
+
+def _checkpoint(info: dict[str, Any] | None) -> JobCheckpoint | None:
+    if not info:
+        return None
+    return JobCheckpoint.model_validate({k: info.get(k) for k in JobCheckpoint.model_fields})
 
 
 def _get(store: JobStore, job_id: uuid.UUID, tenant: str) -> JobRow:
@@ -91,6 +99,14 @@ def _create_or_replay(
                 429,
                 "too-many-jobs",
                 f"{settings.max_active_jobs} jobs are queued or running; retry later",
+                headers={"Retry-After": "30"},
+            )
+        if store.count_active(tenant) >= settings.max_active_jobs_per_tenant:
+            raise ApiError(
+                429,
+                "too-many-jobs",
+                f"tenant {tenant!r} has {settings.max_active_jobs_per_tenant} jobs queued or running "
+                "(WFW_MAX_ACTIVE_JOBS_PER_TENANT); retry when some have finished",
                 headers={"Retry-After": "30"},
             )
         try:
@@ -369,20 +385,53 @@ def get_result(
     if result is None:
         raise _no_result(row)
     page = None
+    lists: list[str] = []
     if row.result_boxes is not None:
         total = {name: int(n) for name, n in row.result_boxes.items()}
         stored = row.result_ref is not None
-        if stored and any(n > offset for n in total.values()):
-            with results.open(row.result_ref) as f:  # type: ignore[arg-type]
-                for name, n in total.items():
-                    if n > offset:
-                        lo = read_rows(f, f"{name}_min", offset, limit).tolist()
-                        hi = read_rows(f, f"{name}_max", offset, limit).tolist()
-                        result[name] = [{"min": a, "max": b} for a, b in zip(lo, hi)]
+        if stored:
+            lists = [name for name, n in total.items() if n > offset]
+            for name in lists:
+                result[name] = _placeholder(name)
         more = stored and any(n > offset + limit for n in total.values())
         nxt = f"/v1/jobs/{row.id}/result?{urlencode({'offset': offset + limit, 'limit': limit})}" if more else None
         page = {"offset": offset, "limit": limit, "total": total, "stored": stored, "next": nxt}
-    return JSONResponse({"id": row.id, "kind": row.kind, "state": row.state, "result": result, "boxes": page})
+    document = {"id": row.id, "kind": row.kind, "state": row.state, "result": result, "boxes": page}
+    if not lists:
+        return JSONResponse(document)
+    return StreamingResponse(_json_page(document, lists, results.open(row.result_ref), offset, limit), media_type="application/json")
+
+
+#: Boxes formatted at a time when a page is written: a page of 100,000 boxes per list held as
+#: Python dicts and serialised at once took the API process to 400 MB.
+ROWS_PER_CHUNK = 2_000
+
+
+def _placeholder(name: str) -> str:
+    return f"\x00boxes:{name}\x00"
+
+
+def _json_page(document: dict[str, Any], lists: list[str], f: Any, offset: int, limit: int) -> Any:
+    """The JSON text of ``document`` with each list of ``lists`` (a placeholder in it) written from
+    the stored arrays a chunk of rows at a time, so that memory stays bounded by the chunk, not
+    the page. Floats are written as ``json`` writes them (shortest round-trip form)."""
+
+    text = json.dumps(document, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+    try:
+        for name in lists:
+            head, _, text = text.partition(json.dumps(_placeholder(name)))
+            yield head.encode()
+            lo = read_rows(f, f"{name}_min", offset, limit)
+            hi = read_rows(f, f"{name}_max", offset, limit)
+            yield b"["
+            for start in range(0, len(lo), ROWS_PER_CHUNK):
+                rows = zip(lo[start : start + ROWS_PER_CHUNK].tolist(), hi[start : start + ROWS_PER_CHUNK].tolist())
+                chunk = ",".join(json.dumps({"min": a, "max": b}, allow_nan=False, separators=(",", ":")) for a, b in rows)
+                yield ((b"," if start else b"") + chunk.encode())
+            yield b"]"
+        yield text.encode()
+    finally:
+        f.close()
 
 
 @router.post(
