@@ -22,7 +22,7 @@ RUN /opt/build/bin/maturin build --release --locked --strip --out /dist
 
 # --- runtime: slim Python, the wheel, a non-root user -----------------------------------------------
 FROM python:3.11-slim-bookworm AS runtime
-ARG WFW_EXTRAS="redis,postgres"
+ARG WFW_EXTRAS="service,synth,redis,postgres"
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
@@ -33,11 +33,12 @@ RUN groupadd --system --gid 10001 wfw \
     && mkdir -p /data \
     && chown wfw:wfw /data
 COPY --from=build /dist/ /tmp/dist/
-# The wheel's own dependencies are pinned by its metadata; the wheel is a local file (DL3013).
+COPY docker/constraints.txt /tmp/constraints.txt
+# Every dependency is pinned by the constraints file; the wheel is a local file (DL3013).
 # hadolint ignore=DL3013
 RUN set -- /tmp/dist/wfw-*.whl \
-    && pip install --no-compile "$1[${WFW_EXTRAS}]" \
-    && rm -rf /tmp/dist
+    && pip install --no-compile --constraint /tmp/constraints.txt "$1[${WFW_EXTRAS}]" \
+    && rm -rf /tmp/dist /tmp/constraints.txt
 USER 10001:10001
 WORKDIR /home/wfw
 VOLUME ["/data"]

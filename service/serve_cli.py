@@ -15,9 +15,21 @@ import time
 
 import click
 
-from service.settings import get_settings
+from service.cli_common import CliError
+from service.extras import require
 
 LOG_LEVELS = click.Choice(["debug", "info", "warning", "error"])
+
+
+def _settings(command: str):  # -> service.settings.Settings, which needs the service extra
+    """The service's settings, or a one-line error (exit status 2) naming the extra or the variable."""
+    require("service", command)
+    from service.settings import SettingsError, get_settings
+
+    try:
+        return get_settings()
+    except SettingsError as exc:
+        raise CliError(f"bad setting: {exc}") from None
 
 
 def _logging(level: str) -> None:
@@ -91,13 +103,13 @@ class LocalWorkers:
 @click.option("--log-level", default="info", show_default=True, type=LOG_LEVELS)
 def serve(host: str, port: int, workers: int, log_level: str) -> None:
     """Run the REST API and local workers; jobs and queue in WFW_DATA_DIR unless URLs say otherwise."""
+    settings = _settings("serve")
     import uvicorn
 
     from service.app import create_app
     from service.jobs.db import init_db, make_engine
 
     _logging(log_level)
-    settings = get_settings()
     engine = make_engine(settings.resolved_database_url)
     init_db(engine)  # before the workers start, so that they do not race to create the tables
     engine.dispose()
@@ -125,10 +137,11 @@ def worker(concurrency: int, log_level: str) -> None:
     SIGINT waits for the running jobs (a second one stops at once); SIGTERM hands them back to the
     queue at once.
     """
+    settings = _settings("worker")
     from service.jobs.worker import Worker
 
     _logging(log_level)
-    Worker(get_settings(), concurrency).run()
+    Worker(settings, concurrency).run()
 
 
 COMMANDS: list[click.Command] = [serve, worker]

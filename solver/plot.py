@@ -3,7 +3,9 @@ results (the witness box and the undecided boxes), with the robot drawn at a pos
 
 - ``point2`` and ``planar``: the (x, y) plane. A planar map with an orientation range is shown as
   a projection (green where some orientation is proven feasible, red where every orientation is
-  proven infeasible, amber elsewhere) or, with ``phi``, as the slice at that orientation.
+  proven infeasible, amber elsewhere, and red hatching wherever some orientation is proven
+  infeasible, so that a projection hides no outside part) or, with ``phi``, as the slice at that
+  orientation.
 - ``point3``, ``spatial`` and total-orientation maps of spatial robots: 3-D position boxes (a
   spatial map with an orientation range is sliced at the orientation of ``pose``). Outside boxes are
   left out of 3-D pictures unless asked for (``classes``); faces shared by two boxes of one class are
@@ -35,6 +37,8 @@ NAMES = {"inside": "inside", "outside": "outside", "undecided": "undecided", "wi
 #: Opacity of the boxes in 3-D pictures.
 ALPHA_3D = {"inside": 0.6, "outside": 0.12, "undecided": 0.10, "witness": 0.8}
 #: Opacity of the boxes in interactive (plotly) pages.
+#: The hatching of a projection's parts that are proven infeasible for some orientation.
+HATCH = "////"
 ALPHA_HTML = {"inside": 0.9, "outside": 0.15, "undecided": 0.15, "witness": 0.9}
 FORMATS = (".png", ".svg", ".pdf", ".html")
 
@@ -228,6 +232,11 @@ class _Spec:
                 continue
             lo, hi = arrays[c]
             self.groups.append((c, lo[:, list(self.axes)], hi[:, list(self.axes)]))
+        # Green on top alone would hide where the robot fails at some orientation: hatch those parts.
+        hatch = mode == "projection" and not three_d and "outside" in shown and len(arrays["outside"][0])
+        if hatch:
+            lo, hi = arrays["outside"]
+            self.groups.append(("outside_some", lo[:, list(self.axes)], hi[:, list(self.axes)]))
         for c in MAP_CLASSES:
             lo, hi = arrays[c]
             if mode == "slice":
@@ -247,8 +256,12 @@ class _Spec:
             span = ", ".join(names[k] for k in varying)
             self.note = (
                 f"projection over {span}: green = proven feasible for some {span}, "
-                f"red = proven infeasible for every {span}" + (f"\n{self.note}" if self.note else "")
+                f"red = proven infeasible for every {span}"
+                + (f", hatched = proven infeasible for some {span}" if hatch else "")
+                + (f"\n{self.note}" if self.note else "")
             )
+            if hatch:
+                self.legend["outside_some"] = f"hatched: proven infeasible for some {span}"
         if res.kind == "orient" and angles:
             lo_all = np.concatenate([arrays[c][0] for c in MAP_CLASSES] + [np.zeros((0, n))])
             hi_all = np.concatenate([arrays[c][1] for c in MAP_CLASSES] + [np.zeros((0, n))])
@@ -385,6 +398,9 @@ def _legend(fig: Any, ax: Any, spec: _Spec) -> None:
 
     handles = []
     for c, text in spec.legend.items():
+        if c == "outside_some":
+            handles.append(Patch(facecolor="white", edgecolor=EDGES["outside"], hatch=HATCH, label=text))
+            continue
         handles.append(Patch(facecolor=COLORS[c], edgecolor=EDGES[c], label=text))
     if spec.robot_drawn:
         names = spec.problem.pose_names
@@ -403,7 +419,7 @@ def _draw_2d(ax: Any, spec: _Spec) -> None:
     from matplotlib.collections import PolyCollection
     from matplotlib.patches import Rectangle
 
-    total = sum(len(lo) for _, lo, _ in spec.groups)
+    total = sum(len(lo) for c, lo, _ in spec.groups if c != "outside_some")
     lw = _edge_width(total)
     if spec.outline is not None and spec.fill_outline:
         lo, hi = spec.outline
@@ -415,6 +431,10 @@ def _draw_2d(ax: Any, spec: _Spec) -> None:
             [np.c_[lo[:, 0], lo[:, 1]], np.c_[hi[:, 0], lo[:, 1]], np.c_[hi[:, 0], hi[:, 1]], np.c_[lo[:, 0], hi[:, 1]]],
             axis=1,
         )
+        if c == "outside_some":
+            pc = PolyCollection(verts, facecolors="none", edgecolors=EDGES["outside"], linewidths=0.0, hatch=HATCH, zorder=1.5)
+            ax.add_collection(pc)
+            continue
         witness = c == "witness"  # above the robot: it is often a tiny box under the platform
         pc = PolyCollection(
             verts,
@@ -666,6 +686,15 @@ def _plotly(spec: _Spec, go: Any) -> Any:
             nan = np.full(len(lo), np.nan)
             xs = np.c_[lo[:, 0], hi[:, 0], hi[:, 0], lo[:, 0], lo[:, 0], nan].ravel()
             ys = np.c_[lo[:, 1], lo[:, 1], hi[:, 1], hi[:, 1], lo[:, 1], nan].ravel()
+            if c == "outside_some":
+                fig.add_trace(
+                    go.Scatter(
+                        x=xs, y=ys, mode="lines", fill="toself", fillcolor="rgba(0,0,0,0)",
+                        fillpattern={"shape": "/", "fgcolor": EDGES["outside"], "bgcolor": "rgba(0,0,0,0)"},
+                        line={"width": 0}, name=spec.legend.get(c, c), hoverinfo="name",
+                    )
+                )  # fmt: skip
+                continue
             fig.add_trace(
                 go.Scatter(
                     x=xs, y=ys, mode="lines", fill="toself", fillcolor=COLORS[c],

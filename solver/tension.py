@@ -2,19 +2,18 @@
 
 Among all tau with W tau = f and tau_min <= tau <= tau_max (nominal geometry, ``docs/model.md``),
 ``min-norm`` picks the one of least Euclidean norm and ``centred`` the one closest to
-the middle of the tension limits. Both are small convex QPs, solved with cvxpy and OSQP.
+the middle of the tension limits. Both are small convex QPs, solved with OSQP directly (cvxpy
+would add some 190 MB of solvers to the base install for this one QP).
 
-cvxpy spends about a millisecond per call building a problem against some tens of microseconds
-inside OSQP, so the QP is written once per (kind, m) with cvxpy Parameters (DPP) and only the
-parameter values change from call to call. This is a floating-point answer, used for initial
-guesses and reports; proofs come from :func:`solver.verify`.
+The OSQP workspace is set up once per (kind, m) and only its data change from call to call. This
+is a floating-point answer, used for initial guesses and reports; proofs come from
+:func:`solver.verify`.
 """
 
 from __future__ import annotations
 
 import math
 import threading
-import warnings
 from collections.abc import Sequence
 from typing import Literal
 
@@ -27,8 +26,12 @@ from solver.results import TensionResult
 Method = Literal["min-norm", "centred", "min-max"]
 METHODS: tuple[str, ...] = ("min-norm", "centred", "min-max")
 
-#: OSQP settings: tight tolerances and solution polishing (an active-set step at the end).
-OSQP_SETTINGS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 20000, "polish": True}
+#: OSQP settings: tight tolerances and solution polishing (an active-set step at the end); no warm
+#: start, so that an answer does not depend on which calls came before it (threads share a workspace).
+OSQP_SETTINGS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 20000, "polishing": True, "warm_starting": False}
+
+#: OSQP's initial step size, restored before every solve: its adaptive rho would otherwise carry over.
+RHO = 0.1
 
 #: A solution counts as producing the wrench when |W tau - f|_inf <= RESIDUAL_TOL * (1 + |f|_inf).
 RESIDUAL_TOL = 1e-6
@@ -69,33 +72,54 @@ def rotation(kind: str, x: np.ndarray) -> np.ndarray:
 
 
 class _QP:
-    """min |tau - c|^2  s.t.  W tau = f, lo <= tau <= hi, with W, f, lo, hi, c as Parameters."""
+    """min |tau - c|^2  s.t.  W tau = f, lo <= tau <= hi, as an OSQP workspace for one (n, m).
+
+    OSQP's form is min 1/2 t'Pt + q't s.t. l <= At <= u: P = 2I, q = -2c, A = [W; I],
+    l = [f; lo], u = [f; hi]. A keeps every entry of W in its pattern (explicit zeros included),
+    so a new pose only replaces A's values and the factorisation is redone, not the setup (the
+    scaling stays the one of the all-ones pattern: fixed, whatever came before).
+    """
 
     def __init__(self, n: int, m: int):
-        import cvxpy as cp
+        import osqp
+        from scipy import sparse
 
-        self.tau = cp.Variable(m)
-        self.w = cp.Parameter((n, m))
-        self.f = cp.Parameter(n)
-        self.lo = cp.Parameter(m)
-        self.hi = cp.Parameter(m)
-        self.c = cp.Parameter(m)
-        constraints = [self.w @ self.tau == self.f, self.tau >= self.lo, self.tau <= self.hi]
-        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.tau - self.c)), constraints)
-        assert self.problem.is_dpp()
+        self.n, self.m = n, m
+        # Column j of A in CSC order: W[0..n-1, j], then the identity's 1 in row n + j.
+        rows = np.concatenate([np.concatenate([np.arange(n), [n + j]]) for j in range(m)])
+        self._pattern = (rows.astype(np.int64), np.arange(0, (n + 1) * m + 1, n + 1, dtype=np.int64))
+        a = sparse.csc_matrix((self._values(np.ones((n, m))), *self._pattern), shape=(n + m, m))
+        self.solver = osqp.OSQP()
+        self.solver.setup(
+            sparse.csc_matrix(2.0 * np.eye(m)),
+            np.zeros(m),
+            a,
+            np.zeros(n + m),
+            np.ones(n + m),
+            verbose=False,
+            rho=RHO,
+            **OSQP_SETTINGS,
+        )
         self.lock = threading.Lock()
+
+    def _values(self, w: np.ndarray) -> np.ndarray:
+        return np.vstack([w, np.ones((1, self.m))]).T.ravel().astype(float)
 
     def solve(self, w: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, c: np.ndarray):
         with self.lock:
-            self.w.value, self.f.value, self.lo.value, self.hi.value, self.c.value = w, f, lo, hi, c
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # "solution may be inaccurate": we check it ourselves
-                try:
-                    self.problem.solve(solver="OSQP", warm_start=True, **OSQP_SETTINGS)
-                except Exception as exc:  # noqa: BLE001 (cvxpy.SolverError and kin: a status, not an exception)
-                    return f"solver_error: {exc}", None
-            value = self.tau.value
-            return self.problem.status, None if value is None else np.array(value, dtype=float)
+            self.solver.update(
+                q=-2.0 * c, l=np.concatenate([f, lo]), u=np.concatenate([f, hi]), Ax=self._values(w)
+            )
+            self.solver.update_settings(rho=RHO)
+            result = self.solver.solve(raise_error=False)
+            status = _STATUS.get(result.info.status, result.info.status)
+            if status not in ("optimal", "optimal_inaccurate") or result.x is None:
+                return status, None
+            return status, np.array(result.x, dtype=float)
+
+
+#: OSQP's status names, spelled as the results have always reported them.
+_STATUS = {"solved": "optimal", "solved inaccurate": "optimal_inaccurate"}
 
 
 _CACHE: dict[tuple[str, int], _QP] = {}

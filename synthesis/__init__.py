@@ -9,7 +9,6 @@ sample, ``unknown`` refines, ``true`` ends with a certified design (``docs/archi
     write_outputs(result, "out/planar-4")      # design.yaml re-checks with `wfw verify`
 """
 
-from synthesis.loop import NO_DESIGN, synthesize
 from synthesis.results import Iteration, SynthesisProgress, SynthesisResult
 from synthesis.spec import Spec, load_spec
 
@@ -23,6 +22,16 @@ __all__ = [
     "synthesize",
     "write_outputs",
 ]
+
+
+def __getattr__(name: str):
+    # The loop needs casadi (the synth extra); the spec and result models do not, and the service
+    # imports them without it (a synthesize job is then unavailable, not an import error).
+    if name in ("NO_DESIGN", "synthesize"):
+        from synthesis import loop
+
+        return getattr(loop, name)
+    raise AttributeError(f"module 'synthesis' has no attribute {name!r}")
 
 
 def write_outputs(*args, **kwargs):

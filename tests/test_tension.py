@@ -1,6 +1,6 @@
 """``solver.tension_distribution``: agrees with an independent LP (HiGHS, for feasibility) and QP
 (scipy's SLSQP, for the tensions themselves) at random poses of random robots, respects the
-tension limits, reports unreachable wrenches as not feasible, and reuses one cvxpy problem."""
+tension limits, reports unreachable wrenches as not feasible, and reuses one OSQP workspace."""
 
 from __future__ import annotations
 
@@ -134,14 +134,13 @@ def test_spatial_robot_tensions_respect_per_cable_limits():
     assert np.all(tau >= np.array(p.tau_min)) and np.all(tau <= np.array(p.tau_max))
 
 
-def test_the_parameterised_problem_is_built_once_per_kind_and_cable_count():
+def test_the_osqp_workspace_is_set_up_once_per_kind_and_cable_count():
     p = examples.get("planar-hp-0.1")
     solver.tension_distribution(p, [0, 0, 0], [1, 1, 0])
     qp = tension._CACHE[("planar", 4)]
     for k in range(3):
         solver.tension_distribution(p, [0.01 * k, 0, 0], [1, -1, 0.1], method="centred")
     assert tension._CACHE[("planar", 4)] is qp
-    assert qp.problem.is_dpp()
 
 
 @pytest.mark.parametrize(
@@ -180,3 +179,13 @@ def test_wfw_tensions_labels_every_cable_per_wrench_vertex_and_exits_by_feasibil
     assert no.exit_code == 1 and "NOT producible" in no.output
     wrong = CliRunner().invoke(cli, ["tensions", str(path), "--pose", "0,0"])
     assert wrong.exit_code == 2 and "--pose" in wrong.output
+
+
+def test_an_answer_does_not_depend_on_the_calls_before_it():
+    # One OSQP workspace serves every call of a (kind, m): no warm start, rho reset each time.
+    p = examples.get("planar-hp-0.1")
+    first = solver.tension_distribution(p, [0.05, -0.02, 0.1], [3, -4, 0.2], "centred")
+    for k in range(5):
+        solver.tension_distribution(p, [0.01 * k, 0.02, -0.3], [-8 + k, 9, -0.4], "min-norm")
+    again = solver.tension_distribution(p, [0.05, -0.02, 0.1], [3, -4, 0.2], "centred")
+    assert first.feasible and again.tensions == first.tensions
