@@ -337,6 +337,24 @@ fn inside_test<'a>(
     o
 }
 
+/// An outside proof for the position part of `bx` at one orientation `o` (coordinates `npos..`):
+/// the box with its orientation fixed at `o`, tested at its centre for `vertex` only (the wrench
+/// that failed nearby: one LP where a full point test takes one per vertex) or, without one, for
+/// every vertex; on a failure, proven with its candidates and the Oettli-Prager LP. Proven, every
+/// position of the box misses a wrench at orientation `o`: a total-orientation map's position box
+/// is then outside, `o` being in the orientation range.
+pub fn outside_at_orientation(p: &Problem, bx: &PoseBox, npos: usize, o: &[f64; MAXN], vertex: Option<usize>, lps: &mut usize) -> Option<([f64; MAXN], usize)> {
+    let mut at = *bx;
+    for k in npos..bx.n {
+        at.lo[k] = o[k];
+        at.hi[k] = o[k];
+    }
+    let (v, cands) = first_failure(p, &at.mid()[..bx.n], vertex, vertex.is_some(), 0, lps)?;
+    let mats = box_matrices(&p.robot, &at);
+    let g = prove_outside(&mats.star, &|| &mats.unit, p, &cands, v, true, lps)?;
+    Some((g, vertex_for(&g, &p.req)))
+}
+
 /// Small boxes around a failing point, shrinking by 8 each time: the first one proven outside.
 pub fn hunt(p: &Problem, bx: &PoseBox, x: &[f64; MAXN], v: usize, cands: &[[f64; MAXN]], lps: &mut usize) -> Option<Witness> {
     let n = bx.n;

@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::boxtest::{first_failure, hunt, test_box, BoxOutcome, Class, Hint, TestOptions, Witness};
+use crate::boxtest::{first_failure, hunt, outside_at_orientation, test_box, BoxOutcome, Class, Hint, TestOptions, Witness};
 use crate::robot::{PoseBox, Problem, MAXN};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -470,7 +470,20 @@ fn orientation_test(
             // The part's midpoint misses a wrench, so the position box cannot be inside; its outside
             // proof (at the part's mid-orientation) failed. Going down into the part would only
             // prove more of its sub-boxes inside: the position box is split instead.
-            Class::Undecided if o.midpoint_fails => return undecided(b, o.hint, stack, first_hint, lps, boxes),
+            Class::Undecided if o.midpoint_fails => {
+                // The orientations where a position box fails are mostly at the ends of the
+                // range, not at a part's middle: one corner of the part that fails at every
+                // position makes the position box outside.
+                let at_eps = (0..npos).all(|k| bx.width(k) <= cfg.eps[k]);
+                // A position box that can still be split is left to its halves (trying here too
+                // cost Fig. 8 13 % more instructions for the same map).
+                let depth = OUTSIDE_SPLIT_PIECES.ilog2() / npos as u32;
+                let proof = if at_eps { outside_somewhere(p, bx, npos, o.hint.vertex, depth, &mut lps) } else { None };
+                if let Some((g, vertex)) = proof {
+                    return (BoxOutcome { class: Class::Outside { g, vertex }, hint: child, lps, witness: None, boxes, midpoint_fails: false }, vec![]);
+                }
+                return undecided(b, o.hint, stack, first_hint, lps, boxes);
+            }
             Class::Undecided => {
                 // Every orientation coordinate still wider than its resolution is halved at once:
                 // parts mostly pass only at the resolution, so the levels in between mostly fail
@@ -488,9 +501,76 @@ fn orientation_test(
     (BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes, midpoint_fails: false }, vec![])
 }
 
+/// How many pieces a position box at the resolution may be cut into (halving every position
+/// coordinate at once, as often as this allows) to prove it outside, the orientation that fails
+/// differing across the box: twice for planar robots (16 pieces), once for spatial ones (8).
+/// Fig. 8 at eps 0.05: undecided 25.2 -> 14.3 % of the frame for 15 % more instructions; the
+/// cube8 octant x, y, z >= 0 at eps 0.05: 42 -> 21.5 % for 13 % more (twice: 19.5 %, 22 % more).
+const OUTSIDE_SPLIT_PIECES: u32 = 16;
+
+/// Proves the position box `bx` outside: at a corner of its orientation range (where failures
+/// mostly are; a part's midpoint, where the outside proofs of `test_box` are made, is within half a
+/// part of it at best), or, with `depth` left, each of its halves in every position coordinate by
+/// the same rule: the halves cover the box, so an orientation that fails at every position of each
+/// makes the box outside. `vertex`: the wrench that failed nearby, tried alone at each corner.
+/// Returns the first piece's proof.
+fn outside_somewhere(p: &Problem, bx: &PoseBox, npos: usize, vertex: Option<usize>, depth: u32, lps: &mut usize) -> Option<([f64; MAXN], usize)> {
+    let free: Vec<usize> = (npos..bx.n).filter(|&k| bx.width(k) > 0.0).collect();
+    for c in 0..1usize << free.len() {
+        let mut o = bx.mid();
+        for (bit, &k) in free.iter().enumerate() {
+            o[k] = if (c >> bit) & 1 == 1 { bx.hi[k] } else { bx.lo[k] };
+        }
+        if let Some(proof) = outside_at_orientation(p, bx, npos, &o, vertex, lps) {
+            return Some(proof);
+        }
+    }
+    if depth == 0 {
+        return None;
+    }
+    let mut first = None;
+    for half in halves(bx, (1u32 << npos) - 1) {
+        let proof = outside_somewhere(p, &half, npos, vertex, depth - 1, lps)?;
+        first.get_or_insert(proof);
+    }
+    first
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A position box proven outside at the corners of the orientation range (whole, or piece by
+    /// piece) holds no position where every orientation is feasible: at sampled positions, one of
+    /// the range's ends fails the point test. Fig. 8's robot, position boxes of 0.03 m over the
+    /// frame; the box around the centre, feasible at every orientation, is never proven outside.
+    #[test]
+    fn outside_at_the_ends_of_the_range_fails_somewhere_at_every_position() {
+        let p = crate::examples::planar(0.2, -0.2, 0.0);
+        let a = std::f64::consts::PI / 5.0;
+        let (mut proven, mut lps) = (0, 0);
+        let mut seed = 7u64;
+        let mut uniform = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for i in 0..32 {
+            for j in 0..32 {
+                let (x, y) = (-0.49 + 0.03 * i as f64, -0.49 + 0.03 * j as f64);
+                let bx = PoseBox::new(&[x, y, -a], &[x + 0.03, y + 0.03, a]);
+                let centre = x <= 0.0 && 0.0 <= x + 0.03 && y <= 0.0 && 0.0 <= y + 0.03;
+                let Some(_) = outside_somewhere(&p, &bx, 2, None, 2, &mut lps) else { continue };
+                assert!(!centre, "the box around the centre was proven outside");
+                proven += 1;
+                for _ in 0..20 {
+                    let (u, v) = (x + 0.03 * uniform(), y + 0.03 * uniform());
+                    let fails = |phi: f64| !crate::point::point_check(&p.robot, &p.req, &[u, v, phi], true).feasible;
+                    assert!(fails(-a) || fails(a), "position ({u}, {v}) of a box proven outside is feasible at both ends");
+                }
+            }
+        }
+        assert!(proven > 100, "only {proven} boxes proven outside");
+    }
 
     /// Halving in several coordinates at once partitions the box: 2^d pieces, each of half the
     /// width in the cut coordinates and the whole width elsewhere, whose volumes add up and whose
