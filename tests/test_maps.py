@@ -258,7 +258,8 @@ def test_fig7_constant_orientation_map_is_produced_with_volumes_stated():
 
 def test_fig8_total_orientation_map_is_produced_with_volumes_stated():
     """The paper's Fig. 8 (phi in [-pi/5, pi/5]) at eps 0.05: measured inside 0.255 m^2, outside
-    0.463, undecided 0.242 of 0.9604."""
+    0.568, undecided 0.137 of 0.9604 (0.242 before position boxes at the resolution were proven
+    outside at the ends of the orientation range, piece by piece)."""
     problem = fig8_problem()
     result = solver.total_orientation(problem, eps=0.05)
     assert result.stats.status == "complete"
@@ -266,6 +267,7 @@ def test_fig8_total_orientation_map_is_produced_with_volumes_stated():
     v = result.volumes
     assert v.total == pytest.approx(0.98**2)
     assert v.inside > 0.2 and v.outside > 0.3
+    assert v.undecided <= 0.15 * v.total  # issue 17's target (the paper leaves 60 %)
     assert box_containing(result, [0.0, 0.0, 0.0]) == "inside"
     # Inside for every orientation: the reference agrees along the whole range at the centre.
     for phi in np.linspace(-math.pi / 5, math.pi / 5, 9):
