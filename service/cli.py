@@ -145,6 +145,10 @@ def check_cmd(ctx: click.Context, file: str, pose: str, as_json: bool) -> None:
     except ImportError as exc:
         raise CliError(f"the solver core is not available ({exc}); build it with `pip install -e .`") from None
     result = point_check(p, x)
+    if as_json and p.clearance is not None:
+        from service.clearance_cli import check_json
+
+        ctx.exit(check_json(p, x, result))
     if as_json:
         click.echo(result.model_dump_json(indent=2))
     else:
@@ -164,7 +168,12 @@ def check_cmd(ctx: click.Context, file: str, pose: str, as_json: bool) -> None:
             click.echo(f"feasible: all {total} wrench vertices are producible")
         else:
             click.echo(f"not feasible: {bad} of {total} wrench vertices cannot be produced")
-    ctx.exit(0 if result.feasible else 1)
+    clear = True
+    if p.clearance is not None:
+        from service.clearance_cli import print_clearance
+
+        clear = print_clearance(p, x)
+    ctx.exit(0 if result.feasible and clear else 1)
 
 
 def _ranges_point(names: tuple[str, ...], x: list[float]) -> str:

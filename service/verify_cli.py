@@ -49,7 +49,10 @@ def _print_text(problem: Any, file: str, result: Any, resumed: str | None, outpu
         if problem.orientation_indices:
             eps += f", orientation {result.eps_orientation:g} rad"
         click.echo(f"resolution: {eps}" + (f"; resumed from {resumed}" if resumed else ""))
-    click.echo(f"verdict: {result.verdict}: {_VERDICT_TEXT[result.verdict]}")
+    text = _VERDICT_TEXT[result.verdict]
+    if problem.clearance is not None:
+        text = text.replace("wrench-feasible", "wrench-feasible and clear" if result.verdict == "true" else "wrench-feasible, or not clear,")
+    click.echo(f"verdict: {result.verdict}: {text}")
     if result.verdict == "false" and result.witness is not None:
         w = result.witness
         click.echo("witness:")
@@ -60,7 +63,21 @@ def _print_text(problem: Any, file: str, result: Any, resumed: str | None, outpu
             f"  wrench  {_named(WRENCH_NAMES[problem.kind], w.wrench)}  cannot be produced there "
             f"(exact point test at the pose: {confirm})"
         )
-    elif result.verdict == "unknown":
+    if result.verdict == "false" and result.clearance is not None and result.clearance.witness is not None:
+        w = result.clearance.witness
+        click.echo("clearance witness:")
+        click.echo(f"  pose    {_named(problem.pose_names, w.pose)}")
+        click.echo(
+            f"  {w.label()} are {w.distance:.6g} m apart there (at most {w.upper:.6g} m, certified), "
+            f"closer than the required {w.required:g} m"
+        )
+    if result.clearance is not None:
+        c = result.clearance
+        click.echo(
+            f"clearance: {c.verdict} (boxes {c.stats.boxes}, seconds {c.stats.seconds:.3f}, "
+            f"undecided {c.stats.undecided}, status {c.stats.status})"
+        )
+    if result.verdict == "unknown":
         click.echo(f"undecided: {len(result.undecided)} boxes (run status: {s.status})")
         hint = f"--resume {output}" if output else "--output RESULT.json, then --resume RESULT.json"
         click.echo(f"  to continue: {hint} with a finer --eps or a larger --max-boxes / --time-limit")
@@ -127,6 +144,8 @@ def verify_cmd(
     if output is not None:
         _check_writable(output)
     if certificate is not None:
+        if problem.clearance is not None:
+            raise CliError("--certificate: certificates cover wrench feasibility only, not the problem's clearance")
         _check_writable(certificate)
     try:
         import solver

@@ -12,6 +12,8 @@ Public API (users import from here, never from ``solver._core``)::
 
 from solver import examples
 from solver.api import interval_wrench_matrix, load_result, point_check, verify
+from solver.clearance import clearance_check
+from solver.clearance_results import ClearanceCheckResult, ClearanceDistance, ClearanceSummary, ClearanceWitness
 from solver.errors import OptionError, ProblemError, WfwError
 from solver.maps import load_map, map_workspace, total_orientation
 from solver.problem import Problem
@@ -34,6 +36,10 @@ from solver.tension import tension_distribution
 __all__ = [
     "Box",
     "Boxes",
+    "ClearanceCheckResult",
+    "ClearanceDistance",
+    "ClearanceSummary",
+    "ClearanceWitness",
     "MapResult",
     "OptionError",
     "PointCheckResult",
@@ -48,6 +54,7 @@ __all__ = [
     "WfwError",
     "Witness",
     "WrenchMatrixResult",
+    "clearance_check",
     "examples",
     "interval_wrench_matrix",
     "load_map",

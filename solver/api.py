@@ -221,6 +221,23 @@ def verify(
         if not len(previous.undecided):
             raise OptionError("resume", "an 'unknown' result without undecided boxes is inconsistent")
         start, resumed_from = start_boxes(problem, previous.undecided), previous.checksum
+    clearance = None
+    if problem.clearance is not None:
+        # Cable interference first: its pass is cheap, and its witness ends the call.
+        from solver import clearance as clr
+
+        c = clr.run_pass(problem, eps_vec, start=start, max_boxes=max_boxes, time_limit=budget.core_limit(),
+                         threads=threads or 0, bisection=bisection,
+                         progress=budget.hook(_callback(progress, cancel), lambda d: d["undecided"] + d["pending"]))
+        clearance, clearance_undecided = clr.summary(c), Boxes.from_core(c["undecided"])
+        clearance.stats.status = budget.status(clearance.stats.status)
+        if clearance.verdict == "false":
+            s = clearance.stats
+            return VerifyResult(
+                problem_fingerprint=problem.fingerprint(), resumed_from=resumed_from, verdict="false",
+                clearance=clearance, eps_position=ep, eps_orientation=eo,
+                stats=Stats(boxes=s.boxes, lps=0, seconds=s.seconds, threads=s.threads, status=s.status),
+            ).sealed()
     r = _core.pave(
         problem.core_args(),
         eps_vec,
@@ -250,6 +267,12 @@ def verify(
         verdict = "true"
     else:
         verdict = "unknown"
+    if clearance is not None:
+        from solver.clearance import combined_verdict
+
+        verdict = combined_verdict(verdict, clearance.verdict)
+        if verdict == "unknown":
+            undecided = undecided + clearance_undecided
     return VerifyResult(
         problem_fingerprint=problem.fingerprint(),
         resumed_from=resumed_from,
@@ -259,6 +282,7 @@ def verify(
         stats=_stats(r, len(undecided), status),
         eps_position=ep,
         eps_orientation=eo,
+        clearance=clearance,
     ).sealed()
 
 

@@ -236,14 +236,71 @@ class BoxSpec(_Model):
         return self
 
 
+#: Most vertices of a platform body (the solver core's capacity, ``MAX_BODY`` in clearance.rs).
+MAX_BODY_VERTICES = 64
+
+
+class Clearance(_Model):
+    """Distances to keep (m, ``docs/model.md``, "Cable interference"): between any two cables,
+    and between each cable and the platform body; ``exempt`` is the radius around a shared anchor
+    or attachment (and around a cable's own attachment on an explicit body) within which nothing
+    is required (default: twice the distance of the check it applies to)."""
+
+    cables: Num | None = Field(None, gt=0)
+    platform: Num | None = Field(None, gt=0)
+    exempt: Num | None = Field(None, gt=0)
+
+    @model_validator(mode="after")
+    def _something(self) -> Clearance:
+        if self.cables is None and self.platform is None:
+            check_fields([("cables", "give cables or platform (or both), the distances to keep in metres; omit clearance for none")])
+        return self
+
+    @property
+    def exempt_cables(self) -> float:
+        return float(self.exempt if self.exempt is not None else 2.0 * (self.cables or 0.0))
+
+    @property
+    def exempt_platform(self) -> float:
+        return float(self.exempt if self.exempt is not None else 2.0 * (self.platform or 0.0))
+
+
+class Platform(_Model):
+    """The platform body: a convex polytope, the hull of ``vertices`` (platform frame, m)."""
+
+    vertices: list[list[Num]] = Field(min_length=1, json_schema_extra={"maxItems": MAX_BODY_VERTICES})
+
+
 class Problem(_Model):
-    """A complete verification problem: a robot, its tensions, the required wrenches, the workspace."""
+    """A complete verification problem: a robot, its tensions, the required wrenches, the workspace;
+    optionally clearance requirements and the platform body they use."""
 
     name: str | None = None
     robot: Robot
     tensions: Tensions
     wrenches: BoxSpec
     workspace: BoxSpec
+    clearance: Clearance | None = None
+    platform: Platform | None = None
+
+    @model_validator(mode="after")
+    def _clearance(self) -> Problem:
+        errs, kind = [], self.kind
+        point = not self.robot.info.has_attachments
+        if self.clearance is not None and self.clearance.platform is not None and point:
+            errs.append(("clearance.platform", f"kind {kind} has no platform body (its cables meet at the point P)"))
+        if self.platform is not None:
+            if point:
+                errs.append(("platform", f"kind {kind} has no platform body (its cables meet at the point P)"))
+            elif self.clearance is None or self.clearance.platform is None:
+                errs.append(("platform", "a platform body is used only by clearance.platform, which is missing"))
+            if len(self.platform.vertices) > MAX_BODY_VERTICES:
+                errs.append(("platform.vertices", f"at most {MAX_BODY_VERTICES} vertices, got {len(self.platform.vertices)}"))
+            for i, v in enumerate(self.platform.vertices):
+                if len(v) != self.space_dim:
+                    errs.append((f"platform.vertices[{i}]", _coords_msg(self.space_dim, kind, len(v))))
+        check_fields(errs)
+        return self
 
     @model_validator(mode="after")
     def _dimensions(self) -> Problem:
@@ -342,6 +399,20 @@ class Problem(_Model):
             "tensions": {"min": self.tau_min, "max": self.tau_max},
             "wrenches": {"min": self.wrenches.min, "max": self.wrenches.max},
             "workspace": {"min": self.workspace.min, "max": self.workspace.max},
+            # Only when given, so that a problem without them keeps its fingerprint.
+            **({"clearance": self.clearance_canonical()} if self.clearance is not None else {}),
+            **({"platform": {"vertices": self.platform.vertices}} if self.platform is not None else {}),
+        }
+
+    def clearance_canonical(self) -> dict[str, Any]:
+        """The clearance requirements resolved (exempt radii filled in)."""
+        c = self.clearance
+        assert c is not None
+        return {
+            "cables": c.cables,
+            "platform": c.platform,
+            "exempt_cables": c.exempt_cables,
+            "exempt_platform": c.exempt_platform,
         }
 
     def fingerprint(self) -> str:

@@ -14,6 +14,7 @@ from typing import Any, ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field, GetCoreSchemaHandler, ValidationError
 from pydantic_core import core_schema
 
+from solver.clearance_results import ClearanceSummary
 from solver.errors import OptionError
 from solver.identity import RESULT_FORMAT, digest, short
 
@@ -149,6 +150,8 @@ class Traceable(_Model):
     #: parts written to a file of their own).
     _box_fields: ClassVar[tuple[str, ...]] = ()
     _unchecked_fields: ClassVar[tuple[str, ...]] = ()
+    #: Fields added later: left out of the checksum while None, so that older results keep theirs.
+    _newer_fields: ClassVar[tuple[str, ...]] = ()
 
     def _content(self) -> tuple[Any, list[bytes]]:
         """The content the checksum covers: plain data, and the boxes as raw float64 bytes (the
@@ -157,6 +160,9 @@ class Traceable(_Model):
         import numpy as np
 
         data = self.model_dump(mode="json", exclude={"checksum", *self._box_fields, *self._unchecked_fields})
+        for name in self._newer_fields:
+            if data.get(name) is None:
+                data.pop(name, None)
         data["boxes"], arrays = {}, []
         for name in self._box_fields:
             boxes: Boxes = getattr(self, name)
@@ -290,8 +296,12 @@ class VerifyResult(Traceable):
     stats: Stats
     eps_position: float | None = None
     eps_orientation: float | None = None
+    clearance: ClearanceSummary | None = Field(
+        None, description="the clearance pass, when the problem has clearance requirements (docs/model.md)"
+    )
 
     _box_fields = ("undecided",)
+    _newer_fields = ("clearance",)
 
 
 class VertexCheck(_Model):

@@ -7,6 +7,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 
+mod clearance;
+
 use wfw_core::paver::{Bisection, Config, Mode, Progress, Status};
 use wfw_core::robot::{Kind, PoseBox, Problem, Requirements, Robot};
 
@@ -251,6 +253,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(point_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(point_check, m)?)?;
     m.add_function(wrap_pyfunction!(pave, m)?)?;
+    m.add_function(wrap_pyfunction!(clearance::clearance_pave, m)?)?;
+    m.add_function(wrap_pyfunction!(clearance::clearance_at, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     // Checked when a problem is loaded (solver.problem.MAX_CABLES), so a run never meets it.
     m.add("MAX_CABLES", wfw_core::robot::MAXM)?;

@@ -4,16 +4,19 @@
 //! matrices (`wrench`), tiny LPs (`lp`) and their interval certificates (`certify`, `outside`),
 //! the mean-value certificate (`meanvalue`, with its float guides in `margin`), the inside and
 //! outside box tests (`inside`, `outside`, `boxtest`, with `rotations` memoised per run) and the
-//! paver (`paver`); `wide` compiles the hot kernels for AVX2 too.
+//! paver (`paver`); cable interference (`clearance`, `minnorm`, its own pass `clearance_pave`); `wide` compiles the hot kernels for AVX2 too.
 
 pub mod boxtest;
 pub mod certify;
+pub mod clearance;
+pub mod clearance_pave;
 pub mod inside;
 pub mod interval;
 pub mod linalg;
 pub mod lp;
 pub mod margin;
 pub mod meanvalue;
+pub mod minnorm;
 pub mod outside;
 pub mod paver;
 pub mod point;

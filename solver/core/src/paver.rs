@@ -172,7 +172,7 @@ fn corner_witness(p: &Problem, b: &PoseBox, lps: &mut usize) -> Option<Witness> 
 
 /// The worker pool for a thread count (0: all cores), built once and kept: starting threads costs
 /// more than a short verification (planar hp = 0.1: 0.3 ms of work, 0.2 to 3 ms to start a pool).
-fn thread_pool(threads: usize) -> Arc<rayon::ThreadPool> {
+pub fn thread_pool(threads: usize) -> Arc<rayon::ThreadPool> {
     static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
     let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
     if let Some((_, pool)) = pools.iter().find(|(t, _)| *t == threads) {
