@@ -411,8 +411,9 @@ class Problem(_Model):
         return {
             "cables": c.cables,
             "platform": c.platform,
-            "exempt_cables": c.exempt_cables,
-            "exempt_platform": c.exempt_platform,
+            # A radius counts only with the check it applies to.
+            "exempt_cables": c.exempt_cables if c.cables is not None else None,
+            "exempt_platform": c.exempt_platform if c.platform is not None else None,
         }
 
     def fingerprint(self) -> str:

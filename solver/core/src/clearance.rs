@@ -19,7 +19,7 @@
 
 use crate::interval::{Outward, I};
 use crate::minnorm::{min_norm, MAXP};
-use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
+use crate::robot::{PoseBox, Robot, MAXM, MAXN};
 use crate::wrench::{rotated_attachment, trig_of, V3};
 
 /// Most vertices of an explicit platform body.
@@ -96,13 +96,25 @@ impl Clearance {
 }
 
 /// Enclosures of the anchors, the attachment points and the body's vertices (base frame) over a
-/// pose box and a tolerance box.
+/// pose box and a tolerance box. Points fixed to the platform are kept relative to P (R b_i, R v),
+/// so that a difference of two of them, where p cancels, is not widened by the box's positions.
 #[derive(Clone, Copy, Debug)]
 pub struct Frame {
+    p: V3,
     a: [V3; MAXM],
+    /// R b_i, and p + R b_i.
+    rb: [V3; MAXM],
     b: [V3; MAXM],
     body: [V3; MAX_BODY],
     nbody: usize,
+}
+
+fn add(u: &V3, v: &V3) -> V3 {
+    [u[0] + v[0], u[1] + v[1], u[2] + v[2]]
+}
+
+fn sub(u: &V3, v: &V3) -> V3 {
+    [u[0] - v[0], u[1] - v[1], u[2] - v[2]]
 }
 
 impl Frame {
@@ -115,41 +127,54 @@ impl Frame {
         for k in 0..np {
             p[k] = I::new(bx.lo[k], bx.hi[k]);
         }
-        let place = |v: &[f64; 3], tol: f64| -> V3 {
+        let rotate = |v: &[f64; 3], tol: f64| -> V3 {
             let mut vi: V3 = [I::ZERO; 3];
             for k in 0..np {
                 vi[k] = I::around(v[k], tol);
             }
-            let rv = rotated_attachment(kind, &vi, bx, &trig);
-            let mut out = p;
-            if matches!(kind, Kind::Planar | Kind::Spatial) {
-                for k in 0..np {
-                    out[k] = p[k] + rv[k];
-                }
-            }
-            out
+            rotated_attachment(kind, &vi, bx, &trig)
         };
-        let mut f = Frame { a: [[I::ZERO; 3]; MAXM], b: [[I::ZERO; 3]; MAXM], body: [[I::ZERO; 3]; MAX_BODY], nbody: 0 };
+        let z = [[I::ZERO; 3]; MAXM];
+        let mut f = Frame { p, a: z, rb: z, b: z, body: [[I::ZERO; 3]; MAX_BODY], nbody: 0 };
         for i in 0..robot.m() {
             for k in 0..np {
                 f.a[i][k] = I::around(robot.anchors[i][k], tol_a);
             }
-            f.b[i] = place(&robot.attachments[i], tol_b);
+            f.rb[i] = rotate(&robot.attachments[i], tol_b);
+            f.b[i] = add(&p, &f.rb[i]);
         }
         if clr.explicit_body {
             f.nbody = clr.body.len();
             for (k, v) in clr.body.iter().enumerate() {
-                f.body[k] = place(v, 0.0);
+                f.body[k] = rotate(v, 0.0);
             }
         }
         f
     }
 }
 
+/// A point of a side: `q`, plus p when it moves with the platform.
+#[derive(Clone, Copy, Debug)]
+struct Pt {
+    q: V3,
+    moves: bool,
+}
+
+impl Pt {
+    fn at(&self, p: &V3, c: usize) -> f64 {
+        if self.moves {
+            (self.q[c] + p[c]).mid()
+        } else {
+            self.q[c].mid()
+        }
+    }
+}
+
 /// The points whose hull is each side of a check, and whether each part is certainly nonempty.
 struct Sides {
-    x: [V3; 2],
-    y: [V3; MAX_BODY],
+    p: V3,
+    x: [Pt; 2],
+    y: [Pt; MAX_BODY],
     ny: usize,
     nonempty: bool,
 }
@@ -165,40 +190,42 @@ fn unit(l: &V3) -> (V3, I) {
     (u, len)
 }
 
-/// The part of the cable from `b` to `a` beyond `r` from the ends marked (attachment, anchor),
-/// and whether it is certainly nonempty. When it may be empty its "ends" may not lie on the cable,
-/// which costs nothing for a clearance proof (an empty part needs none) but forbids a violation.
-fn piece(b: &V3, a: &V3, cut: (bool, bool), r: f64) -> ([V3; 2], bool) {
+/// The part of cable i beyond `r` from the ends marked (attachment, anchor), and whether it is
+/// certainly nonempty. When it may be empty its "ends" may not lie on the cable, which costs
+/// nothing for a clearance proof (an empty part needs none) but forbids a violation.
+fn piece(f: &Frame, i: usize, cut: (bool, bool), r: f64) -> ([Pt; 2], bool) {
+    let (rb, a) = (f.rb[i], f.a[i]);
     if !cut.0 && !cut.1 {
-        return ([*b, *a], true);
+        return ([Pt { q: rb, moves: true }, Pt { q: a, moves: false }], true);
     }
-    let l = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-    let (u, len) = unit(&l);
+    let (u, len) = unit(&sub(&a, &f.b[i]));
     let ru = [u[0].scale(r), u[1].scale(r), u[2].scale(r)];
-    let p0 = if cut.0 { [b[0] + ru[0], b[1] + ru[1], b[2] + ru[2]] } else { *b };
-    let p1 = if cut.1 { [a[0] - ru[0], a[1] - ru[1], a[2] - ru[2]] } else { *a };
+    let p0 = if cut.0 { add(&rb, &ru) } else { rb };
+    let p1 = if cut.1 { sub(&a, &ru) } else { a };
     let cuts = cut.0 as u32 + cut.1 as u32;
-    (([p0, p1]), len.lo >= (r * cuts as f64).up())
+    ([Pt { q: p0, moves: true }, Pt { q: p1, moves: false }], len.lo >= (r * cuts as f64).up())
 }
 
 impl Clearance {
     fn sides(&self, c: &Check, f: &Frame) -> Sides {
-        let (x, ok_i) = piece(&f.b[c.i], &f.a[c.i], c.cut_i, c.r);
-        let mut s = Sides { x, y: [[I::ZERO; 3]; MAX_BODY], ny: 0, nonempty: ok_i };
+        let (x, ok_i) = piece(f, c.i, c.cut_i, c.r);
+        let mut s = Sides { p: f.p, x, y: [Pt { q: [I::ZERO; 3], moves: false }; MAX_BODY], ny: 0, nonempty: ok_i };
         match c.other {
             Other::Cable(j) => {
-                let (y, ok_j) = piece(&f.b[j], &f.a[j], c.cut_j, c.r);
+                let (y, ok_j) = piece(f, j, c.cut_j, c.r);
                 s.y[..2].copy_from_slice(&y);
                 s.ny = 2;
                 s.nonempty &= ok_j;
             }
             Other::Body if self.explicit_body => {
-                s.y[..f.nbody].copy_from_slice(&f.body[..f.nbody]);
+                for k in 0..f.nbody {
+                    s.y[k] = Pt { q: f.body[k], moves: true };
+                }
                 s.ny = f.nbody;
             }
             Other::Body => {
                 for k in (0..MAXM).filter(|&k| (c.attach_mask >> k) & 1 == 1) {
-                    s.y[s.ny] = f.b[k];
+                    s.y[s.ny] = Pt { q: f.rb[k], moves: true };
                     s.ny += 1;
                 }
             }
@@ -212,33 +239,52 @@ fn dot_i(n: &[f64; 3], v: &V3) -> I {
 }
 
 /// A lower bound of dist(hull X, hull Y) from direction n (pointing from X to Y); None when n
-/// separates nothing.
+/// separates nothing. The gap min_Y n.y - max_X n.x is the least n.(y - x) over pairs of points,
+/// each difference evaluated with p cancelled where both move.
 fn separation(n: &[f64; 3], s: &Sides) -> Option<f64> {
-    let xmax = s.x.iter().map(|x| dot_i(n, x).hi).fold(f64::NEG_INFINITY, f64::max);
-    let ymin = s.y[..s.ny].iter().map(|y| dot_i(n, y).lo).fold(f64::INFINITY, f64::min);
-    let gap = (ymin - xmax).dn();
+    let np = dot_i(n, &s.p);
+    let dx = [dot_i(n, &s.x[0].q), dot_i(n, &s.x[1].q)];
+    let mut gap = f64::INFINITY;
+    for y in &s.y[..s.ny] {
+        let dy = dot_i(n, &y.q);
+        for (x, dxa) in s.x.iter().zip(&dx) {
+            let d = match (y.moves, x.moves) {
+                (true, false) => dy - *dxa + np,
+                (false, true) => dy - *dxa - np,
+                _ => dy - *dxa,
+            };
+            gap = gap.min(d.lo);
+        }
+    }
     let norm = (I::point(n[0]).sqr() + I::point(n[1]).sqr() + I::point(n[2]).sqr()).sqrt().hi;
     (gap > 0.0 && norm > 0.0).then(|| (gap / norm).dn())
 }
 
 /// An upper bound of the distance from a convex combination of X's points (weights wx) to one
-/// of Y's (weights wy), valid for every value within the enclosures.
+/// of Y's (weights wy), valid for every value within the enclosures. Each combination is
+/// C p + Q (C the share of the weight on points that move); their difference (C_y - C_x) p +
+/// (Q_y - Q_x) holds p once.
 fn combination_distance(s: &Sides, wx: &[f64; 2], wy: &[f64]) -> f64 {
-    let combine = |pts: &[V3], w: &[f64]| -> V3 {
+    let combine = |pts: &[Pt], w: &[f64]| -> (I, V3) {
         let total = w.iter().fold(I::ZERO, |a, &x| a + I::point(x));
+        let mut moving = I::ZERO;
         let mut out = [I::ZERO; 3];
         for (p, &wk) in pts.iter().zip(w) {
             if wk > 0.0 {
                 for c in 0..3 {
-                    out[c] = out[c] + p[c].scale(wk);
+                    out[c] = out[c] + p.q[c].scale(wk);
+                }
+                if p.moves {
+                    moving = moving + I::point(wk);
                 }
             }
         }
-        [out[0] / total, out[1] / total, out[2] / total]
+        (moving / total, [out[0] / total, out[1] / total, out[2] / total])
     };
-    let px = combine(&s.x, wx);
-    let py = combine(&s.y[..s.ny], wy);
-    let d = [py[0] - px[0], py[1] - px[1], py[2] - px[2]];
+    let (cx, qx) = combine(&s.x, wx);
+    let (cy, qy) = combine(&s.y[..s.ny], wy);
+    let k = cy - cx;
+    let d = [k * s.p[0] + (qy[0] - qx[0]), k * s.p[1] + (qy[1] - qx[1]), k * s.p[2] + (qy[2] - qx[2])];
     (d[0].sqr() + d[1].sqr() + d[2].sqr()).sqrt().hi
 }
 
@@ -258,7 +304,7 @@ fn closest(s: &Sides) -> Closest {
     for a in 0..2 {
         for k in 0..ny {
             for c in 0..3 {
-                d[a * ny + k][c] = s.y[k][c].mid() - s.x[a][c].mid();
+                d[a * ny + k][c] = s.y[k].at(&s.p, c) - s.x[a].at(&s.p, c);
             }
         }
     }
@@ -274,8 +320,8 @@ fn closest(s: &Sides) -> Closest {
     for c in 0..3 {
         let sx: f64 = cl.wx[0] + cl.wx[1];
         let sy: f64 = cl.wy[..ny].iter().sum();
-        cl.points[0][c] = (cl.wx[0] * s.x[0][c].mid() + cl.wx[1] * s.x[1][c].mid()) / sx;
-        cl.points[1][c] = (0..ny).map(|k| cl.wy[k] * s.y[k][c].mid()).sum::<f64>() / sy;
+        cl.points[0][c] = (cl.wx[0] * s.x[0].at(&s.p, c) + cl.wx[1] * s.x[1].at(&s.p, c)) / sx;
+        cl.points[1][c] = (0..ny).map(|k| cl.wy[k] * s.y[k].at(&s.p, c)).sum::<f64>() / sy;
     }
     cl
 }
@@ -310,7 +356,7 @@ impl Clearance {
     /// The check at the pose of frame `f` (thin intervals: a point pose, nominal geometry).
     pub fn at_point(&self, c: &Check, f: &Frame) -> PointDistance {
         let s = self.sides(c, f);
-        let maybe_empty = s.x.iter().chain(&s.y[..s.ny]).any(|v| v.iter().any(|x| !x.lo.is_finite() || !x.hi.is_finite()));
+        let maybe_empty = s.x.iter().chain(&s.y[..s.ny]).any(|v| v.q.iter().any(|x| !x.lo.is_finite() || !x.hi.is_finite()));
         let cl = closest(&s);
         let distance = (cl.n[0] * cl.n[0] + cl.n[1] * cl.n[1] + cl.n[2] * cl.n[2]).sqrt();
         let lower = separation(&cl.n, &s).unwrap_or(0.0);
