@@ -241,7 +241,7 @@ BAD = [
     ("spatial", _set("workspace", {"min": [0] * 3, "max": [0] * 3}), "workspace.max", "expected 6 pose coordinates"),
     ("planar", _set("workspace.min.0", 0.3), "workspace.min[0]", "min must not exceed max"),
     ("planar", _set("wrenches.max.2", -0.6), "wrenches.min[2]", "min must not exceed max"),
-    ("planar", _set("colour", "red"), "colour", "unknown key (allowed: name, robot, tensions, wrenches, workspace)"),
+    ("planar", _set("colour", "red"), "colour", "unknown key (allowed: name, robot, tensions, wrenches, workspace, clearance, platform)"),
     ("planar", _set("robot.motor", 1), "robot.motor", "unknown key (allowed: kind, anchors, attachments, tolerance)"),
     ("planar", _set("robot.tolerance.a", 1), "robot.tolerance.a", "unknown key (allowed: anchors, attachments)"),
     ("planar", _set("tensions.mean", 1), "tensions.mean", "unknown key"),
