@@ -221,23 +221,6 @@ def verify(
         if not len(previous.undecided):
             raise OptionError("resume", "an 'unknown' result without undecided boxes is inconsistent")
         start, resumed_from = start_boxes(problem, previous.undecided), previous.checksum
-    clearance = None
-    if problem.clearance is not None:
-        # Cable interference first: its pass is cheap, and its witness ends the call.
-        from solver import clearance as clr
-
-        c = clr.run_pass(problem, eps_vec, start=start, max_boxes=max_boxes, time_limit=budget.core_limit(),
-                         threads=threads or 0, bisection=bisection,
-                         progress=budget.hook(_callback(progress, cancel), lambda d: d["undecided"] + d["pending"]))
-        clearance, clearance_undecided = clr.summary(c), Boxes.from_core(c["undecided"])
-        clearance.stats.status = budget.status(clearance.stats.status)
-        if clearance.verdict == "false":
-            s = clearance.stats
-            return VerifyResult(
-                problem_fingerprint=problem.fingerprint(), resumed_from=resumed_from, verdict="false",
-                clearance=clearance, eps_position=ep, eps_orientation=eo,
-                stats=Stats(boxes=s.boxes, lps=0, seconds=s.seconds, threads=s.threads, status=s.status),
-            ).sealed()
     r = _core.pave(
         problem.core_args(),
         eps_vec,
@@ -267,12 +250,22 @@ def verify(
         verdict = "true"
     else:
         verdict = "unknown"
-    if clearance is not None:
-        from solver.clearance import combined_verdict
+    clearance = None
+    if problem.clearance is not None and verdict != "false":
+        # Cable interference after wrench feasibility, which a false verdict has settled: the
+        # verdicts combine (docs/model.md, "Cable interference").
+        from solver import clearance as clr
 
-        verdict = combined_verdict(verdict, clearance.verdict)
-        if verdict == "unknown":
-            undecided = undecided + clearance_undecided
+        c = clr.run_pass(problem, eps_vec, start=start, max_boxes=max_boxes, time_limit=budget.core_limit(),
+                         threads=threads or 0, bisection=bisection,
+                         progress=budget.hook(_callback(progress, cancel), lambda d: d["undecided"] + d["pending"]))
+        clearance = clr.summary(c)
+        clearance.stats.status = budget.status(clearance.stats.status)
+        verdict = clr.combined_verdict(verdict, clearance.verdict)
+        if verdict == "false":
+            undecided = Boxes()
+        elif verdict == "unknown":
+            undecided = undecided + Boxes.from_core(c["undecided"])
     return VerifyResult(
         problem_fingerprint=problem.fingerprint(),
         resumed_from=resumed_from,

@@ -14,7 +14,7 @@ from commands import wfw
 
 import solver
 from solver import Problem, ProblemError, examples
-from solver.clearance import run_pass
+from solver.clearance import run_pass, summary
 
 # --- an independent reference: closest distances in numpy -----------------------------------------
 
@@ -220,10 +220,11 @@ def test_boxes_proven_clear_are_clear_at_sampled_poses_and_geometries():
 
 
 def test_verdicts_combine_soundly():
-    # Wrench-infeasible and clear: false with the wrench witness, the clearance pass true.
+    # Wrench-infeasible: false with the wrench witness; the clearance pass is not needed then.
     p = with_clearance(examples.get("planar-hp0.2"), cables=0.005, platform=0.005)
     r = solver.verify(p, eps=0.01)
-    assert r.verdict == "false" and r.witness is not None and r.clearance.verdict == "true"
+    assert r.verdict == "false" and r.witness is not None and r.clearance is None
+    assert summary(run_pass(p, [0.01] * 3)).verdict == "true"
     # Wrench-feasible (the paper's hp = -0.2) and clear of the platform on a smaller turn: true.
     base = examples.get("planar-hp-0.2")
     ws = (np.array([-0.2, -0.2, -0.1]), np.array([0.2, 0.2, 0.1]))
@@ -311,3 +312,21 @@ def test_wfw_check_prints_the_closest_pair(tmp_path):
     out = wfw("verify", f, "--eps", "0.01")
     assert out.returncode == 1
     assert "clearance witness:" in out.stdout and "cables 1 and 4 are" in out.stdout
+
+
+@pytest.mark.parametrize("fmt", ["caspr", "wirex"])
+def test_export_then_import_keeps_the_clearance(tmp_path, fmt):
+    from solver.formats import caspr, wirex
+
+    d = examples.get("planar-hp0.2").to_dict()
+    d["clearance"] = {"cables": 0.01, "platform": 0.005, "exempt": 0.03}
+    d["platform"] = {"vertices": [[0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1], [0.1, -0.1]]}
+    p = Problem.from_dict(d)
+    if fmt == "caspr":
+        caspr.write(p, tmp_path / "r")
+        back = caspr.read(tmp_path / "r_bodies.xml")
+    else:
+        wirex.write(p, tmp_path / "r.wcrfx")
+        back = wirex.read(tmp_path / "r.wcrfx")
+    assert back.fingerprint() == p.fingerprint()
+    assert back.clearance == p.clearance and back.platform == p.platform

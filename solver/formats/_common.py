@@ -247,6 +247,8 @@ class Partial:
     workspace: tuple[list[float], list[float]] | None = None
     workspace_source: str = ""
     tolerance: dict[str, float] | None = None
+    clearance: dict[str, float] | None = None
+    platform: list[list[float]] | None = None
     cables_where: str = ""  # the element holding the cables, for errors about their number
     cables_what: str = "cables"  # what the format calls them
 
@@ -328,6 +330,10 @@ def complete(part: Partial, opts: Options, report: Report, path: str) -> Problem
         "wrenches": {"min": list(wrenches[0]), "max": list(wrenches[1])},
         "workspace": {"min": list(workspace[0]), "max": list(workspace[1])},
     }
+    if part.clearance is not None:
+        data["clearance"] = part.clearance
+    if part.platform is not None:
+        data["platform"] = {"vertices": part.platform}
     name = opts.name if opts.name is not None else part.name
     if name:
         data = {"name": name, **data}
@@ -347,6 +353,13 @@ def wfw_element(problem: Problem, parts: Sequence[str]) -> ET.Element:
     if "tolerance" in parts:
         tol = problem.robot.tolerance
         ET.SubElement(el, "tolerance", {"anchors": fmt(tol.anchors), "attachments": fmt(tol.attachments)})
+    # Clearance (docs/model.md, "Cable interference") has no place in either format: always here.
+    if problem.clearance is not None:
+        given = problem.clearance.model_dump(exclude_none=True)
+        ET.SubElement(el, "clearance", {k: fmt(float(v)) for k, v in given.items()})
+    if problem.platform is not None:
+        flat = [float(x) for v in problem.platform.vertices for x in v]
+        ET.SubElement(el, "platform", {"vertices": fmt_vec(flat)})
     return el
 
 
@@ -360,7 +373,7 @@ def read_wfw_element(doc: XmlDoc, el: ET.Element, part: Partial) -> None:
         raise doc.error(el, f"<wfw kind={kind!r}> does not match the robot, which is kind {part.kind}")
     m, n = len(part.anchors), KINDS[part.kind].n
     where = doc.where(el, "<wfw>")
-    for tag in ("tensions", "wrenches", "workspace", "tolerance"):
+    for tag in ("tensions", "wrenches", "workspace", "tolerance", "clearance", "platform"):
         one(doc, el, tag, "<wfw>")
     for child in el:
         lbl = f"<wfw>/<{child.tag}>"
@@ -381,8 +394,21 @@ def read_wfw_element(doc: XmlDoc, el: ET.Element, part: Partial) -> None:
                 "anchors": number(doc, child, child.get("anchors", "0"), "anchors", lbl),
                 "attachments": number(doc, child, child.get("attachments", "0"), "attachments", lbl),
             }
+        elif child.tag == "clearance":
+            unknown = sorted(set(child.attrib) - {"cables", "platform", "exempt"})
+            if unknown:
+                raise doc.error(child, f"unknown attribute {unknown[0]!r} (known: cables, platform, exempt)", lbl)
+            part.clearance = {k: number(doc, child, v, k, lbl) for k, v in child.attrib.items()}
+        elif child.tag == "platform":
+            d = KINDS[part.kind].space_dim
+            text = child.get("vertices", "")
+            count = len(text.replace(",", " ").split())
+            if count == 0 or count % d:
+                raise doc.error(child, f"vertices: expected a multiple of {d} numbers (kind {part.kind}), got {count}", lbl)
+            flat = vector(doc, child, text, count, "vertices", lbl)
+            part.platform = [flat[k : k + d] for k in range(0, count, d)]
         else:
-            known = "tensions, wrenches, workspace, tolerance"
+            known = "tensions, wrenches, workspace, tolerance, clearance, platform"
             raise doc.error(child, f"unknown element <{child.tag}> in <wfw> (known: {known})")
 
 
