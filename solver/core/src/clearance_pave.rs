@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::clearance::{BoxVerdict, Clearance, Frame, PointDistance, MAX_CHECKS};
+use crate::clearance::{at_pose, BoxVerdict, Clearance, Frame, PointDistance, MAX_CHECKS};
 use crate::paver::{choose_dim, thread_pool, Config, Mode, Progress, Status};
 use crate::robot::{PoseBox, Problem, MAXN};
 
@@ -121,6 +121,33 @@ pub struct ClearanceResult {
     pub volume_total: f64,
 }
 
+/// The first violation at the centre or a corner of a start box, in order (the paver's
+/// `check_corners`): interference is often at the workspace's extremes, which the pass would
+/// reach only after many boxes (cube8 s = 0.3 against its platform: 12,415 boxes).
+fn start_corners(p: &Problem, clr: &Clearance, stack: &[(PoseBox, Open, Option<usize>)]) -> Option<ClearanceWitness> {
+    let n = p.robot.n();
+    for (b, _, _) in stack.iter().rev() {
+        let free: Vec<usize> = (0..n).filter(|&k| b.width(k) > 0.0).collect();
+        let mut points = vec![b.mid()];
+        for c in 0..(1usize << free.len()) {
+            let mut x = b.lo;
+            for (bit, &k) in free.iter().enumerate() {
+                if (c >> bit) & 1 == 1 {
+                    x[k] = b.hi[k];
+                }
+            }
+            points.push(x);
+        }
+        for x in points {
+            let ds = at_pose(&p.robot, clr, &x[..n]);
+            if let Some(k) = ds.iter().position(|d| d.violated) {
+                return Some(ClearanceWitness { check: k, pose: x, at: ds[k] });
+            }
+        }
+    }
+    None
+}
+
 /// The clearance pass over `start` (Verify: stops at the first witness; Map: classifies).
 pub fn pave(p: &Problem, clr: &Clearance, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn FnMut(&Progress) -> bool) -> ClearanceResult {
     let t0 = Instant::now();
@@ -142,7 +169,10 @@ pub fn pave(p: &Problem, clr: &Clearance, start: Vec<PoseBox>, cfg: &Config, pro
         seconds: secs,
     };
     let mut status = Status::Complete;
-    while !stack.is_empty() {
+    if verify && cfg.check_corners {
+        res.witness = start_corners(p, clr, &stack);
+    }
+    while res.witness.is_none() && !stack.is_empty() {
         let secs = t0.elapsed().as_secs_f64();
         if cfg.time_limit.is_some_and(|t| secs >= t) {
             status = Status::TimeLimit;
