@@ -23,6 +23,7 @@ import platform
 import statistics
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 if __package__ in (None, ""):  # ``python bench/bench_clearance.py``: make ``bench`` importable
@@ -83,11 +84,11 @@ def main(argv: list[str] | None = None) -> None:
     for case in select(args.cases):
         base = case.problem()
         eps_vec, _, _ = resolution(base, case.eps.get("eps"), case.eps.get("eps_position"), case.eps.get("eps_orientation"))
-        t_wrench, v = _median(lambda: solver.verify(base, threads=args.threads, **case.eps), args.runs)
+        t_wrench, v = _median(partial(solver.verify, base, threads=args.threads, **case.eps), args.runs)
         for label, req in (("cables+platform", {"cables": args.cables, "platform": args.platform}), ("platform", {"platform": args.platform})):
             p = with_clearance(base, **req)
-            t_pass, c = _median(lambda: run_pass(p, eps_vec, mode="verify", threads=args.threads), args.runs)
-            t_both, vc = _median(lambda: solver.verify(p, threads=args.threads, **case.eps), args.runs)
+            t_pass, c = _median(partial(run_pass, p, eps_vec, mode="verify", threads=args.threads), args.runs)
+            t_both, vc = _median(partial(solver.verify, p, threads=args.threads, **case.eps), args.runs)
             s = summary(c)
             rows.append(
                 {

@@ -237,7 +237,7 @@ class BoxSpec(_Model):
 
 
 #: Most vertices of a platform body (the solver core's capacity, ``MAX_BODY`` in clearance.rs).
-MAX_BODY_VERTICES = 64
+MAX_BODY_VERTICES = 32
 
 
 class Clearance(_Model):

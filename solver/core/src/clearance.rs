@@ -23,7 +23,7 @@ use crate::robot::{PoseBox, Robot, MAXM, MAXN};
 use crate::wrench::{rotated_attachment, trig_of, V3};
 
 /// Most vertices of an explicit platform body.
-pub const MAX_BODY: usize = 64;
+pub const MAX_BODY: usize = 32;
 /// Most checks: every pair of 16 cables and every cable against the body.
 pub const MAX_CHECKS: usize = MAXM * (MAXM - 1) / 2 + MAXM;
 
@@ -86,7 +86,15 @@ impl Clearance {
             for i in 0..m {
                 let mask = if explicit_body { 0 } else { (0..m).filter(|&k| robot.attachments[k] != robot.attachments[i]).fold(0u32, |a, k| a | 1 << k) };
                 if explicit_body || mask != 0 {
-                    checks.push(Check { i, other: Other::Body, cut_i: (explicit_body, false), cut_j: (false, false), r: spec.exempt_platform, need, attach_mask: mask });
+                    checks.push(Check {
+                        i,
+                        other: Other::Body,
+                        cut_i: (explicit_body, false),
+                        cut_j: (false, false),
+                        r: spec.exempt_platform,
+                        need,
+                        attach_mask: mask,
+                    });
                 }
             }
         }
@@ -356,11 +364,16 @@ impl Clearance {
     /// The check at the pose of frame `f` (thin intervals: a point pose, nominal geometry).
     pub fn at_point(&self, c: &Check, f: &Frame) -> PointDistance {
         let s = self.sides(c, f);
-        let maybe_empty = s.x.iter().chain(&s.y[..s.ny]).any(|v| v.q.iter().any(|x| !x.lo.is_finite() || !x.hi.is_finite()));
         let cl = closest(&s);
+        self.at_point_with(c, f, &s, &cl)
+    }
+
+    /// `at_point` from the sides at the pose and their closest points, already at hand.
+    fn at_point_with(&self, c: &Check, f: &Frame, s: &Sides, cl: &Closest) -> PointDistance {
+        let maybe_empty = s.x.iter().chain(&s.y[..s.ny]).any(|v| v.q.iter().any(|x| !x.lo.is_finite() || !x.hi.is_finite()));
         let distance = (cl.n[0] * cl.n[0] + cl.n[1] * cl.n[1] + cl.n[2] * cl.n[2]).sqrt();
-        let lower = separation(&cl.n, &s).unwrap_or(0.0);
-        let upper = combination_distance(&s, &cl.wx, &cl.wy[..s.ny]);
+        let lower = separation(&cl.n, s).unwrap_or(0.0);
+        let upper = combination_distance(s, &cl.wx, &cl.wy[..s.ny]);
         // Certainly empty: the cable is shorter than the parts cut off (then nothing is required).
         let exempt = !s.nonempty && self.certainly_empty(c, f);
         PointDistance { distance, lower, upper, exempt, violated: s.nonempty && !maybe_empty && upper < c.need, points: cl.points }
@@ -391,7 +404,7 @@ impl Clearance {
         if separation(&cl.n, &sb).is_some_and(|d| d >= c.need) {
             return (BoxVerdict::Clear, Some(cl.n), None);
         }
-        let point = self.at_point(c, fc);
+        let point = self.at_point_with(c, fc, &sc, &cl);
         let verdict = if sb.nonempty && combination_distance(&sb, &cl.wx, &cl.wy[..sb.ny]) < c.need { BoxVerdict::Violated } else { BoxVerdict::Undecided };
         (verdict, None, Some(point))
     }

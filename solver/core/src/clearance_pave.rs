@@ -55,7 +55,9 @@ pub struct ClearanceWitness {
 pub enum BoxClass {
     Clear,
     /// Check `check` is below its requirement at every pose of the box (maps).
-    Violated { check: usize },
+    Violated {
+        check: usize,
+    },
     Undecided,
 }
 
@@ -120,6 +122,9 @@ pub struct ClearanceResult {
     pub volume_undecided: f64,
     pub volume_total: f64,
 }
+
+/// Batches of at most this many boxes are tested on the calling thread.
+const SEQUENTIAL: usize = 8;
 
 /// The first violation at the centre or a corner of a start box, in order (the paver's
 /// `check_corners`): interference is often at the workspace's extremes, which the pass would
@@ -194,7 +199,11 @@ pub fn pave(p: &Problem, clr: &Clearance, start: Vec<PoseBox>, cfg: &Config, pro
             }
         }
         let batch = stack.split_off(stack.len() - take);
-        let outcomes: Vec<BoxOutcome> = pool.install(|| batch.par_iter().map(|(b, open, _)| test_box(p, clr, b, *open, verify)).collect());
+        let test = |(b, open, _): &(PoseBox, Open, Option<usize>)| test_box(p, clr, b, *open, verify);
+        // A few boxes are tested here: handing them to the pool costs more than testing them
+        // (a tree of 103 boxes took 0.8 ms, most of it in the pool's rounds). The same outcomes.
+        let outcomes: Vec<BoxOutcome> =
+            if take <= SEQUENTIAL { batch.iter().map(test).collect() } else { pool.install(|| batch.par_iter().map(test).collect()) };
         let mut children = vec![];
         for ((b, _, last), o) in batch.iter().zip(outcomes) {
             res.boxes += 1;

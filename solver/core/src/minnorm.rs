@@ -6,8 +6,8 @@
 //! differences of their vertices. Floating point only: the answer proposes a separating direction
 //! and a pair of points, which the interval checks then verify.
 
-/// Most points handled: two cable ends times at most 64 body vertices.
-pub const MAXP: usize = 128;
+/// Most points handled: two cable ends times at most 32 body vertices.
+pub const MAXP: usize = 64;
 
 #[derive(Clone, Copy, Debug)]
 pub struct MinNorm {
