@@ -268,6 +268,22 @@ def verify(
         verdict = "true"
     else:
         verdict = "unknown"
+    clearance = None
+    if problem.clearance is not None and verdict != "false":
+        # Cable interference after wrench feasibility, which a false verdict has settled: the
+        # verdicts combine (docs/model.md, "Cable interference").
+        from solver import clearance as clr
+
+        c = clr.run_pass(problem, eps_vec, start=start, max_boxes=max_boxes, time_limit=budget.core_limit(),
+                         threads=threads or 0, bisection=bisection,
+                         progress=budget.hook(_callback(progress, cancel), lambda d: d["undecided"] + d["pending"]))
+        clearance = clr.summary(c)
+        clearance.stats.status = budget.status(clearance.stats.status)
+        verdict = clr.combined_verdict(verdict, clearance.verdict)
+        if verdict == "false":
+            undecided = Boxes()
+        elif verdict == "unknown":
+            undecided = undecided + Boxes.from_core(c["undecided"])
     return VerifyResult(
         problem_fingerprint=problem.fingerprint(),
         resumed_from=resumed_from,
@@ -277,6 +293,7 @@ def verify(
         stats=_stats(r, len(undecided), status),
         eps_position=ep,
         eps_orientation=eo,
+        clearance=clearance,
     ).sealed()
 
 
