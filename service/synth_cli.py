@@ -21,7 +21,8 @@ from typing import Any
 
 import click
 
-from service.cli_common import CliError
+from service.cli_common import CliError, engine_options
+from service.extras import require
 
 EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 130, 143
 
@@ -179,6 +180,7 @@ def synth_cmd(
     Exit status: 0 certified, 1 not certified within budget, 2 bad input, 130 Ctrl-C, 143
     SIGTERM (both after writing the best candidate so far).
     """
+    require("synth", "synth")
     from synthesis import synthesize, write_outputs
     from synthesis.spec import Spec
 
@@ -252,15 +254,25 @@ def _print_result(result: Any, paths: dict[str, Path]) -> None:
 )
 @click.option("--workers", type=click.IntRange(min=1), help="Parallel processes (default: the campaign's workers).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+@engine_options
 @click.pass_context
-def campaign_cmd(ctx: click.Context, campaign_file: str, outdir: str, workers: int | None, quiet: bool) -> None:
-    """Run every synthesis of CAMPAIGN (specs x seeds x option grid) in local processes.
+def campaign_cmd(
+    ctx: click.Context,
+    campaign_file: str,
+    outdir: str,
+    workers: int | None,
+    quiet: bool,
+    engine: str = "local",
+    ray_address: str | None = None,
+) -> None:
+    """Run every synthesis of CAMPAIGN (specs x seeds x option grid) in local processes (or Ray tasks).
 
     Resumable: runs with a result in OUTDIR/runs/ are skipped. Writes summary.csv, summary.md,
     objective_vs_iteration.png and objective_vs_margin.png.
 
     Exit status: 0 every run certified, 1 some not, 2 bad input.
     """
+    require("synth", "campaign")
     from synthesis.campaign import Campaign, plan, run_campaign
 
     camp = Campaign.load(campaign_file)
@@ -283,7 +295,9 @@ def campaign_cmd(ctx: click.Context, campaign_file: str, outdir: str, workers: i
         )
 
     try:
-        rows = run_campaign(Path(campaign_file), out, workers=workers, report=report)
+        rows = run_campaign(
+            Path(campaign_file), out, workers=workers, report=report, engine=engine, ray_address=ray_address
+        )
     except KeyboardInterrupt:
         click.echo("interrupted: finished runs are kept; run the same command again to resume", err=True)
         ctx.exit(130)

@@ -23,10 +23,11 @@ import itertools
 import json
 import os
 import re
+import signal
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from multiprocessing import get_context
+from multiprocessing import active_children, get_context
 from pathlib import Path
 from typing import Any, Literal
 
@@ -157,13 +158,50 @@ def _run_id(name: str, seed: int, chosen: dict[str, Any]) -> str:
     return re.sub(r"[^A-Za-z0-9._+-]+", "_", "-".join(parts))
 
 
+#: In a worker process: a Ctrl-C came (no further run starts), and whether a run is under way.
+_interrupted = False
+_running = False
+
+
+def _worker_init() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, _worker_sigint)
+
+
+def _worker_sigint(signum: int, frame: Any) -> None:
+    """Ctrl-C reaches a worker twice (from the terminal's process group and forwarded by the
+    campaign, which may also be the only one signalled): the first interrupts the run under way
+    (the loop writes its best candidate), any later one only keeps further runs from starting."""
+    global _interrupted
+    first, _interrupted = not _interrupted, True
+    if first and _running:
+        raise KeyboardInterrupt
+
+
 def execute(run: Run) -> dict[str, Any]:
     """Run one synthesis and write its folder (in a worker process); its summary row."""
+    global _running
     from synthesis.loop import synthesize
 
-    result = synthesize(Spec.from_dict(run.spec))
+    if _interrupted:  # a run queued to this worker before the Ctrl-C
+        raise KeyboardInterrupt
+    _running = True
+    try:
+        # The flag too: casadi turns a Ctrl-C inside Ipopt into a stopped solve, not an exception.
+        result = synthesize(Spec.from_dict(run.spec), cancel=lambda: _interrupted)
+    finally:
+        _running = False
     write_outputs(result, run.outdir)
     return row(run, result)
+
+
+def synthesize_run(spec: dict[str, Any]) -> SynthesisResult:
+    """One synthesis as a Ray task: the result comes back to the driver, which writes the run's
+    folder itself (the worker may be another machine, with another disk)."""
+    from synthesis.loop import synthesize
+
+    return synthesize(Spec.from_dict(spec))
 
 
 def finished(run: Run) -> SynthesisResult | None:
@@ -226,9 +264,16 @@ def run_campaign(
     *,
     workers: int | None = None,
     report: Callable[[Event, Run, dict[str, Any] | str, int, int], Any] | None = None,
+    engine: Literal["local", "ray"] = "local",
+    ray_address: str | None = None,
 ) -> list[dict[str, Any]]:
     """Run (or resume) a campaign; the summary rows, in plan order. ``report(event, run, row or
-    error, done, total)`` is called as each run is skipped, finishes or fails."""
+    error, done, total)`` is called as each run is skipped, finishes or fails. ``engine="ray"``:
+    the runs are Ray tasks on the cluster at ``ray_address`` (docs/distributed.md); the folder,
+    the run identities and the resume are the same."""
+    from solver.distributed import check_engine
+
+    check_engine(engine, ray_address)
     path = Path(campaign) if not isinstance(campaign, Campaign) else None
     camp = Campaign.load(path) if path is not None else campaign
     base = path.parent if path is not None else Path.cwd()
@@ -236,7 +281,7 @@ def run_campaign(
     runs = plan(camp, base, out)
     out.mkdir(parents=True, exist_ok=True)
     with folder_lock(out):
-        return _run(camp, runs, out, workers, report)
+        return _run(camp, runs, out, workers, report, engine, ray_address)
 
 
 LOCK = ".campaign.lock"
@@ -274,6 +319,8 @@ def _run(
     out: Path,
     workers: int | None,
     report: Callable[[Event, Run, dict[str, Any] | str, int, int], Any] | None,
+    engine: str = "local",
+    ray_address: str | None = None,
 ) -> list[dict[str, Any]]:
     rows: dict[str, dict[str, Any]] = {}
     todo = []
@@ -285,10 +332,14 @@ def _run(
             rows[r.id] = row(r, done)
             if report:
                 report("skipped", r, rows[r.id], len(rows), len(runs))
-    if todo:
+    if todo and engine == "ray":
+        _run_on_ray(camp, runs, todo, rows, out, report, ray_address)
+    elif todo:
         count = len(rows)
         ctx = get_context("spawn")  # no fork: the verifier's thread pool must not be copied
-        with ProcessPoolExecutor(max_workers=workers or camp.workers, mp_context=ctx) as pool:
+        with ProcessPoolExecutor(
+            max_workers=workers or camp.workers, mp_context=ctx, initializer=_worker_init
+        ) as pool:
             pending: dict[Future, Run] = {pool.submit(execute, r): r for r in todo}
             try:
                 while pending:
@@ -305,14 +356,58 @@ def _run(
                         if report:
                             report(event, r, payload, count, len(runs))
             except KeyboardInterrupt:
-                # Every worker got the same Ctrl-C (one process group) and stops inside Ipopt or
-                # the verifier; the summary says which runs were interrupted, and a resume reruns them.
-                pool.shutdown(wait=False, cancel_futures=True)
+                # Forwarded to every worker (a `kill -INT` reaches this process only): each stops
+                # its run inside Ipopt or the verifier and starts no other; the summary says which
+                # runs were interrupted, and a resume reruns them.
+                for child in active_children():
+                    try:
+                        os.kill(child.pid, signal.SIGINT)
+                    except ProcessLookupError:
+                        pass
+                pool.shutdown(wait=True, cancel_futures=True)
                 for r in pending.values():
                     rows[r.id] = unfinished(r, "interrupted")
                 _summarise(camp, runs, rows, out)
                 raise
     return _summarise(camp, runs, rows, out)
+
+
+def _run_on_ray(
+    camp: Campaign,
+    runs: list[Run],
+    todo: list[Run],
+    rows: dict[str, dict[str, Any]],
+    out: Path,
+    report: Callable[[Event, Run, dict[str, Any] | str, int, int], Any] | None,
+    ray_address: str | None,
+) -> None:
+    from solver.distributed import run_tasks
+
+    count = len(rows)
+    left = {r.id: r for r in todo}
+    # Each run's verifier threads, as planned: the CPUs its task reserves on the cluster.
+    cpus = max(1, int(todo[0].spec.get("options", {}).get("threads", 1)))
+    tasks = run_tasks(synthesize_run, [r.spec for r in todo], ray_address, cpus=cpus)
+    try:
+        for i, result, error in tasks:
+            r = todo[i]
+            left.pop(r.id)
+            count += 1
+            if error is None:
+                write_outputs(result, r.outdir)
+                rows[r.id] = row(r, result)
+                event, payload = "finished", rows[r.id]
+            else:
+                event, payload = "failed", f"{type(error).__name__}: {error}"
+                rows[r.id] = unfinished(r, "failed")
+            if report:
+                report(event, r, payload, count, len(runs))
+    except KeyboardInterrupt:
+        tasks.close()  # cancels the runs still on the cluster; a resume reruns them
+        for r in left.values():
+            rows[r.id] = unfinished(r, "interrupted")
+        _summarise(camp, runs, rows, out)
+        raise
 
 
 def _summarise(camp: Campaign, runs: list[Run], rows: dict[str, dict[str, Any]], out: Path) -> list[dict[str, Any]]:

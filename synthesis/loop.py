@@ -18,6 +18,10 @@ After every proposal a coarse grid is point-tested too, and its failing poses jo
 (spread out, a few per iteration). If the NLP has no solution, delta is lowered; at the smallest
 delta the requirements are infeasible at the samples and the loop ends. Budgets: iterations and
 time; ``cancel`` (a callable or an Event) stops it between steps and inside the verifier.
+
+After every start's first certificate, the sampled relaxation is solved from random starts too
+(its lowest design becomes a start), and the gap is closed from each start's relaxed design,
+lowest relaxation first (docs/synthesis.md, "The loop").
 """
 
 from __future__ import annotations
@@ -115,6 +119,7 @@ class _Run:
         self.start_designs: list[tuple[str, np.ndarray]] = []  # each start's best certified design
         self.certified_designs: list[tuple[str, np.ndarray]] = []  # every certified design, by start
         self.relaxed: dict[tuple[str, int], float | None] = {}  # relaxation by start and samples
+        self.relaxed_solution: dict[str, Solution] = {}  # each start's latest relaxed design
         self.relaxation: float | None = None
         self.cut_short: str | None = None  # why a budget stopped a solver inside a step
         self.fresh = True  # the next proposal is a start's first
@@ -179,7 +184,7 @@ class _Run:
         starts = [(self.start_label if fresh else "warm", self.x, fresh)]
         starts += [(f"random-{k}", self.layout.random(self.rng), True) for k in range(1, self.opt.attempts)]
         for label, x0, fresh in starts:
-            if self.remaining() <= 0 or self.cut_short is not None:
+            if self.remaining() <= 0 or self.cut_short is not None or self.cancel():
                 break
             z0 = nlp.initial(x0, fresh=fresh)
             sol = nlp.solve(z0, self.opt.ipopt, wall_time=self.remaining())
@@ -232,8 +237,12 @@ class _Run:
         )
         return result
 
-    def new_samples(self, problem: solver.Problem, result: VerifyResult) -> list[S.Sample]:
-        """Failing poses: the witness first, then undecided centres and the probe grid."""
+    def new_samples(
+        self, problem: solver.Problem, result: VerifyResult, probed: list[S.Sample] | None = None
+    ) -> list[S.Sample]:
+        """Failing poses: the witness first, then undecided centres and the probe grid (``probed``:
+        its failing poses for this design, when already tested: the grid does not change as the
+        resolution is refined, and in 6-D it is thousands of point tests)."""
         first: list[S.Sample] = []
         if result.verdict == "false" and result.witness is not None:
             w = result.witness
@@ -245,9 +254,12 @@ class _Run:
         points = S.undecided_points(result.undecided, UNDECIDED_TESTS)
         others = S.failing(problem, points, self.vertices, "undecided")
         if self.opt.probe:
-            others += S.failing(problem, S.grid(self.ws_lo, self.ws_hi, self.opt.probe), self.vertices, "probe")
+            others += probed if probed is not None else self.probe(problem)
         room = self.opt.max_new_samples - len(first)
         return first + S.spread(others, self.samples + first, self.scale, max(room, 0))
+
+    def probe(self, problem: solver.Problem) -> list[S.Sample]:
+        return S.failing(problem, S.grid(self.ws_lo, self.ws_hi, self.opt.probe), self.vertices, "probe")
 
     def keep(self, sol: Solution, result: VerifyResult) -> None:
         """The best candidate: the latest proposal not disproven (verdict true or unknown), else the latest."""
@@ -268,11 +280,15 @@ class _Run:
         failing points found as samples. The verifier's last answer."""
         self.eps = [float(self.opt.eps_position), float(self.opt.eps_orientation)]
         result, steps, stuck = self.verify(problem, record), 0, False
+        probed: list[S.Sample] | None = None
         while True:
             self.keep(sol, result)
             if result.verdict == "true" or self.cancel() or self.remaining() <= 0 or self.cut_short is not None:
                 return result
-            added = [s.pose.tolist() for s in self.new_samples(problem, result) if S.merge(self.samples, s, self.scale)]
+            if probed is None and self.opt.probe:
+                probed = self.probe(problem)
+            candidates = self.new_samples(problem, result, probed)
+            added = [s.pose.tolist() for s in candidates if S.merge(self.samples, s, self.scale)]
             if added:
                 record.added, record.action = added, f"{len(added)} sample poses added"
                 return result
@@ -402,8 +418,8 @@ class _Run:
                 return "margins met"
             if retries == 0:
                 self.delta = 0.5 * (failed + certified)
-            self.x = best[1]
-            record, sol, result = self.step("close")
+            self.from_relaxation()
+            record, _, result = self.step("close")
             if result is not None and result.verdict == "true":
                 certified, retries = self.delta, 0
                 record.action = f"certified at margin {self.delta:g}"
@@ -416,6 +432,20 @@ class _Run:
                 failed, retries = self.delta, 0
                 record.action = (record.action + "; " if record.action else "") + f"margin {self.delta:g} not certified"
 
+    def from_relaxation(self) -> None:
+        """Warm-start the next proposal from the start's relaxed design (its tensions too, where
+        the samples have not changed since): the relaxation may have left the certified design's
+        basin for a lower one, which proposals from the certified design never reach (planar-6:
+        certified 0.415 while designs near the relaxation's 0.339 certify at about 0.35, see
+        docs/synthesis.md). From the certified design when there is no relaxed one."""
+        relaxed = self.relaxed_solution.get(self.start_label)
+        if relaxed is None:
+            self.x = self.start_best[1]
+            return
+        self.x = relaxed.x
+        for s, t in zip(self.samples, relaxed.tensions):
+            s.tensions = t
+
     def relax(self, x0: np.ndarray, label: str) -> float | None:
         """The sampled relaxation: the NLP at margin 0 over the samples so far, from x0 (every
         design feasible for the requirements satisfies it, so a local optimum of it estimates
@@ -425,6 +455,10 @@ class _Run:
         key = (label, _signature(self.samples))
         if key in self.relaxed:
             return self.relaxed[key]
+        # Warm from the start's last relaxed design: the relaxation follows one basin as samples
+        # are added (its value can only rise there), instead of jumping with each certified design.
+        if label in self.relaxed_solution:
+            x0 = self.relaxed_solution[label].x
         value = None
         for _ in range(self.opt.relax_rounds):
             if self.remaining() <= 0 or self.cancel():
@@ -438,6 +472,7 @@ class _Run:
             if not sol.success:
                 break
             value = sol.objective
+            self.relaxed_solution[label] = sol
             # Where the relaxed design fails, found by the verifier (its witness, failing points of
             # its undecided boxes, the probe grid), joins the samples: a tighter relaxation, and
             # samples the margin's proposals need too.
@@ -485,6 +520,8 @@ class _Run:
         reached: list[tuple[str, np.ndarray]] = []
         out, solving = [], 0.0
         for label, x0 in points:
+            if self.cancel():
+                break
             sol = nlp.solve(nlp.initial(x0, fresh=True), self.opt.ipopt, wall_time=self.remaining())
             solving += sol.seconds
             self.check_wall_time(sol)
@@ -498,6 +535,34 @@ class _Run:
         self.timing.ipopt_seconds += solving
         self.timing.build_seconds += time.perf_counter() - t0 - solving
         return out
+
+    def relaxed_starts(self) -> list[tuple[str, np.ndarray]]:
+        """The sampled relaxation from ``relax_starts`` random designs (drawn from the seed) over
+        the samples of the first certificates: a relaxed design lower than the best certified one
+        by more than ``gap`` lies in a basin no start reached, and becomes a start (the lowest
+        one only, its tensions kept). Every relaxed design also makes the relaxation a lower,
+        more global estimate."""
+        if self.opt.relax_starts == 0:
+            return []
+        best = self.certified_best[0]
+        nlp = Nlp(self.layout, self.samples, self.vertices, 0.0)
+        lowest: Solution | None = None
+        for k in range(self.opt.relax_starts):
+            if self.stop_reason(self.iteration + 1) is not None:
+                break
+            x0 = self.layout.random(np.random.default_rng([self.opt.seed, 1000 + k]))
+            sol = nlp.solve(nlp.initial(x0, fresh=True), self.opt.ipopt, wall_time=self.remaining())
+            self.timing.build_seconds += nlp.build_seconds
+            self.timing.ipopt_seconds += sol.seconds
+            self.check_wall_time(sol)
+            if sol.success and (lowest is None or sol.objective < lowest.objective):
+                lowest = sol
+        if lowest is None or _gap(best, lowest.objective) <= self.opt.gap:
+            return []
+        self.relaxed_solution["relaxed"] = lowest
+        for s, t in zip(self.samples, lowest.tensions):
+            s.tensions = t
+        return [("relaxed", lowest.x)]
 
     def start_points(self) -> list[tuple[str, np.ndarray]]:
         """The starts: the spec's design (or a random one, ``start: random``), then designs drawn
@@ -535,7 +600,8 @@ class _Run:
         status, reason = "iteration_limit", f"{self.opt.max_iterations} iterations used"
         found: list[tuple[str, tuple[float, np.ndarray, Solution, VerifyResult]]] = []
         outcomes: dict[str, StartOutcome] = {}
-        for label, x0 in self.distinct_starts():
+        distinct = self.distinct_starts()
+        for label, x0 in distinct:
             self.start_label, self.x, self.delta = label, x0, float(self.opt.delta)
             self.start_best, self.fresh = None, True
             status, reason = self.first_certificate(self.iteration + self.opt.max_iterations)
@@ -544,7 +610,23 @@ class _Run:
                 found.append((label, self.start_best))
             if status in ("cancelled", "time_limit"):
                 break
-        for label, best in sorted(found, key=lambda item: item[1][0]):
+        # Every start reaching one optimum says the NLP has one basin here (spatial-8): the
+        # relaxation's random starts would cost solves at every sample for nothing.
+        multimodal = len(distinct) > 1 or self.opt.starts == 1
+        if found and multimodal and status not in ("cancelled", "time_limit"):
+            for label, x0 in self.relaxed_starts():
+                self.start_label, self.x, self.delta = label, x0, float(self.opt.delta)
+                self.start_best, self.fresh = None, False
+                status, reason = self.first_certificate(self.iteration + self.opt.max_iterations)
+                outcomes[label] = StartOutcome(start=label, status=status, certified=self.start_best is not None)
+                if self.start_best is not None:
+                    found.append((label, self.start_best))
+                if status in ("cancelled", "time_limit"):
+                    break
+        # The gap is closed first where the relaxation is lowest: a start whose certified design
+        # is worse may sit in a better basin (planar-6), and proposals follow its relaxed design.
+        relaxations = {label: self.relax(best[1], label) for label, best in found}
+        for label, best in sorted(found, key=lambda item: (_or_inf(relaxations[item[0]]), item[1][0])):
             self.start_label, self.start_best, self.delta = label, best, best[2].delta
             outcome = outcomes[label]
             if self.stop_reason(self.iteration + 1) is not None:
@@ -555,7 +637,7 @@ class _Run:
                 outcome.stopped = self.close_gap(self.iteration + self.opt.max_iterations)
             outcome.objective, outcome.delta = self.start_best[0], self.start_best[2].delta
             self.start_designs.append((label, self.start_best[1]))
-        order = [label for label, _ in self.start_points()]
+        order = [label for label, _ in self.start_points()] + ["relaxed"]
         self.starts = sorted(self.starts + list(outcomes.values()), key=lambda o: order.index(o.start))
         if self.certified_best is not None:
             status = "certified"
@@ -628,6 +710,10 @@ class _Run:
 def _signature(samples: list[S.Sample]) -> int:
     """Grows whenever a sample or a vertex is added (samples are never removed)."""
     return sum(1 + len(s.vertices) for s in samples)
+
+
+def _or_inf(value: float | None) -> float:
+    return np.inf if value is None else value
 
 
 def _gap(certified: float, relaxation: float) -> float:

@@ -241,6 +241,10 @@ class Options(_Model):
     delta_resolution: Num = Field(5e-4, gt=0, description="stop bisecting the margin when its bracket is this narrow")
     retries: int = Field(4, ge=0, description="proposals at one margin after samples were added, before it counts as failed")
     relax_rounds: int = Field(3, ge=1, description="solves of the sampled relaxation, each adding its failing points")
+    relax_starts: int = Field(
+        3, ge=0, description="random starts of the sampled relaxation after the first certificates; "
+        "a relaxed design below the best certified one becomes a start of its own"
+    )
     seed: int = Field(0, ge=0, description="random starts (and start: random) are drawn from this seed")
     start: Literal["spec", "random"] = Field("spec", description="first design: the spec's values or random")
     probe: int = Field(5, ge=0, description="point-test grid per axis after each proposal (0: off)")

@@ -81,7 +81,7 @@ def test_planar_design_for_the_papers_requirements_is_certified_and_re_verifies_
     result = synthesize(planar_spec())
 
     assert result.certified and result.status == "certified"
-    assert result.iterations <= 10
+    assert next(h.iteration for h in result.history if h.verdict == "true") <= 10  # the first certificate
     assert result.verification.verdict == "true"
     anchors = np.array(result.problem["robot"]["anchors"])
     assert np.all(np.abs(anchors) <= 0.6 + 1e-12)  # within the 1.2 m square

@@ -53,11 +53,14 @@ def test_the_certified_design_is_within_two_percent_of_the_sampled_relaxation(pl
 
 def test_the_multi_start_keeps_the_best_certified_design_of_its_starts(planar):
     r = planar
-    assert len(r.starts) == 3 and r.starts_certified >= 1
+    # The spec's three starts, then (when the relaxation found a lower basin) the relaxed one.
+    labels = [s.start for s in r.starts]
+    assert labels[:3] == ["spec", "perturbed", "random-1"] and labels[3:] in ([], ["relaxed"])
+    assert r.starts_certified >= 1
     objectives = [s.objective for s in r.starts if s.certified]
     assert r.objective == min(objectives)
-    single = synthesize(Spec.load(EXAMPLES / "planar-4.yaml").with_options(starts=1))
-    assert single.certified and len(single.starts) == 1
+    single = synthesize(Spec.load(EXAMPLES / "planar-4.yaml").with_options(starts=1, relax_starts=0))
+    assert single.certified and [s.start for s in single.starts] == ["spec"]
     assert r.objective <= single.objective
 
 
@@ -125,6 +128,9 @@ def test_six_cables_reach_a_certified_design_that_re_verifies():
     r = synthesize(Spec.load(EXAMPLES / "planar-6.yaml"))
     assert r.certified, r.message
     assert r.starts_certified >= 2 and r.relaxation is not None and r.relaxation <= r.objective
+    # Every start of the spec certifies 0.415 or more; the relaxation's own starts find a lower
+    # basin (designs near its relaxed 0.339 certify at about 0.36).
+    assert "relaxed" in [s.start for s in r.starts] and r.objective < 0.40, r.objective
     design = Problem.from_dict(r.problem)
     assert solver.verify(design, eps_position=r.eps_position, eps_orientation=r.eps_orientation).verdict == "true"
 
