@@ -539,8 +539,7 @@ fn orientation_test(
                 let at_eps = (0..npos).all(|k| bx.width(k) <= cfg.eps[k]);
                 // A position box that can still be split is left to its halves (trying here too
                 // cost Fig. 8 13 % more instructions for the same map).
-                let depth = OUTSIDE_SPLIT_PIECES.ilog2() / npos as u32;
-                let proof = if at_eps { outside_somewhere(p, bx, npos, o.hint.vertex, depth, &mut lps) } else { None };
+                let proof = if at_eps { outside_somewhere(p, bx, npos, o.hint.vertex, OUTSIDE_SPLIT_DEPTH, &mut lps) } else { None };
                 if let Some((g, vertex)) = proof {
                     return (BoxOutcome { class: Class::Outside { g, vertex }, hint: child, lps, witness: None, boxes, midpoint_fails: false }, vec![]);
                 }
@@ -563,12 +562,12 @@ fn orientation_test(
     (BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes, midpoint_fails: false }, vec![])
 }
 
-/// How many pieces a position box at the resolution may be cut into (halving every position
-/// coordinate at once, as often as this allows) to prove it outside, the orientation that fails
-/// differing across the box: twice for planar robots (16 pieces), once for spatial ones (8).
-/// Fig. 8 at eps 0.05: undecided 25.2 -> 14.3 % of the frame for 15 % more instructions; the
-/// cube8 octant x, y, z >= 0 at eps 0.05: 42 -> 21.5 % for 13 % more (twice: 19.5 %, 22 % more).
-const OUTSIDE_SPLIT_PIECES: u32 = 16;
+/// How often a position box at the resolution may be halved (in every position coordinate at
+/// once) to prove it outside, the orientation that fails differing across the box: at most 16
+/// pieces for planar robots, 64 for spatial ones. Fig. 8 at eps 0.05: undecided 25.2 -> 14.3 % of
+/// the frame for 15 % more instructions; the cube8 octant x, y, z >= 0 at eps 0.05: 42 -> 19.5 %
+/// for 22 % more (halved once: 21.5 %, 13 % more).
+const OUTSIDE_SPLIT_DEPTH: u32 = 2;
 
 /// Proves the position box `bx` outside: at a corner of its orientation range (where failures
 /// mostly are; a part's midpoint, where the outside proofs of `test_box` are made, is within half a
