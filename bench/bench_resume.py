@@ -43,7 +43,7 @@ class Service:
 
     def start(self, *args: str) -> subprocess.Popen[bytes]:
         log = open(self.data / f"{args[0]}-{len(self.procs)}.log", "wb")  # noqa: SIM115 - the process keeps it
-        p = subprocess.Popen([sys.executable, "-m", "service.serve_cli", *args], cwd=ROOT, env=self.env, stdout=log, stderr=subprocess.STDOUT)
+        p = subprocess.Popen([sys.executable, "-m", "service", *args], cwd=ROOT, env=self.env, stdout=log, stderr=subprocess.STDOUT)
         self.procs.append(p)
         return p
 

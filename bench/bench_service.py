@@ -20,7 +20,7 @@ undecided: about 2 million), computed by the default backend's worker while a se
 Targets (issue 15): a status poll of a job with a huge result as fast as one of a small job
 (< 10 ms); the API's memory for any result fetch < 200 MB.
 
-Everything runs on this machine: ``wfw serve --workers 0`` (``python -m service.serve_cli``) on a
+Everything runs on this machine: ``wfw serve --workers 0`` (``python -m service serve``) on a
 free loopback port with a fresh data dir, and ``wfw worker`` processes. Submission latency is
 measured with no worker running (the API alone: validate, store, enqueue, answer 202); throughput
 from the first submission to the last job finished. Peak memory is the process's peak resident set
@@ -166,7 +166,7 @@ class Service:
         n = len(self.workers) + (self.server is not None)
         log = open(self.dir / f"{args[0]}-{n}.log", "wb")  # noqa: SIM115 - closed with the process
         return subprocess.Popen(
-            [sys.executable, "-m", "service.serve_cli", *args, "--log-level", "warning"],
+            [sys.executable, "-m", "service", *args, "--log-level", "warning"],
             cwd=ROOT,
             env=self.env,
             stdout=log,

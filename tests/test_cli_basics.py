@@ -262,11 +262,12 @@ def test_command_modules_register_and_absent_ones_are_skipped(tmp_path, monkeypa
 
 @pytest.mark.parametrize(
     "module",
-    ["service.verify_cli", "service.map_cli", "service.synth_cli", "service.serve_cli", "service.audit_cli",
-     "service.tensions_cli", "service.formats_cli", "service.progress"],
+    ["service.cli.basics", "service.cli.verify", "service.cli.maps", "service.cli.synth", "service.cli.serve",
+     "service.cli.audit", "service.cli.tensions", "service.cli.formats", "service.cli.keys", "service.cli.clearance",
+     "service.cli.common", "service.cli.progress", "service.cli.extras"],
 )  # fmt: skip
 def test_every_command_module_can_be_imported_first(module):
-    # They share service.cli_common, not service.cli (which imports them all to register them).
+    # They share service.cli.common, not service.cli (which imports them all to register them).
     code = f"import {module}; import service.cli; print(len(service.cli.cli.commands))"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr

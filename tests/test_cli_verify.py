@@ -334,8 +334,42 @@ def test_ctrl_c_cancels_and_prints_the_partial_result_with_exit_3(big_file: Path
     assert "Traceback" not in terminal and "cancelled" in terminal
 
 
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs a named pipe")
+def test_ctrl_c_while_the_problem_is_still_loading_exits_130(tmp_path: Path):
+    # A named pipe whose writer never finishes: `wfw verify` is still reading the problem when
+    # Ctrl-C arrives, before any progress or cancel handling of the run is installed.
+    fifo = tmp_path / "endless.yaml"
+    os.mkfifo(fifo)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "service", "verify", str(fifo)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
+    )  # fmt: skip
+    writer = None
+    try:
+        deadline = time.monotonic() + 60
+        while writer is None:  # opening without blocking succeeds once the command has the pipe open
+            try:
+                writer = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
+            except OSError:
+                assert proc.poll() is None and time.monotonic() < deadline, "wfw verify never opened the file"
+                time.sleep(0.05)
+        os.write(writer, b"name: still loading\n")
+        time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if writer is not None:
+            os.close(writer)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert stdout == ""
+    assert stderr.strip() == "interrupted"  # no traceback, no click "Aborted!"
+
+
 def test_the_live_progress_line_fits_in_80_columns_whatever_the_counts():
-    from service.progress import counts
+    from service.cli.progress import counts
     from solver import Progress
 
     huge = Progress(

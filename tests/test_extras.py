@@ -1,4 +1,4 @@
-"""The install's extras (pyproject.toml, service/extras.py): the base commands run with every
+"""The install's extras (pyproject.toml, service/cli/extras.py): the base commands run with every
 optional module made unimportable, and a command whose extra is missing says, on one line with
 exit status 2, which extra to install.
 
@@ -17,7 +17,7 @@ import tomllib
 import pytest
 from commands import ROOT
 
-from service.extras import EXTRAS
+from service.cli.extras import EXTRAS
 
 OPTIONAL = sorted({m for mods in EXTRAS.values() for m in mods} | {"cvxpy", "starlette", "httpx", "ray"})
 

@@ -1,5 +1,5 @@
 """The keys table: API keys kept in the job database (beside ``WFW_API_KEYS``), managed with
-``wfw keys add/list/revoke`` (``service.keys_cli``) and read by the API's key check
+``wfw keys add/list/revoke`` (``service.cli.keys``) and read by the API's key check
 (``service.api.auth``).
 
 A key is ``wfw_`` and 32 random bytes (URL-safe base64); the table keeps its SHA-256 only, so a

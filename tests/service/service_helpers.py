@@ -121,7 +121,7 @@ class Processes:
         self._logs.append(log)
         with open(log, "wb") as out:
             return subprocess.Popen(
-                [sys.executable, "-m", "service.serve_cli", *args],
+                [sys.executable, "-m", "service", *args],
                 cwd=ROOT,
                 env=self.env,
                 stdout=out,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from click.testing import CliRunner
 
-from service.serve_cli import COMMANDS, main
+from service.cli.serve import COMMANDS, main
 
 
 def test_serve_and_worker_are_the_exposed_commands() -> None:

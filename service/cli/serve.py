@@ -1,7 +1,9 @@
 """``wfw serve`` (the API and local workers, one command) and ``wfw worker`` (one more worker, here
 or on another machine pointed at the same database and queue).
 
-Registered in the ``wfw`` group through ``COMMANDS``; ``python -m service.serve_cli`` runs them too.
+Registered in the ``wfw`` group through ``COMMANDS``; ``main`` is a group of these two alone. Local
+workers are started as ``python -m service worker``: running this module with ``-m`` would import it
+twice (once by the ``service.cli`` package, which registers every command).
 """
 
 from __future__ import annotations
@@ -15,8 +17,8 @@ import time
 
 import click
 
-from service.cli_common import CliError
-from service.extras import require
+from service.cli.common import CliError
+from service.cli.extras import require
 
 LOG_LEVELS = click.Choice(["debug", "info", "warning", "error"])
 
@@ -58,7 +60,7 @@ class LocalWorkers:
     def _spawn(self) -> subprocess.Popen[bytes]:
         # A session of its own: a terminal's Ctrl-C reaches only `wfw serve`, which then stops the
         # workers with SIGTERM (they hand running jobs back at once instead of finishing them).
-        cmd = [sys.executable, "-m", "service.serve_cli", "worker", "--log-level", self.log_level]
+        cmd = [sys.executable, "-m", "service", "worker", "--log-level", self.log_level]
         linux = sys.platform == "linux"
         return subprocess.Popen(cmd, start_new_session=True, preexec_fn=_die_with_parent if linux else None)
 
@@ -154,7 +156,3 @@ def main() -> None:
 
 for _command in COMMANDS:
     main.add_command(_command)
-
-
-if __name__ == "__main__":
-    main()

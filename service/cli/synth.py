@@ -10,124 +10,18 @@ progress goes to stderr: a live line on a terminal, one line per iteration other
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import click
 
-from service.cli_common import CliError, engine_options
-from service.extras import require
+from service.cli.common import CliError, engine_options
+from service.cli.extras import require
+from service.cli.progress import EXIT_INTERRUPTED, Cancel, SynthDisplay, number
 
-EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 130, 143
-
-
-class _Display:
-    """Progress of a synthesis on stderr: a live status line on a terminal (rich), plain lines
-    (one per iteration) otherwise."""
-
-    def __init__(self, live: bool, quiet: bool):
-        self.live, self.quiet = live, quiet
-        self._progress: Any = None
-        self._task: Any = None
-        self._lock = threading.Lock()
-
-    def __call__(self, p: Any) -> None:
-        if self.quiet:
-            return
-        with self._lock:
-            if p.phase == "verdict":
-                self.echo(
-                    f"iteration {p.iteration}: delta {p.delta:.4g}, objective {_num(p.objective)}, "
-                    f"{p.samples} samples, eps {p.eps_position:g}/{p.eps_orientation:g}: verifier says {p.verdict} "
-                    f"({p.elapsed:.1f} s)"
-                )
-            if not self.live:
-                return
-            if self._progress is None:
-                self._start()
-            what = {
-                "nlp": "Ipopt proposing",
-                "proposal": "proposal ready",
-                "verify": "verifying",
-                "verdict": "judged",
-                "done": "done",
-            }[p.phase]
-            if p.phase == "verify" and p.verifier is not None:
-                v = p.verifier
-                what += f": {100 * v.volume_decided:.1f}% decided, {v.boxes:,} boxes, {v.undecided:,} undecided"
-            self._progress.update(
-                self._task,
-                status=(
-                    f"iteration {p.iteration}  delta {p.delta:.4g}  objective {_num(p.objective)}  "
-                    f"{p.samples} samples  {what}  {p.elapsed:.1f} s"
-                ),
-            )
-
-    def _start(self) -> None:
-        from rich.console import Console
-        from rich.progress import Progress, SpinnerColumn, TextColumn
-
-        console = Console(file=sys.stderr, force_terminal=True)
-        self._progress = Progress(SpinnerColumn(), TextColumn("{task.fields[status]}"), console=console, transient=True)
-        self._task = self._progress.add_task("synth", status="starting")
-        self._progress.start()
-
-    def echo(self, message: str) -> None:
-        if self._progress is not None:
-            self._progress.console.print(message, markup=False, highlight=False)
-        else:
-            click.echo(message, err=True)
-
-    def stop(self) -> None:
-        if self._progress is not None:
-            self._progress.stop()
-            self._progress = None
-
-
-class _Cancel:
-    """Ctrl-C asks the loop to stop (it ends with status cancelled and still writes its best
-    candidate); a second Ctrl-C interrupts at once."""
-
-    def __init__(self, echo: Any):
-        self.requested = False
-        self.terminated = False
-        self.echo = echo
-
-    def __call__(self) -> bool:
-        return self.requested
-
-    def _handler(self, signum: int, frame: Any) -> None:
-        if self.requested:
-            raise KeyboardInterrupt
-        self.requested = True
-        self.echo("cancelling (Ctrl-C again to stop at once) ...")
-
-    def _terminate(self, signum: int, frame: Any) -> None:
-        # Stop at once, as a second Ctrl-C does: the loop still returns its best candidate.
-        self.terminated = self.requested = True
-        raise KeyboardInterrupt
-
-    @contextmanager
-    def installed(self) -> Iterator[None]:
-        if threading.current_thread() is not threading.main_thread():
-            yield
-            return
-        previous = signal.signal(signal.SIGINT, self._handler), signal.signal(signal.SIGTERM, self._terminate)
-        try:
-            yield
-        finally:
-            signal.signal(signal.SIGINT, previous[0])
-            signal.signal(signal.SIGTERM, previous[1])
-
-
-def _num(v: float | None) -> str:
-    return "-" if v is None else f"{v:.6g}"
+EXIT_CERTIFIED, EXIT_NOT_CERTIFIED = 0, 1
 
 
 def _outdir(path: str) -> Path:
@@ -198,8 +92,8 @@ def synth_cmd(
     if overrides:
         spec = spec.with_options(**overrides)
     out = _outdir(outdir)
-    display = _Display(live=sys.stderr.isatty() and not quiet, quiet=quiet)
-    cancel = _Cancel(display.echo)
+    display = SynthDisplay(live=sys.stderr.isatty() and not quiet, quiet=quiet)
+    cancel = Cancel(display.echo, sigterm=True)  # SIGTERM: stop at once, the best candidate is still written
     try:
         with cancel.installed():
             try:
@@ -208,7 +102,7 @@ def synth_cmd(
                 display.stop()
     except KeyboardInterrupt:  # outside the loop (which returns its best candidate when interrupted)
         click.echo("interrupted", err=True)
-        ctx.exit(EXIT_TERMINATED if cancel.terminated else EXIT_INTERRUPTED)
+        ctx.exit(cancel.exit_status)
     paths = write_outputs(result, out)
     if as_json:
         click.echo(result.model_dump_json(indent=2, exclude={"history"}))
@@ -216,7 +110,7 @@ def synth_cmd(
         _print_result(result, paths)
     if result.stopped_by in ("cancelled", "interrupted"):
         click.echo(f"interrupted: the best candidate so far is in {paths['design']}", err=True)
-        ctx.exit(EXIT_TERMINATED if cancel.terminated else EXIT_INTERRUPTED)
+        ctx.exit(cancel.exit_status)
     ctx.exit(EXIT_CERTIFIED if result.certified else EXIT_NOT_CERTIFIED)
 
 
@@ -290,7 +184,7 @@ def campaign_cmd(
         what = "skipped, finished earlier" if event == "skipped" else f"{payload['total_seconds']:.1f} s"
         click.echo(
             f"[{done}/{total}] {run.id}: {state}, {payload['iterations']} iterations, "
-            f"objective {_num(payload['objective'])} ({what}; {time.monotonic() - started:.0f} s elapsed)",
+            f"objective {number(payload['objective'])} ({what}; {time.monotonic() - started:.0f} s elapsed)",
             err=True,
         )
 
@@ -300,7 +194,7 @@ def campaign_cmd(
         )
     except KeyboardInterrupt:
         click.echo("interrupted: finished runs are kept; run the same command again to resume", err=True)
-        ctx.exit(130)
+        ctx.exit(EXIT_INTERRUPTED)
     certified = sum(bool(r["certified"]) for r in rows)
     total = len(plan(camp, Path(campaign_file).parent, out))
     click.echo(f"{certified} of {total} runs certified")

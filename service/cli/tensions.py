@@ -13,7 +13,7 @@ from typing import Any
 
 import click
 
-from service.cli_common import WRENCH_NAMES, load_problem_or_exit, parse_vector
+from service.cli.common import WRENCH_NAMES, load_problem_or_exit, parse_vector
 
 
 def _wrenches(problem: Any, wrench: str | None) -> list[list[float]]:

@@ -17,8 +17,14 @@ from typing import Any
 
 import click
 
-from service.cli_common import CliError, engine_options, load_problem_or_exit, parse_vector
-from service.progress import check_writable, run_live
+from service.cli.common import (
+    CliError,
+    engine_options,
+    load_problem_or_exit,
+    parse_vector,
+    ranges,
+)
+from service.cli.progress import check_writable, run_live
 
 POSITIVE = click.FloatRange(min=0.0, min_open=True)
 
@@ -26,14 +32,6 @@ _WHAT = {
     "map": "wrench-feasible workspace (Fig. 4)",
     "orient": "total-orientation workspace (Fig. 6)",
 }
-
-
-def _fmt(values: Any) -> str:
-    return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
-
-
-def _ranges(names: tuple[str, ...], lo: list[float], hi: list[float]) -> str:
-    return ", ".join(f"{k} {_fmt([a, b])}" for k, a, b in zip(names, lo, hi))
 
 
 def _run_options(f: Any) -> Any:
@@ -110,7 +108,7 @@ def _run(ctx: click.Context, mode: str, file: str, options: dict[str, Any]) -> N
 def _print_text(problem: Any, file: str, mode: str, result: Any, resumed: str | None, output: str | None) -> None:
     s, v = result.stats, result.volumes
     click.echo(f"{problem.name or file} ({problem.kind}, n = {problem.n}, m = {problem.m})")
-    click.echo(f"{_WHAT[mode]} over {_ranges(problem.pose_names, problem.workspace.min, problem.workspace.max)}")
+    click.echo(f"{_WHAT[mode]} over {ranges(problem.pose_names, problem.workspace.min, problem.workspace.max)}")
     eps = f"position {result.eps_position:g} m"
     if problem.orientation_indices:
         eps += f", orientation {result.eps_orientation:g} rad"

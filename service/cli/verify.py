@@ -13,10 +13,18 @@ from typing import Any
 
 import click
 
-from service.cli_common import WRENCH_NAMES, CliError, engine_options, load_problem_or_exit
-from service.progress import PROGRESS_DELAY  # noqa: F401 (re-exported)
-from service.progress import check_writable as _check_writable
-from service.progress import run_live
+from service.cli.common import (
+    WRENCH_NAMES,
+    CliError,
+    engine_options,
+    load_problem_or_exit,
+    ranges,
+)
+from service.cli.progress import (
+    PROGRESS_DELAY,  # noqa: F401 (re-exported)
+    run_live,
+)
+from service.cli.progress import check_writable as _check_writable
 
 EXIT_STATUS = {"true": 0, "false": 1, "unknown": 3}
 
@@ -27,23 +35,15 @@ _VERDICT_TEXT = {
 }
 
 
-def _fmt(values: Any) -> str:
-    return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
-
-
 def _named(names: tuple[str, ...], values: list[float]) -> str:
     return ", ".join(f"{k} = {float(v):.6g}" for k, v in zip(names, values))
-
-
-def _ranges(names: tuple[str, ...], lo: list[float], hi: list[float]) -> str:
-    return ", ".join(f"{k} {_fmt([a, b])}" for k, a, b in zip(names, lo, hi))
 
 
 def _print_text(problem: Any, file: str, result: Any, resumed: str | None, output: str | None) -> None:
     s = result.stats
     title = problem.name or file
     click.echo(f"{title} ({problem.kind}, n = {problem.n}, m = {problem.m})")
-    click.echo(f"workspace: {_ranges(problem.pose_names, problem.workspace.min, problem.workspace.max)}")
+    click.echo(f"workspace: {ranges(problem.pose_names, problem.workspace.min, problem.workspace.max)}")
     if result.eps_position is not None:
         eps = f"position {result.eps_position:g} m"
         if problem.orientation_indices:
@@ -56,7 +56,7 @@ def _print_text(problem: Any, file: str, result: Any, resumed: str | None, outpu
     if result.verdict == "false" and result.witness is not None:
         w = result.witness
         click.echo("witness:")
-        click.echo(f"  box     {_ranges(problem.pose_names, w.box.min, w.box.max)}  (proven outside)")
+        click.echo(f"  box     {ranges(problem.pose_names, w.box.min, w.box.max)}  (proven outside)")
         click.echo(f"  pose    {_named(problem.pose_names, w.pose)}")
         confirm = "confirmed" if w.point_check_confirms else "NOT confirmed"
         click.echo(
@@ -194,11 +194,11 @@ def verify_cmd(
         _print_text(problem, file, result, resume, output)
         if output is not None:
             click.echo(f"wrote {output}")
-    if certificate is not None:  # a proof in the form `wfw audit` re-checks (service/audit_cli.py)
+    if certificate is not None:  # a proof in the form `wfw audit` re-checks (service/cli/audit.py)
         if result.verdict == "unknown":
             click.echo("no certificate written: the verdict is unknown (only true and false are proven)", err=True)
         else:
-            from service.audit_cli import write_certificate
+            from service.cli.audit import write_certificate
 
             click.echo(write_certificate(problem, result, certificate, threads), err=as_json)
     ctx.exit(EXIT_STATUS[result.verdict])

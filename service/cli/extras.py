@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import importlib
 
-from service.cli_common import CliError
+from service.cli.common import CliError
 
 #: extra -> the top-level modules it installs that its commands import.
 EXTRAS: dict[str, tuple[str, ...]] = {

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import click
 
-from service.cli_common import CliError
+from service.cli.common import CliError
 
 
 def _table():  # type: ignore[no-untyped-def]

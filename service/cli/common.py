@@ -1,7 +1,7 @@
 """What every command module of the ``wfw`` command line shares: the user-error exception, the
 problem loader and vector parser of the edges, the names of wrench components. A module of its
-own, so that any command module can be imported first (it needs nothing of ``service.cli``, which
-imports them all to register their commands)."""
+own, so that any command module can be imported first (it needs nothing of the group in
+``service/cli/__init__.py``, which imports them all to register their commands)."""
 
 from __future__ import annotations
 
@@ -23,6 +23,16 @@ class CliError(click.ClickException):
     def show(self, file: Any = None) -> None:
         for line in self.format_message().splitlines() or [""]:
             click.echo(f"error: {line}", file=file, err=True)
+
+
+def fmt(values: Any) -> str:
+    """Numbers of the text answers: ``[0.1, -0.2]``."""
+    return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
+
+
+def ranges(names: tuple[str, ...], lo: list[float], hi: list[float]) -> str:
+    """A box of the text answers: ``x [-0.1, 0.1], y [0, 0.2]``."""
+    return ", ".join(f"{k} {fmt([a, b])}" for k, a, b in zip(names, lo, hi))
 
 
 def load_problem_or_exit(path: str) -> Problem:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import click
 
-from service.cli_common import CliError, emit_problem, load_problem_or_exit
+from service.cli.common import CliError, emit_problem, load_problem_or_exit
 from solver.formats import FORMATS, Options, Report, caspr, detect, wirex
 
 _BOX_HELP = "LO1,...,LOn:HI1,...,HIn, or H1,...,Hn for [-H, H]"

@@ -15,7 +15,7 @@ from typing import Any
 
 import click
 
-from service.cli_common import CliError, load_problem_or_exit
+from service.cli.common import CliError, load_problem_or_exit
 
 
 @click.command("audit", short_help="Re-check a certificate of FILE's verdict, independently of the solver.")
