@@ -97,7 +97,7 @@ class Settings(BaseSettings):
     checkpoint_boxes: int = Field(
         2_097_152,
         ge=0,
-        description="verify and map jobs run in slices of this many boxes and checkpoint after each, so that "
+        description="verify, map and orient jobs (local engine, no clearance requirement) run in slices of this many boxes and checkpoint after each, so that "
         "a requeued job resumes from its last checkpoint; 0: no checkpoints",
     )
 

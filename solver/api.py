@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -175,6 +176,35 @@ class Budget:
         return "time_limit" if self.stopped and core_status == "cancelled" else core_status
 
 
+@dataclass
+class Pending:
+    """A run's pending boxes, in and out: the core's pending state (``solver._core.pave``'s
+    ``pending``: the boxes with what their parents handed them). Given as ``pending=`` to
+    :func:`verify`, :func:`~solver.maps.map_workspace` or :func:`~solver.maps.total_orientation`,
+    the run starts from ``state`` when it is set (instead of the workspace), and leaves in
+    ``state`` the boxes still pending when its budget ran out, which then are not among its
+    undecided boxes. Runs chained this way give exactly the boxes of one run (the service's
+    checkpoints, docs/traceability.md)."""
+
+    state: dict | None = None
+
+
+def pending_options(pending: Pending | None, engine: str, resume: Any, clearance: bool = False) -> dict[str, Any]:
+    """The core's arguments for a run with a pending state (checked: local engine, no resume)."""
+    if pending is None:
+        return {}
+    if engine != "local":
+        raise OptionError("pending", "a pending state runs on the local engine only")
+    if resume is not None:
+        raise OptionError("pending", "give either resume or a pending state, not both")
+    if clearance:
+        raise OptionError("pending", "a problem with a clearance requirement cannot run from a pending state")
+    if pending.state is None:
+        return {"keep_pending": True}
+    # The continuation of a run: its corners were checked when it began (solver/distributed.py).
+    return {"keep_pending": True, "pending": pending.state, "check_corners": False}
+
+
 def start_boxes(problem: Problem, boxes: Any, field: str = "resume") -> list[tuple[list[float], list[float]]]:
     """The core's start list from a result's :class:`~solver.results.Boxes`, checked as a whole."""
     import numpy as np
@@ -203,6 +233,7 @@ def verify(
     engine: Engine = "local",
     ray_address: str | None = None,
     geometry_splits: int | None = None,
+    pending: Pending | None = None,
 ) -> VerifyResult:
     """Is the problem's workspace fully inside the wrench-feasible workspace, for every geometry
     within tolerance? (The paper's Fig. 5, with a proof.)
@@ -219,6 +250,8 @@ def verify(
     ``geometry_splits``: with tolerances, how many times the tolerance box may be halved for each
     pose box left undecided at the resolution (None: the core's default, 16; 0: never). The
     halvings per parameter are in ``stats.geometry_splits`` (docs/numerics.md).
+
+    ``pending``: run from, and hand on, a pending state (:class:`Pending`).
     """
     budget = Budget(time_limit)
     eps_vec, ep, eo = resolution(problem, eps, eps_position, eps_orientation)
@@ -228,6 +261,7 @@ def verify(
     ):
         raise OptionError("geometry_splits", f"must be a nonnegative integer, got {geometry_splits!r}")
     extra = {} if geometry_splits is None else {"geometry_splits": geometry_splits}
+    extra.update(pending_options(pending, engine, resume, problem.clearance is not None))
     pave = pave_function(engine, ray_address)
     start, resumed_from = None, None
     if resume is not None:
@@ -250,6 +284,8 @@ def verify(
         progress=budget.hook(_callback(progress, cancel), lambda d: d["undecided"] + d["pending"]),
         **extra,
     )
+    if pending is not None:
+        pending.state = r["pending"]
     status = budget.status(r["status"])
     undecided = Boxes.from_core(r["undecided"])
     witness = None

@@ -1,6 +1,9 @@
 """Cable interference (``docs/model.md``, "Cable interference"): the clearance point test and the
 clearance pass of a verification, and how its verdict combines with wrench feasibility.
 
+Maps run the pass in "map" mode over the map's search box (:func:`map_layer`): boxes proven
+violated and undecided become the map's clearance layer.
+
 The pass is the core's own branch and prune (solver/core/src/clearance_pave.rs) beside the wrench
 one: a verification with clearance is ``true`` only if both prove every box, ``false`` if either
 finds a witness, ``unknown`` otherwise, with the undecided boxes of both (a resumed run tests both
@@ -9,16 +12,20 @@ again on them, which is sound: outside them both were proven).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from solver import _core
 from solver.clearance_results import (
     ClearanceCheckResult,
     ClearanceDistance,
+    ClearancePair,
     ClearanceStats,
     ClearanceSummary,
+    ClearanceVolumes,
     ClearanceWitness,
+    MapClearance,
 )
 from solver.problem import Problem
 
@@ -135,3 +142,160 @@ def combined_verdict(wrench: str, clearance: str) -> str:
     if "false" in (wrench, clearance):
         return "false"
     return "true" if wrench == clearance == "true" else "unknown"
+
+
+def map_layer(
+    problem: Problem,
+    kind: str,
+    eps: list[float],
+    *,
+    start: list | None = None,
+    previous: Any = None,
+    max_boxes: int | None = None,
+    time_limit: Callable[[], float | None] = lambda: None,
+    threads: int = 0,
+    bisection: str = "largest",
+    progress: Any = None,
+) -> tuple[MapClearance, Any, Any]:
+    """The clearance layer of a map of ``kind`` "map" or "orient" (docs/model.md, "Cable
+    interference", maps): (summary, violated boxes, undecided boxes). ``start``: the boxes left to
+    decide (default: the search box); ``previous``: the layer of the resumed map, whose violated
+    boxes are kept.
+
+    "orient" follows the total-orientation paver: positions are bisected first with the whole
+    orientation range in each box; a position box still undecided is then bisected in its
+    orientation only, and is violated when one of its orientation sub-boxes is (at every
+    position, those orientations violate that check), clear when all are clear."""
+    from solver.results import Boxes
+
+    n, sd = problem.n, problem.space_dim
+    orient = kind == "orient" and n > sd
+    run = {
+        "mode": "map",
+        "max_boxes": max_boxes,
+        "threads": threads,
+        "bisection": bisection,
+        "progress": progress,
+    }
+    first = [e if (k < sd or not orient) else math.inf for k, e in enumerate(eps)]
+    r = run_pass(problem, first, start=start, time_limit=time_limit(), **run)
+    checks = r["checks"]
+    violated, vchecks = Boxes.from_core(r["violated"]), list(r["violated_checks"])
+    undecided = Boxes.from_core(r["undecided"])
+    runs, n_clear = [r], r["n_clear"]
+    if orient and len(undecided):
+        second = [math.inf if k < sd else e for k, e in enumerate(eps)]
+        r2 = run_pass(
+            problem,
+            second,
+            start=list(zip(undecided.lo.tolist(), undecided.hi.tolist())),
+            time_limit=time_limit(),
+            **run,
+        )
+        runs.append(r2)
+        positions = len(undecided)
+        undecided, more, more_checks = _by_position(undecided, r2, sd)
+        n_clear += positions - len(undecided) - len(more)
+        violated, vchecks = violated + more, vchecks + more_checks
+    dims = _volume_dims(problem, kind)
+    new_violated = _volumes(violated, dims)
+    pairs: dict[int, list] = {}
+    for k, v in zip(vchecks, new_violated):
+        pairs.setdefault(k, [0, 0.0])
+        pairs[k][0] += 1
+        pairs[k][1] += v
+    w = problem.workspace
+    total = _volumes(Boxes([w.min], [w.max]), dims)[0]
+    stats = ClearanceStats(
+        boxes=sum(x["boxes"] for x in runs),
+        seconds=sum(x["seconds"] for x in runs),
+        threads=r["threads"],
+        status=next(
+            (x["status"] for x in runs if x["status"] != "complete"), "complete"
+        ),
+        bisections=sum(x["bisections"] for x in runs),
+    )
+    listed = [
+        ClearancePair(
+            cable=checks[k][0],
+            other=None if checks[k][1] < 0 else checks[k][1],
+            required=checks[k][2],
+            boxes=c,
+            volume=v,
+        )
+        for k, (c, v) in sorted(pairs.items())
+    ]
+    v_violated = float(sum(new_violated))
+    if previous is not None:
+        layer, old_violated, _ = previous
+        violated = old_violated + violated
+        v_violated += layer.volumes.violated
+        for p in layer.pairs:
+            listed = _merge_pair(listed, p)
+        for name in ("boxes", "seconds", "bisections"):
+            setattr(stats, name, getattr(stats, name) + getattr(layer.stats, name))
+    v_undecided = float(sum(_volumes(undecided, dims)))
+    stats.clear = n_clear + (0 if previous is None else previous[0].stats.clear)
+    stats.violated, stats.undecided = len(violated), len(undecided)
+    volumes = ClearanceVolumes(
+        clear=max(0.0, total - v_violated - v_undecided),
+        violated=v_violated,
+        undecided=v_undecided,
+        total=total,
+    )
+    return MapClearance(volumes=volumes, stats=stats, pairs=listed), violated, undecided
+
+
+def _merge_pair(pairs: list[ClearancePair], p: ClearancePair) -> list[ClearancePair]:
+    for q in pairs:
+        if (q.cable, q.other) == (p.cable, p.other):
+            q.boxes += p.boxes
+            q.volume += p.volume
+            return pairs
+    return sorted(
+        [*pairs, p.model_copy()],
+        key=lambda q: (q.cable, -1 if q.other is None else q.other),
+    )
+
+
+def _by_position(boxes: Any, r: dict, sd: int) -> tuple[Any, Any, list[int]]:
+    """Position boxes (``boxes``) classified by their orientation sub-boxes in ``r``: (undecided,
+    violated, the violated ones' checks). The second pass bisects no position coordinate, so a
+    sub-box's position part is its start box's, bit for bit."""
+    import numpy as np
+
+    from solver.results import Boxes
+
+    def key(lo: Any, hi: Any) -> bytes:
+        return np.ascontiguousarray(
+            np.concatenate([lo[:sd], hi[:sd]]), dtype="<f8"
+        ).tobytes()
+
+    check: dict[bytes, int] = {}
+    for (lo, hi), c in zip(r["violated"], r["violated_checks"]):
+        check.setdefault(key(lo, hi), int(c))
+    open_ = {key(lo, hi) for lo, hi in r["undecided"]}
+    keys = [key(lo, hi) for lo, hi in zip(boxes.lo, boxes.hi)]
+    bad = [i for i, k in enumerate(keys) if k in check]
+    left = [i for i, k in enumerate(keys) if k not in check and k in open_]
+    return (
+        Boxes(boxes.lo[left], boxes.hi[left]),
+        Boxes(boxes.lo[bad], boxes.hi[bad]),
+        [check[keys[i]] for i in bad],
+    )
+
+
+def _volume_dims(problem: Problem, kind: str) -> list[int]:
+    """The coordinates a map's volumes count: those of positive width in the search box, for
+    "orient" position coordinates only (as the core counts them)."""
+    w = problem.workspace
+    dims = [k for k in range(problem.n) if w.max[k] > w.min[k]]
+    return [k for k in dims if k < problem.space_dim] if kind == "orient" else dims
+
+
+def _volumes(boxes: Any, dims: list[int]) -> list[float]:
+    import numpy as np
+
+    if not len(boxes):
+        return []
+    return np.prod(boxes.hi[:, dims] - boxes.lo[:, dims], axis=1).tolist()

@@ -80,3 +80,33 @@ class ClearanceSummary(_Model):
     verdict: Literal["true", "false", "unknown"]
     witness: ClearanceWitness | None = None
     stats: ClearanceStats
+
+
+class ClearanceVolumes(_Model):
+    """Volumes of a map's clearance layer, counted as the map's ``volumes`` are (for "orient":
+    position volumes); ``clear`` is the rest of ``total``."""
+
+    clear: float
+    violated: float
+    undecided: float
+    total: float
+
+
+class ClearancePair(_Model):
+    """One check that boxes of a map's clearance layer were proven to violate."""
+
+    cable: int
+    other: int | None = Field(description="the other cable, numbered from 0; None: the platform body")
+    required: float
+    boxes: int = Field(description="violated boxes proven for this check")
+    volume: float
+
+
+class MapClearance(_Model):
+    """The clearance pass of a map (``docs/model.md``, "Cable interference", maps): its boxes are
+    the map's ``clearance_violated`` and ``clearance_undecided``; everything else of the search
+    box is proven clear."""
+
+    volumes: ClearanceVolumes
+    stats: ClearanceStats
+    pairs: list[ClearancePair] = Field(default_factory=list, description="the checks proven violated, by first box")

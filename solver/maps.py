@@ -4,6 +4,10 @@ Both hand the problem to the core's paver (``mode="map"`` or ``"orient"``) over 
 workspace box as the search box and wrap its three lists of boxes into a
 :class:`~solver.results.MapResult`. A constant-orientation map is :func:`map_workspace` on a
 problem whose orientation range has zero width (``problem.with_workspace(...)``).
+
+For a problem with clearance requirements, the clearance pass runs after the paver over the same
+search box, with what is left of the time limit, and its violated and undecided boxes become the
+map's clearance layer (docs/model.md, "Cable interference").
 """
 
 from __future__ import annotations
@@ -16,9 +20,11 @@ from solver.api import (
     Budget,
     CancelCheck,
     Engine,
+    Pending,
     ProgressCallback,
     _callback,
     _check_budget,
+    pending_options,
     resolution,
     start_boxes,
 )
@@ -51,6 +57,7 @@ def map_workspace(
     bisection: Bisection = "largest",
     engine: Engine = "local",
     ray_address: str | None = None,
+    pending: Pending | None = None,
 ) -> MapResult:
     """The wrench-feasible workspace over the problem's workspace box (the paper's Fig. 4).
 
@@ -59,7 +66,8 @@ def map_workspace(
     volumes add up to the search box's. ``resume`` (a map result, its dict or its file) continues
     from its undecided boxes, e.g. with a finer eps, and keeps its inside and outside boxes.
     ``engine="ray"`` spreads the run over a Ray cluster at ``ray_address`` (docs/distributed.md):
-    the same boxes, counts and volumes.
+    the same boxes, counts and volumes. ``pending``: run from, and hand on, a pending state
+    (:class:`solver.api.Pending`).
     """
     return _pave(problem, "map", locals())
 
@@ -79,6 +87,7 @@ def total_orientation(
     bisection: Bisection = "largest",
     engine: Engine = "local",
     ray_address: str | None = None,
+    pending: Pending | None = None,
 ) -> MapResult:
     """The total-orientation workspace (the paper's Fig. 6): position boxes at every position of
     which every orientation of the problem's orientation range is wrench-feasible (inside), at
@@ -110,10 +119,14 @@ def _pave(problem: Problem, mode: str, options: dict[str, Any]) -> MapResult:
     eps_vec, ep, eo = resolution(problem, options["eps"], options["eps_position"], options["eps_orientation"])
     _check_budget(options["max_boxes"], options["time_limit"], options["threads"])
     pave = pave_function(options["engine"], options["ray_address"])
+    extra = pending_options(options["pending"], options["engine"], options["resume"], problem.clearance is not None)
     previous = None if options["resume"] is None else _previous(problem, mode, options["resume"])
-    if previous is not None and not previous.undecided:
+    layer_left = problem.clearance is not None and (
+        previous is None or previous.clearance is None or len(previous.clearance_undecided)
+    )
+    if previous is not None and not previous.undecided and not layer_left:
         return previous  # nothing left to decide
-    start = None if previous is None else start_boxes(problem, previous.undecided)
+    start = None if previous is None else _start(problem, previous.undecided)
     progress = options["progress"]
     if previous is not None and progress is not None:
         progress = _rescaled(progress, previous)
@@ -131,7 +144,10 @@ def _pave(problem: Problem, mode: str, options: dict[str, Any]) -> MapResult:
             _callback(progress, options["cancel"]),
             lambda d: held + d["inside"] + d["outside"] + d["undecided"] + d["pending"],
         ),
+        **extra,
     )
+    if options["pending"] is not None:
+        options["pending"].state = r["pending"]
     lists = {name: Boxes.from_core(r[name]) for name in MAP_CLASSES}
     volumes = _volumes(r)
     stats = Stats(
@@ -157,6 +173,8 @@ def _pave(problem: Problem, mode: str, options: dict[str, Any]) -> MapResult:
         stats.seconds += p.seconds
         stats.bisections += p.bisections
     stats.inside, stats.outside, stats.undecided = (len(lists[c]) for c in MAP_CLASSES)
+    kept = stats.inside + stats.outside + stats.undecided
+    layer = {} if problem.clearance is None else _clearance(problem, mode, eps_vec, previous, options, budget, kept)
     return MapResult(
         problem_fingerprint=problem.fingerprint(),
         resumed_from=None if previous is None else previous.checksum,
@@ -167,7 +185,38 @@ def _pave(problem: Problem, mode: str, options: dict[str, Any]) -> MapResult:
         eps_position=ep,
         eps_orientation=eo,
         **lists,
+        **layer,
     ).sealed()
+
+
+def _clearance(problem: Problem, mode: str, eps_vec: list[float], previous: MapResult | None,
+               options: dict[str, Any], budget: Budget, held: int) -> dict[str, Any]:
+    """The map's clearance layer; a resumed map's layer goes on from its undecided boxes.
+    ``held``: the wrench boxes the result holds (the budget reserves time to write them too)."""
+    from solver.clearance import map_layer
+
+    kept = previous is not None and previous.clearance is not None
+    start = _start(problem, previous.clearance_undecided) if kept else None
+    summary, violated, undecided = map_layer(
+        problem,
+        mode,
+        eps_vec,
+        start=start,
+        previous=(previous.clearance, previous.clearance_violated, None) if kept else None,
+        max_boxes=options["max_boxes"],
+        time_limit=budget.core_limit,
+        threads=options["threads"] or 0,
+        bisection=options["bisection"],
+        progress=budget.hook(_callback(options["progress"], options["cancel"]),
+                             lambda d: held + d["outside"] + d["undecided"] + d["pending"]),
+    )
+    summary.stats.status = budget.status(summary.stats.status)
+    return {"clearance": summary, "clearance_violated": violated, "clearance_undecided": undecided}
+
+
+def _start(problem: Problem, boxes: Boxes) -> list:
+    """The core's start list from a resumed map's boxes (empty: nothing left there)."""
+    return start_boxes(problem, boxes) if len(boxes) else []
 
 
 def _previous(problem: Problem, mode: str, source: Any) -> MapResult:

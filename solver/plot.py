@@ -31,15 +31,20 @@ from solver.errors import OptionError
 from solver.problem import KINDS, Problem
 from solver.results import MAP_CLASSES, MapResult, VerifyResult, read_document
 
-COLORS = {"inside": "#43a047", "outside": "#ef9a9a", "undecided": "#ffb300", "witness": "#c62828"}
-EDGES = {"inside": "#1b5e20", "outside": "#c62828", "undecided": "#e65100", "witness": "#7f0000"}
-NAMES = {"inside": "inside", "outside": "outside", "undecided": "undecided", "witness": "witness (outside)"}
+COLORS = {"inside": "#43a047", "outside": "#ef9a9a", "undecided": "#ffb300", "witness": "#c62828",
+          "clearance_violated": "#8e24aa", "clearance_some": "#8e24aa"}  # fmt: skip
+EDGES = {"inside": "#1b5e20", "outside": "#c62828", "undecided": "#e65100", "witness": "#7f0000",
+         "clearance_violated": "#4a148c", "clearance_some": "#4a148c"}  # fmt: skip
+NAMES = {"inside": "inside", "outside": "outside", "undecided": "undecided", "witness": "witness (outside)",
+         "clearance_violated": "cables collide (clearance violated)"}  # fmt: skip
 #: Opacity of the boxes in 3-D pictures.
-ALPHA_3D = {"inside": 0.6, "outside": 0.12, "undecided": 0.10, "witness": 0.8}
+ALPHA_3D = {"inside": 0.6, "outside": 0.12, "undecided": 0.10, "witness": 0.8, "clearance_violated": 0.7}
 #: Opacity of the boxes in interactive (plotly) pages.
 #: The hatching of a projection's parts that are proven infeasible for some orientation.
 HATCH = "////"
-ALPHA_HTML = {"inside": 0.9, "outside": 0.15, "undecided": 0.15, "witness": 0.9}
+ALPHA_HTML = {"inside": 0.9, "outside": 0.15, "undecided": 0.15, "witness": 0.9, "clearance_violated": 0.9}
+#: The cross-hatching of a projection's parts where cables collide at some orientation.
+HATCH_CLEARANCE = "xxxx"
 FORMATS = (".png", ".svg", ".pdf", ".html")
 
 _SUPERSCRIPTS = {1: "", 2: "\u00b2", 3: "\u00b3", 4: "\u2074", 5: "\u2075", 6: "\u2076"}
@@ -198,6 +203,8 @@ class _Spec:
     def _map(self, res, kind, n, angles, shown, phi, projection, three_d, name) -> None:
         what = "total-orientation workspace" if res.kind == "orient" else "wrench-feasible workspace"
         arrays = {c: res.arrays(c) for c in MAP_CLASSES}
+        if res.clearance is not None:
+            arrays["clearance_violated"] = res.arrays("clearance_violated")
         keep = set(self.axes)
         hidden = [k for k in range(n) if k not in keep]
         widths = {k: max((arrays[c][1][:, k] - arrays[c][0][:, k]).max(initial=0.0) for c in MAP_CLASSES) for k in hidden}
@@ -220,8 +227,7 @@ class _Spec:
             # Half-open boxes [lo, hi), closed only at the top of the search box: a slice on a
             # bisection plane meets the boxes on both sides, and each part of it must count once.
             top = np.max([arrays[c][1].max(axis=0, initial=-np.inf) for c in MAP_CLASSES], axis=0)
-            for c in MAP_CLASSES:
-                lo, hi = arrays[c]
+            for c, (lo, hi) in arrays.items():
                 a, b, t = at[varying], hi[:, varying], top[varying]
                 sel = np.all((lo[:, varying] <= a) & ((a < b) | ((a == b) & (b == t))), axis=1)
                 arrays[c] = (lo[sel], hi[sel])
@@ -262,6 +268,8 @@ class _Spec:
             )
             if hatch:
                 self.legend["outside_some"] = f"hatched: proven infeasible for some {span}"
+        if res.clearance is not None:
+            self._clearance(res, arrays["clearance_violated"], mode, three_d, unit, names, varying)
         if res.kind == "orient" and angles:
             lo_all = np.concatenate([arrays[c][0] for c in MAP_CLASSES] + [np.zeros((0, n))])
             hi_all = np.concatenate([arrays[c][1] for c in MAP_CLASSES] + [np.zeros((0, n))])
@@ -271,6 +279,22 @@ class _Spec:
         self.title = f"{name + ': ' if name else ''}{what}"
         if res.stats.status != "complete":
             self.title += f" (partial: {res.stats.status.replace('_', ' ')})"
+
+    def _clearance(self, res, boxes, mode, three_d, unit, names, varying) -> None:
+        """The clearance layer over the wrench classes, drawn last: where the robot may be
+        wrench-feasible but its cables collide. In a projection it is cross-hatched, since it
+        holds for some of the hidden coordinates only (docs/model.md, "Cable interference")."""
+        lo, hi = boxes
+        c = "clearance_some" if mode == "projection" and not three_d else "clearance_violated"
+        self.groups.append((c, lo[:, list(self.axes)], hi[:, list(self.axes)]))
+        v = res.clearance.volumes
+        measure = f"{v.violated:.4g} {unit}" + (f" ({100 * v.violated / v.total:.0f}%)" if v.total > 0 else "")
+        if mode == "slice":
+            measure = f"{len(lo):,} in the slice"
+        text = f"{NAMES['clearance_violated']}: {len(res.clearance_violated):,} boxes, {measure}"
+        if c == "clearance_some":
+            text += f", for some {', '.join(names[k] for k in varying)}"
+        self.legend[c] = text
 
     def _verify(self, res, kind, n, shown, search_lo, search_hi, name) -> None:
         ax = list(self.axes)
@@ -401,6 +425,9 @@ def _legend(fig: Any, ax: Any, spec: _Spec) -> None:
         if c == "outside_some":
             handles.append(Patch(facecolor="white", edgecolor=EDGES["outside"], hatch=HATCH, label=text))
             continue
+        if c == "clearance_some":
+            handles.append(Patch(facecolor="white", edgecolor=EDGES[c], hatch=HATCH_CLEARANCE, label=text))
+            continue
         handles.append(Patch(facecolor=COLORS[c], edgecolor=EDGES[c], label=text))
     if spec.robot_drawn:
         names = spec.problem.pose_names
@@ -435,13 +462,18 @@ def _draw_2d(ax: Any, spec: _Spec) -> None:
             pc = PolyCollection(verts, facecolors="none", edgecolors=EDGES["outside"], linewidths=0.0, hatch=HATCH, zorder=1.5)
             ax.add_collection(pc)
             continue
+        if c == "clearance_some":
+            pc = PolyCollection(verts, facecolors="none", edgecolors=EDGES[c], linewidths=0.0, hatch=HATCH_CLEARANCE,
+                                zorder=1.6)  # fmt: skip
+            ax.add_collection(pc)
+            continue
         witness = c == "witness"  # above the robot: it is often a tiny box under the platform
         pc = PolyCollection(
             verts,
             facecolors=COLORS[c],
             edgecolors=EDGES[c],
             linewidths=1.2 if witness else lw,
-            zorder=7 if witness else 1,
+            zorder=7 if witness else 1.6 if c == "clearance_violated" else 1,
         )
         ax.add_collection(pc)
     if spec.outline is not None:
@@ -686,11 +718,12 @@ def _plotly(spec: _Spec, go: Any) -> Any:
             nan = np.full(len(lo), np.nan)
             xs = np.c_[lo[:, 0], hi[:, 0], hi[:, 0], lo[:, 0], lo[:, 0], nan].ravel()
             ys = np.c_[lo[:, 1], lo[:, 1], hi[:, 1], hi[:, 1], lo[:, 1], nan].ravel()
-            if c == "outside_some":
+            if c in ("outside_some", "clearance_some"):
                 fig.add_trace(
                     go.Scatter(
                         x=xs, y=ys, mode="lines", fill="toself", fillcolor="rgba(0,0,0,0)",
-                        fillpattern={"shape": "/", "fgcolor": EDGES["outside"], "bgcolor": "rgba(0,0,0,0)"},
+                        fillpattern={"shape": "/" if c == "outside_some" else "x", "fgcolor": EDGES[c.replace("_some", "") if c == "outside_some" else c],
+                                     "bgcolor": "rgba(0,0,0,0)"},
                         line={"width": 0}, name=spec.legend.get(c, c), hoverinfo="name",
                     )
                 )  # fmt: skip

@@ -14,7 +14,7 @@ from typing import Any, ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field, GetCoreSchemaHandler, ValidationError
 from pydantic_core import core_schema
 
-from solver.clearance_results import ClearanceSummary
+from solver.clearance_results import ClearanceSummary, MapClearance
 from solver.errors import OptionError
 from solver.identity import RESULT_FORMAT, digest, short
 
@@ -150,8 +150,15 @@ class Traceable(_Model):
     #: parts written to a file of their own).
     _box_fields: ClassVar[tuple[str, ...]] = ()
     _unchecked_fields: ClassVar[tuple[str, ...]] = ()
-    #: Fields added later: left out of the checksum while None, so that older results keep theirs.
+    #: Fields added later: left out of the checksum while None (boxes: while empty), so that
+    #: older results keep theirs.
     _newer_fields: ClassVar[tuple[str, ...]] = ()
+
+    def stored_box_fields(self) -> tuple[str, ...]:
+        """The box fields a stored copy of this result holds: all of them, but a newer one only
+        when it has boxes (the checksum's rule), so that stores of results without them stay as
+        they were."""
+        return tuple(n for n in self._box_fields if n not in self._newer_fields or len(getattr(self, n)))
 
     def _content(self) -> tuple[Any, list[bytes]]:
         """The content the checksum covers: plain data, and the boxes as raw float64 bytes (the
@@ -164,7 +171,7 @@ class Traceable(_Model):
             if data.get(name) is None:
                 data.pop(name, None)
         data["boxes"], arrays = {}, []
-        for name in self._box_fields:
+        for name in self.stored_box_fields():
             boxes: Boxes = getattr(self, name)
             data["boxes"][name] = list(boxes.lo.shape) if len(boxes) else [0]
             if len(boxes):
@@ -356,6 +363,8 @@ class TensionResult(_Model):
 MapKind = Literal["map", "orient"]
 RobotKind = Literal["point2", "point3", "planar", "spatial"]
 MAP_CLASSES = ("inside", "outside", "undecided")
+#: The clearance layer of a map of a problem with clearance requirements (docs/model.md).
+CLEARANCE_CLASSES = ("clearance_violated", "clearance_undecided")
 
 #: Maps with more boxes than this are saved as a JSON summary plus a ``.npz`` of the box arrays.
 BINARY_THRESHOLD = 10_000
@@ -388,6 +397,11 @@ class MapResult(Traceable):
     ``stats`` add up over resumed runs (boxes, LPs, seconds, bisections); its ``inside``,
     ``outside`` and ``undecided`` are the lengths of the three lists. ``boxes_file`` is set only in
     a summary written by :meth:`save` whose boxes are in the ``.npz`` file of that name beside it.
+
+    For a problem with clearance requirements, ``clearance`` summarises the clearance pass over
+    the same search box, with its own boxes: ``clearance_violated`` (a check is proven below its
+    requirement, see docs/model.md, "Cable interference", for what "orient" claims) and
+    ``clearance_undecided``; the rest is proven clear. They overlap the wrench classes.
     """
 
     kind: MapKind
@@ -400,9 +414,15 @@ class MapResult(Traceable):
     eps_position: float | None = None
     eps_orientation: float | None = None
     boxes_file: str | None = None
+    clearance: MapClearance | None = Field(
+        None, description="the clearance pass, when the problem has clearance requirements (docs/model.md)"
+    )
+    clearance_violated: Boxes = Field(default_factory=Boxes)
+    clearance_undecided: Boxes = Field(default_factory=Boxes)
 
-    _box_fields = MAP_CLASSES
+    _box_fields = MAP_CLASSES + CLEARANCE_CLASSES
     _unchecked_fields = ("boxes_file",)
+    _newer_fields = ("clearance", *CLEARANCE_CLASSES)
 
     # --- arrays ----------------------------------------------------------------------------
     @property
@@ -420,7 +440,7 @@ class MapResult(Traceable):
 
     def arrays(self, which: str) -> tuple[Any, Any]:
         """(lo, hi): read-only numpy arrays (k x n) of the ``which`` boxes ("inside", "outside",
-        "undecided")."""
+        "undecided", "clearance_violated", "clearance_undecided")."""
         import numpy as np
 
         boxes = getattr(self, _class_name(which))
@@ -448,7 +468,7 @@ class MapResult(Traceable):
 
         path = Path(path)
         if binary is None:
-            binary = self.n_boxes > BINARY_THRESHOLD
+            binary = self.n_boxes + len(self.clearance_violated) + len(self.clearance_undecided) > BINARY_THRESHOLD
         if not binary:
             path.write_text(self.model_copy(update={"boxes_file": None}).model_dump_json(indent=2) + "\n")
             return [path]
@@ -456,12 +476,15 @@ class MapResult(Traceable):
         if npz == path:
             raise OptionError("output", f"{path}: the JSON summary needs a name not ending in .npz")
         arrays = {}
-        for name in MAP_CLASSES:
+        for name in MAP_CLASSES + CLEARANCE_CLASSES:
             lo, hi = self.arrays(name)
+            if name in CLEARANCE_CLASSES and self.clearance is None:
+                continue  # the files of maps without clearance stay as they were
             arrays[f"{name}_min"], arrays[f"{name}_max"] = lo, hi
         with open(npz, "wb") as f:
             np.savez_compressed(f, **arrays)
-        summary = self.model_copy(update={"inside": Boxes(), "outside": Boxes(), "undecided": Boxes(), "boxes_file": npz.name})
+        empty = {name: Boxes() for name in MAP_CLASSES + CLEARANCE_CLASSES}
+        summary = self.model_copy(update={**empty, "boxes_file": npz.name})
         path.write_text(summary.model_dump_json(indent=2) + "\n")
         return [path, npz]
 
@@ -487,8 +510,10 @@ class MapResult(Traceable):
         except (OSError, ValueError) as e:
             raise OptionError("result", f"{npz}: cannot read the boxes: {e}") from None
         n = None
-        for name in MAP_CLASSES:
+        for name in MAP_CLASSES + CLEARANCE_CLASSES:
             lo, hi = arrays.get(f"{name}_min"), arrays.get(f"{name}_max")
+            if name in CLEARANCE_CLASSES and lo is None and hi is None and self.clearance is None:
+                continue
             if lo is None or hi is None or lo.ndim != 2 or lo.shape != hi.shape:
                 raise OptionError("result", f"{npz}: {name}_min and {name}_max must be arrays of one shape (k, n)")
             if lo.shape[0]:
@@ -502,6 +527,6 @@ class MapResult(Traceable):
 
 
 def _class_name(which: str) -> str:
-    if which not in MAP_CLASSES:
-        raise ValueError(f"expected one of {', '.join(MAP_CLASSES)}, got {which!r}")
+    if which not in MAP_CLASSES + CLEARANCE_CLASSES:
+        raise ValueError(f"expected one of {', '.join(MAP_CLASSES + CLEARANCE_CLASSES)}, got {which!r}")
     return which

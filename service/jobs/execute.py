@@ -22,7 +22,7 @@ from typing import Any
 from service.jobs import runners
 from service.jobs.db import utcnow
 from service.jobs.checkpoint import SLICED_KINDS, Checkpoint, rebuild
-from service.jobs.results import ResultStore, make_result_store, new_ref, split, temp_path, write_npz
+from service.jobs.results import ResultStore, make_result_store, new_ref, temp_path, write_npz
 from service.jobs.store import JobStore
 from service.settings import Settings
 
@@ -79,7 +79,7 @@ class RunningJob:
         the run goes on, a resumed attempt starts from the one before."""
         if self.results is None or self.stop.is_set():
             return
-        summary, arrays, _ = split(checkpoint.result)
+        summary, arrays = checkpoint.stored()
         ref = f"{self.job_id}.ckpt.{self.attempt}.{checkpoint.slices}.{uuid.uuid4().hex[:8]}.npz"
         tmp = temp_path(self.settings)
         try:

@@ -41,8 +41,9 @@ def split(result: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, int]]:
     emptied in the summary and given as arrays; anything else is its JSON document, no arrays."""
     import numpy as np
 
-    fields = tuple(getattr(type(result), "_box_fields", ()) or ())
     dump = getattr(result, "model_dump", None)
+    stored = getattr(result, "stored_box_fields", None)
+    fields = stored() if stored is not None else ()
     if not fields or dump is None:
         return (dump(mode="json") if dump is not None else result), {}, {}
     from solver.results import Boxes

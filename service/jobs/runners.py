@@ -153,8 +153,8 @@ def _was_cancelled(result: Any) -> bool:
 def budgeted(entry: str, loader: Callable[[dict[str, Any]], Any] = load_problem, sliced: str | None = None) -> Run:
     """A run that calls ``function(problem, **options, progress=..., cancel=...)``: the shape of
     ``solver.verify``, ``solver.map_workspace`` and ``solver.total_orientation``. ``sliced`` (a
-    kind of ``service.jobs.checkpoint.SLICED_KINDS``): the function also takes ``resume``, and runs
-    in checkpointed slices when the hooks ask for them."""
+    kind of ``service.jobs.checkpoint.SLICED_KINDS``): the function also takes ``pending``, and
+    runs in checkpointed slices when the hooks ask for them."""
 
     def run(doc: dict[str, Any], options: dict[str, Any], hooks: Hooks) -> Outcome:
         function = _function(entry)
@@ -163,7 +163,7 @@ def budgeted(entry: str, loader: Callable[[dict[str, Any]], Any] = load_problem,
         problem = loader(doc)
         from service.jobs.checkpoint import run_sliced, sliceable
 
-        if sliced is not None and hooks.slice_boxes > 0 and sliceable(sliced, problem):
+        if sliced is not None and hooks.slice_boxes > 0 and sliceable(sliced, problem, options):
             result = run_sliced(
                 sliced,
                 function,
@@ -227,7 +227,7 @@ for _runner in (
     Runner("verify", "solver:verify", prepare_problem, budgeted("solver:verify", sliced="verify")),
     Runner("check", "solver:point_check", prepare_point, run_point_check),
     Runner("map", "solver:map_workspace", prepare_problem, budgeted("solver:map_workspace", sliced="map")),
-    Runner("orient", "solver:total_orientation", prepare_problem, budgeted("solver:total_orientation")),
+    Runner("orient", "solver:total_orientation", prepare_problem, budgeted("solver:total_orientation", sliced="orient")),
     Runner("synthesize", "synthesis.loop:synthesize", prepare_spec, run_synthesis),
 ):
     register(_runner)

@@ -107,7 +107,7 @@ class JobError(BaseModel):
 
 
 class JobCheckpoint(BaseModel):
-    """A checkpoint of a sliced verify or map run (see WFW_CHECKPOINT_BOXES): the state after
+    """A checkpoint of a sliced verify, map or orient run (see WFW_CHECKPOINT_BOXES): the state after
     ``slices`` slices, ``boxes`` boxes tested in all."""
 
     boxes: int = Field(description="boxes tested up to this checkpoint, over every attempt")
