@@ -6,10 +6,10 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use wfw_core::clearance::{at_pose, Clearance, Other, PointDistance, Spec};
-use wfw_core::paver::{Bisection, Config, Mode, Progress, Status};
+use wfw_core::paver::{Config, Mode, Progress, Status};
 use wfw_core::robot::{Problem, MAXN};
 
-use crate::{box_array, boxes_from, item, problem_from};
+use crate::{bisection_of, box_array, boxes_from, item, problem_from, report_progress, status_name};
 
 fn spec_from(d: &Bound<'_, PyDict>, p: &Problem) -> PyResult<Clearance> {
     let spec = Spec {
@@ -105,46 +105,18 @@ pub fn clearance_pave(
     cfg.max_boxes = max_boxes;
     cfg.time_limit = time_limit;
     cfg.threads = threads;
-    cfg.bisection = match bisection {
-        "largest" => Bisection::LargestScaled,
-        "round-robin" => Bisection::RoundRobin,
-        _ => return Err(PyValueError::new_err(format!("unknown bisection rule {bisection}"))),
-    };
+    cfg.bisection = bisection_of(bisection)?;
     let start = boxes_from(start, n)?.unwrap_or_else(|| vec![p.workspace]);
     let mut callback_error: Option<PyErr> = None;
     let r = py.detach(|| {
-        let mut cb = |pr: &Progress| -> bool {
-            let Some(f) = progress.as_ref() else { return false };
-            Python::attach(|py| {
-                let d = PyDict::new(py);
-                let fill = || -> PyResult<bool> {
-                    d.set_item("boxes", pr.boxes)?;
-                    d.set_item("inside", pr.inside)?;
-                    d.set_item("outside", pr.outside)?;
-                    d.set_item("undecided", pr.undecided)?;
-                    d.set_item("pending", pr.pending)?;
-                    d.set_item("volume_decided", pr.volume_decided)?;
-                    d.set_item("seconds", pr.seconds)?;
-                    f.call1(py, (d.clone(),))?.is_truthy(py)
-                };
-                fill().unwrap_or_else(|err| {
-                    callback_error = Some(err);
-                    true
-                })
-            })
-        };
+        let mut cb = |pr: &Progress| report_progress(&progress, pr, &mut callback_error);
         wfw_core::clearance_pave::pave(&p, &clr, start, &cfg, &mut cb)
     });
     if let Some(err) = callback_error {
         return Err(err);
     }
     let out = PyDict::new(py);
-    let status = match r.status.unwrap_or(Status::Complete) {
-        Status::Complete => "complete",
-        Status::TimeLimit => "time_limit",
-        Status::BoxLimit => "box_limit",
-        Status::Cancelled => "cancelled",
-    };
+    let status = status_name(r.status.unwrap_or(Status::Complete));
     out.set_item("status", status)?;
     out.set_item("checks", checks_list(&clr))?;
     out.set_item("clear", box_array(py, &r.clear, n)?)?;

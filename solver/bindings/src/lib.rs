@@ -106,6 +106,49 @@ fn point_check(py: Python<'_>, problem: &Bound<'_, PyDict>, pose: Vec<f64>) -> P
     Ok(out.unbind())
 }
 
+/// The bisection rule named by the Python API.
+fn bisection_of(name: &str) -> PyResult<Bisection> {
+    match name {
+        "largest" => Ok(Bisection::LargestScaled),
+        "round-robin" => Ok(Bisection::RoundRobin),
+        _ => Err(PyValueError::new_err(format!("unknown bisection rule {name}"))),
+    }
+}
+
+/// A run's status as the Python API names it.
+fn status_name(status: Status) -> &'static str {
+    match status {
+        Status::Complete => "complete",
+        Status::TimeLimit => "time_limit",
+        Status::BoxLimit => "box_limit",
+        Status::Cancelled => "cancelled",
+    }
+}
+
+/// Calls the Python `progress` callback (if any) with a dict of `pr`, taking the GIL for it: true
+/// asks the run to stop. A callback that raises stops the run too; its error is kept in `error`
+/// for the caller to raise once the run has returned.
+fn report_progress(progress: &Option<Py<PyAny>>, pr: &Progress, error: &mut Option<PyErr>) -> bool {
+    let Some(f) = progress.as_ref() else { return false };
+    Python::attach(|py| {
+        let d = PyDict::new(py);
+        let fill = || -> PyResult<bool> {
+            d.set_item("boxes", pr.boxes)?;
+            d.set_item("inside", pr.inside)?;
+            d.set_item("outside", pr.outside)?;
+            d.set_item("undecided", pr.undecided)?;
+            d.set_item("pending", pr.pending)?;
+            d.set_item("volume_decided", pr.volume_decided)?;
+            d.set_item("seconds", pr.seconds)?;
+            f.call1(py, (d.clone(),))?.is_truthy(py)
+        };
+        fill().unwrap_or_else(|err| {
+            *error = Some(err);
+            true
+        })
+    })
+}
+
 fn boxes_from(list: Option<Vec<(Vec<f64>, Vec<f64>)>>, n: usize) -> PyResult<Option<Vec<PoseBox>>> {
     let Some(list) = list else { return Ok(None) };
     let mut out = Vec::with_capacity(list.len());
@@ -301,41 +344,14 @@ fn pave(
     if let Some(k) = geometry_splits {
         cfg.geometry_splits = k;
     }
-    cfg.bisection = match bisection {
-        "largest" => Bisection::LargestScaled,
-        "round-robin" => Bisection::RoundRobin,
-        _ => return Err(PyValueError::new_err(format!("unknown bisection rule {bisection}"))),
-    };
+    cfg.bisection = bisection_of(bisection)?;
     let start: Vec<Pending> = match pending {
         Some(d) => pending_from(&d, n)?,
         None => boxes_from(start, n)?.unwrap_or_else(|| vec![p.workspace]).into_iter().map(|b| (b, Hint::default(), None)).collect(),
     };
     let mut callback_error: Option<PyErr> = None;
     let r = py.detach(|| {
-        let mut cb = |pr: &Progress| -> bool {
-            let Some(f) = progress.as_ref() else { return false };
-            Python::attach(|py| {
-                let d = PyDict::new(py);
-                let fill = || -> PyResult<bool> {
-                    d.set_item("boxes", pr.boxes)?;
-                    d.set_item("inside", pr.inside)?;
-                    d.set_item("outside", pr.outside)?;
-                    d.set_item("undecided", pr.undecided)?;
-                    d.set_item("pending", pr.pending)?;
-                    d.set_item("volume_decided", pr.volume_decided)?;
-                    d.set_item("seconds", pr.seconds)?;
-                    let out = f.call1(py, (d.clone(),))?;
-                    out.is_truthy(py)
-                };
-                match fill() {
-                    Ok(stop) => stop,
-                    Err(err) => {
-                        callback_error = Some(err);
-                        true
-                    }
-                }
-            })
-        };
+        let mut cb = |pr: &Progress| report_progress(&progress, pr, &mut callback_error);
         wfw_core::paver::pave_pending(&p, start, &cfg, &mut cb, keep_pending)
     });
     let (r, kept) = r;
@@ -343,15 +359,7 @@ fn pave(
         return Err(err);
     }
     let out = PyDict::new(py);
-    out.set_item(
-        "status",
-        match r.status {
-            Status::Complete => "complete",
-            Status::TimeLimit => "time_limit",
-            Status::BoxLimit => "box_limit",
-            Status::Cancelled => "cancelled",
-        },
-    )?;
+    out.set_item("status", status_name(r.status))?;
     out.set_item("inside", box_array(py, &r.inside, n)?)?;
     out.set_item("outside", box_array(py, &r.outside, n)?)?;
     out.set_item("undecided", box_array(py, &r.undecided, n)?)?;

@@ -132,18 +132,7 @@ const SEQUENTIAL: usize = 8;
 fn start_corners(p: &Problem, clr: &Clearance, stack: &[(PoseBox, Open, Option<usize>)]) -> Option<ClearanceWitness> {
     let n = p.robot.n();
     for (b, _, _) in stack.iter().rev() {
-        let free: Vec<usize> = (0..n).filter(|&k| b.width(k) > 0.0).collect();
-        let mut points = vec![b.mid()];
-        for c in 0..(1usize << free.len()) {
-            let mut x = b.lo;
-            for (bit, &k) in free.iter().enumerate() {
-                if (c >> bit) & 1 == 1 {
-                    x[k] = b.hi[k];
-                }
-            }
-            points.push(x);
-        }
-        for x in points {
+        for x in std::iter::once(b.mid()).chain(b.corners_from(0)) {
             let ds = at_pose(&p.robot, clr, &x[..n]);
             if let Some(k) = ds.iter().position(|d| d.violated) {
                 return Some(ClearanceWitness { check: k, pose: x, at: ds[k] });

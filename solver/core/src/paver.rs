@@ -165,18 +165,7 @@ pub fn choose_dim(b: &PoseBox, eps: &[f64; MAXN], rule: Bisection, last: Option<
 /// Witness search at the corners and centre of a start box (the paper's Section VII remark).
 fn corner_witness(p: &Problem, b: &PoseBox, lps: &mut usize) -> Option<Witness> {
     let n = b.n;
-    let free: Vec<usize> = (0..n).filter(|&k| b.width(k) > 0.0).collect();
-    let mut points = vec![b.mid()];
-    for c in 0..(1usize << free.len()) {
-        let mut x = b.lo;
-        for (bit, &k) in free.iter().enumerate() {
-            if (c >> bit) & 1 == 1 {
-                x[k] = b.hi[k];
-            }
-        }
-        points.push(x);
-    }
-    for x in points {
+    for x in std::iter::once(b.mid()).chain(b.corners_from(0)) {
         if let Some((v, cands)) = first_failure(p, &x[..n], None, false, 0, lps) {
             if let Some(w) = hunt(p, b, &x, v, &cands, lps) {
                 return Some(w);
@@ -576,12 +565,7 @@ const OUTSIDE_SPLIT_DEPTH: u32 = 2;
 /// makes the box outside. `vertex`: the wrench that failed nearby, tried alone at each corner.
 /// Returns the first piece's proof.
 fn outside_somewhere(p: &Problem, bx: &PoseBox, npos: usize, vertex: Option<usize>, depth: u32, lps: &mut usize) -> Option<([f64; MAXN], usize)> {
-    let free: Vec<usize> = (npos..bx.n).filter(|&k| bx.width(k) > 0.0).collect();
-    for c in 0..1usize << free.len() {
-        let mut o = bx.mid();
-        for (bit, &k) in free.iter().enumerate() {
-            o[k] = if (c >> bit) & 1 == 1 { bx.hi[k] } else { bx.lo[k] };
-        }
+    for o in bx.corners_from(npos) {
         if let Some(proof) = outside_at_orientation(p, bx, npos, &o, vertex, lps) {
             return Some(proof);
         }

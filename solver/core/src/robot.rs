@@ -181,6 +181,22 @@ impl PoseBox {
         b.lo[k] = t;
         (a, b)
     }
+    /// The corners in the coordinates `from..n` where the box has a width, the other coordinates
+    /// at their midpoints; the lower corner first, then bit i of the index set meaning the i-th
+    /// such coordinate at its maximum.
+    pub fn corners_from(&self, from: usize) -> Vec<[f64; MAXN]> {
+        let free: Vec<usize> = (from..self.n).filter(|&k| self.width(k) > 0.0).collect();
+        let mid = self.mid();
+        (0..1usize << free.len())
+            .map(|c| {
+                let mut x = mid;
+                for (bit, &k) in free.iter().enumerate() {
+                    x[k] = if (c >> bit) & 1 == 1 { self.hi[k] } else { self.lo[k] };
+                }
+                x
+            })
+            .collect()
+    }
     /// Corner c: bit k set means coordinate k at its maximum.
     pub fn corner(&self, c: usize) -> [f64; MAXN] {
         let mut x = [0.0; MAXN];
