@@ -1,7 +1,7 @@
 """Resumption of a job whose worker is SIGKILLed: the time from the kill to the job running again
 (its second attempt, from its last checkpoint) and the work redone.
 
-A real map (the planar robot of DESIGN.md section 2 with tolerances, eps 0.01: 49,799 boxes) runs on
+A real map (the planar robot of docs/model.md ("Problem files") with tolerances, eps 0.01: 49,799 boxes) runs on
 ``wfw serve`` and a ``wfw worker`` with ``WFW_CHECKPOINT_BOXES`` = ``--slice``; the worker is killed
 after ``--after`` checkpoints and a second worker is started at once. Reported per run and as
 medians: seconds from SIGKILL to the second attempt's claim (bounded below by the lease and the

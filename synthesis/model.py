@@ -59,7 +59,7 @@ def rotation(kind: str, pose: ca.SX) -> ca.SX:
 
 
 def wrench_function(layout: Layout) -> ca.Function:
-    """W(x, pose) (n x m, as a vector) for design x: columns [d_i; (R b_i) x d_i] (DESIGN.md 2)."""
+    """W(x, pose) (n x m, as a vector) for design x: columns [d_i; (R b_i) x d_i] (docs/model.md, "The wrench matrix")."""
     spec = layout.spec
     x, pose = ca.SX.sym("x", layout.size), ca.SX.sym("pose", spec.n)
     anchors, attachments = layout.points(x)

@@ -57,7 +57,7 @@ def solver_missing() -> str | None:
 
 
 def planar_problem(half_width: float = 0.05, tolerance: float = 0.0, name: str | None = None) -> dict[str, Any]:
-    """The planar robot of DESIGN.md section 2 with its workspace shrunk to +-half_width."""
+    """The planar robot of docs/model.md ("Problem files") with its workspace shrunk to +-half_width."""
     doc: dict[str, Any] = {
         "robot": {
             "kind": "planar",
