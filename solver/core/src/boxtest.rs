@@ -139,12 +139,7 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
     let n = p.robot.n();
     let m = p.robot.m();
     let (mut w, _) = point_matrix(&p.robot, x);
-    let scale = crate::point::row_scale(&w, n, m);
-    for r in 0..n {
-        for j in 0..m {
-            w[r][j] *= scale[r];
-        }
-    }
+    let scale = crate::point::scale_rows(&mut w, n, m);
     // Built when first needed: the closed form below may settle every vertex.
     let mut lp_cell = None;
     // One or two null directions (planar robots with four cables, spatial ones with seven or

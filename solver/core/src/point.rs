@@ -45,12 +45,16 @@ pub fn equality_lp(w: &[[f64; crate::robot::MAXM]; MAXN], n: usize, m: usize, re
     lp
 }
 
-/// Row scaling so that force and moment rows weigh alike in the LP tolerances.
-pub fn row_scale(w: &[[f64; crate::robot::MAXM]; MAXN], n: usize, m: usize) -> [f64; MAXN] {
+/// Scales the rows of W so that force and moment rows weigh alike in the LP tolerances (each
+/// row's largest entry becomes 1); returns the factors, by which f must be scaled too.
+pub fn scale_rows(w: &mut [[f64; crate::robot::MAXM]; MAXN], n: usize, m: usize) -> [f64; MAXN] {
     let mut s = [1.0; MAXN];
     for r in 0..n {
         let mx = (0..m).fold(0.0f64, |a, j| a.max(w[r][j].abs()));
         s[r] = if mx > 0.0 { 1.0 / mx } else { 1.0 };
+        for j in 0..m {
+            w[r][j] *= s[r];
+        }
     }
     s
 }
@@ -201,12 +205,7 @@ pub fn point_check(robot: &Robot, req: &Requirements, x: &[f64], stop_at_first: 
     let n = robot.n();
     let m = robot.m();
     let (mut w, rho) = point_matrix(robot, x);
-    let scale = row_scale(&w, n, m);
-    for r in 0..n {
-        for j in 0..m {
-            w[r][j] *= scale[r];
-        }
-    }
+    let scale = scale_rows(&mut w, n, m);
     let mut lp = equality_lp(&w, n, m, req);
     let mut vertices = Vec::new();
     let mut feasible = true;
@@ -263,12 +262,7 @@ mod tests {
                     *xk = if p.robot.kind.is_angle(k) { -0.6 + 1.2 * rnd() } else { -0.45 + 0.9 * rnd() };
                 }
                 let (mut w, _) = point_matrix(&p.robot, &x[..n]);
-                let scale = row_scale(&w, n, m);
-                for r in 0..n {
-                    for j in 0..m {
-                        w[r][j] *= scale[r];
-                    }
-                }
+                let scale = scale_rows(&mut w, n, m);
                 let closed = NullSpace::new(&w, n, m).expect("one or two null directions, full rank");
                 let mut lp = equality_lp(&w, n, m, &p.req);
                 let mut f = [0.0; MAXN];
