@@ -317,6 +317,8 @@ class _Run:
                 if done and rest:
                     done += ray.wait(rest, num_returns=len(rest), timeout=0)[0]
                 for ref in done:
+                    if ref not in running:
+                        continue  # cancelled a moment ago, behind a witness earlier in path order
                     path, s, n = running.pop(ref)
                     try:
                         r = ray.get(ref)

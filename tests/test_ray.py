@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -146,12 +147,21 @@ class Cluster:
 def cluster():
     if ray is None:
         pytest.skip("Ray is not installed (pip install 'wfw[ray]')")
+    # Ray 2.61 and later authenticate every cluster with a token: nodes, this driver and the
+    # wfw processes started here share one (older Ray ignores these variables).
+    saved = {k: os.environ.get(k) for k in ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN")}
+    os.environ.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=secrets.token_hex(32))
     c = Cluster()
     try:
         c.start()
         yield c
     finally:
         c.stop()
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 @pytest.fixture
