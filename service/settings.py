@@ -142,9 +142,24 @@ class Settings(BaseSettings):
             from sqlalchemy.exc import ArgumentError, NoSuchModuleError
 
             try:
-                make_url(v).get_dialect()
+                dialect = make_url(v).get_dialect()
             except (ArgumentError, NoSuchModuleError, ValueError) as exc:
                 raise ValueError(f"not a database URL SQLAlchemy can use ({str(exc).splitlines()[0]})") from None
+            try:
+                dialect.import_dbapi()
+            except ImportError:
+                extra = " (pip install 'wfw[postgres]')" if dialect.name == "postgresql" else ""
+                raise ValueError(f"{dialect.name}'s Python driver {dialect.driver} is not installed{extra}") from None
+        return v
+
+    @field_validator("redis_url", mode="after")
+    @classmethod
+    def _check_redis_url(cls, v: str | None) -> str | None:
+        if v is not None:
+            try:
+                import redis  # noqa: F401  (Huey's Redis storage needs it)
+            except ImportError:
+                raise ValueError("the Python package redis is not installed (pip install 'wfw[redis]')") from None
         return v
 
     @field_validator("api_keys", mode="after")
