@@ -14,6 +14,11 @@ results (the witness box and the undecided boxes), with the robot drawn at a pos
 Files: PNG, SVG or PDF (matplotlib, Agg; no display needed) and HTML (an interactive, self-contained
 page made with plotly when it is installed, else the SVG picture in a page). In a notebook,
 ``solver.plot(result, problem)`` returns the matplotlib figure; this module is itself callable.
+
+The picture is decided here, once for every file format (``_Spec``: which boxes, in which
+coordinates, the legend, the robot's pose), and drawn by ``solver/plot_static.py`` (matplotlib:
+PNG, SVG, PDF) or ``solver/plot_interactive.py`` (plotly: HTML). Both renderers import this
+module, so it imports them only when it draws.
 """
 
 from __future__ import annotations
@@ -40,9 +45,9 @@ NAMES = {"inside": "inside", "outside": "outside", "undecided": "undecided", "wi
 #: Opacity of the boxes in 3-D pictures.
 ALPHA_3D = {"inside": 0.6, "outside": 0.12, "undecided": 0.10, "witness": 0.8, "clearance_violated": 0.7}
 #: Opacity of the boxes in interactive (plotly) pages.
+ALPHA_HTML = {"inside": 0.9, "outside": 0.15, "undecided": 0.15, "witness": 0.9, "clearance_violated": 0.9}
 #: The hatching of a projection's parts that are proven infeasible for some orientation.
 HATCH = "////"
-ALPHA_HTML = {"inside": 0.9, "outside": 0.15, "undecided": 0.15, "witness": 0.9, "clearance_violated": 0.9}
 #: The cross-hatching of a projection's parts where cables collide at some orientation.
 HATCH_CLEARANCE = "xxxx"
 FORMATS = (".png", ".svg", ".pdf", ".html")
@@ -83,8 +88,12 @@ def plot(
     if suffix is not None and suffix not in FORMATS:
         raise OptionError("output", f"{path}: unknown picture format {suffix or '(none)'}; use {', '.join(FORMATS)}")
     if suffix == ".html":
-        return _write_html(spec, Path(path), dpi)
-    fig = _figure(spec)
+        from solver.plot_interactive import write_html
+
+        return write_html(spec, Path(path))
+    from solver.plot_static import figure
+
+    fig = figure(spec)
     if path is not None:
         fig.savefig(path, dpi=dpi, bbox_inches="tight")
     return fig
@@ -367,7 +376,7 @@ def _eps_note(res: MapResult | VerifyResult, angles: bool) -> str:
     return f"eps {res.eps_position:g} m" + (f", {res.eps_orientation:g} rad" if angles else "")
 
 
-# --- robot geometry ------------------------------------------------------------------------------------
+# --- geometry, for both renderers ---------------------------------------------------------------------
 def _rotation(kind: str, x: np.ndarray) -> np.ndarray:
     if kind == "planar":
         c, s = math.cos(x[2]), math.sin(x[2])
@@ -394,135 +403,11 @@ def robot_points(problem: Problem, pose: Sequence[float]) -> tuple[np.ndarray, n
     return a, p + b @ _rotation(problem.kind, x).T, p
 
 
-def _ring(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+def ring_around(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
     """Distinct points of a plane polygon, ordered by angle around ``centre``."""
     pts = np.unique(np.round(points, 12), axis=0)
     ang = np.arctan2(pts[:, 1] - centre[1], pts[:, 0] - centre[0])
     return pts[np.argsort(ang)]
-
-
-# --- matplotlib ------------------------------------------------------------------------------------
-def _figure(spec: _Spec) -> Any:
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8.0, 7.6) if not spec.three_d else (8.5, 8.0))
-    if spec.three_d:
-        ax = fig.add_subplot(projection="3d")
-        _draw_3d(ax, spec)
-    else:
-        ax = fig.add_subplot()
-        _draw_2d(ax, spec)
-    ax.set_title(spec.title + (f"\n{spec.note}" if spec.note else ""), fontsize=10)
-    _legend(fig, ax, spec)
-    return fig
-
-
-def _legend(fig: Any, ax: Any, spec: _Spec) -> None:
-    from matplotlib.patches import Patch
-
-    handles = []
-    for c, text in spec.legend.items():
-        if c == "outside_some":
-            handles.append(Patch(facecolor="white", edgecolor=EDGES["outside"], hatch=HATCH, label=text))
-            continue
-        if c == "clearance_some":
-            handles.append(Patch(facecolor="white", edgecolor=EDGES[c], hatch=HATCH_CLEARANCE, label=text))
-            continue
-        handles.append(Patch(facecolor=COLORS[c], edgecolor=EDGES[c], label=text))
-    if spec.robot_drawn:
-        names = spec.problem.pose_names
-        where = ", ".join(f"{k} = {v:.3g}" for k, v in zip(names, spec.pose))
-        handles.append(Patch(facecolor="#5c7fc0", edgecolor="#1a237e", label=f"robot at {where}"))
-    if handles:
-        below = -0.09 if not spec.three_d else -0.02
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, below), ncol=2, fontsize=8, frameon=False)
-
-
-def _edge_width(count: int) -> float:
-    return 0.5 if count < 500 else 0.3 if count < 5000 else 0.15 if count < 50000 else 0.0
-
-
-def _draw_2d(ax: Any, spec: _Spec) -> None:
-    from matplotlib.collections import PolyCollection
-    from matplotlib.patches import Rectangle
-
-    total = sum(len(lo) for c, lo, _ in spec.groups if c != "outside_some")
-    lw = _edge_width(total)
-    if spec.outline is not None and spec.fill_outline:
-        lo, hi = spec.outline
-        ax.add_patch(Rectangle(lo, *(hi - lo), facecolor=COLORS[spec.fill_outline], edgecolor="none", zorder=0))
-    for c, lo, hi in spec.groups:
-        if not len(lo):
-            continue
-        verts = np.stack(
-            [np.c_[lo[:, 0], lo[:, 1]], np.c_[hi[:, 0], lo[:, 1]], np.c_[hi[:, 0], hi[:, 1]], np.c_[lo[:, 0], hi[:, 1]]],
-            axis=1,
-        )
-        if c == "outside_some":
-            pc = PolyCollection(verts, facecolors="none", edgecolors=EDGES["outside"], linewidths=0.0, hatch=HATCH, zorder=1.5)
-            ax.add_collection(pc)
-            continue
-        if c == "clearance_some":
-            pc = PolyCollection(verts, facecolors="none", edgecolors=EDGES[c], linewidths=0.0, hatch=HATCH_CLEARANCE,
-                                zorder=1.6)  # fmt: skip
-            ax.add_collection(pc)
-            continue
-        witness = c == "witness"  # above the robot: it is often a tiny box under the platform
-        pc = PolyCollection(
-            verts,
-            facecolors=COLORS[c],
-            edgecolors=EDGES[c],
-            linewidths=1.2 if witness else lw,
-            zorder=7 if witness else 1.6 if c == "clearance_violated" else 1,
-        )
-        ax.add_collection(pc)
-    if spec.outline is not None:
-        lo, hi = spec.outline
-        ax.add_patch(Rectangle(lo, *(hi - lo), fill=False, edgecolor="#424242", linewidth=0.8, linestyle="--", zorder=2))
-    if spec.marker is not None:
-        ax.plot(*spec.marker, marker="x", color=COLORS["witness"], markersize=9, markeredgewidth=2, zorder=8)
-        ax.plot(*spec.marker, marker="o", markerfacecolor="none", markeredgecolor=COLORS["witness"],
-                markersize=18, markeredgewidth=1.5, zorder=8)  # fmt: skip
-        ax.annotate("witness", spec.marker, xytext=(12, 12), textcoords="offset points", color=COLORS["witness"],
-                    fontsize=9, fontweight="bold", zorder=8)  # fmt: skip
-    extent = [spec.outline] if spec.outline is not None else []
-    if spec.robot_drawn:
-        extent.append(_draw_robot_2d(ax, spec.problem, spec.pose))
-    if extent:
-        lo = np.min([e[0] for e in extent], axis=0)
-        hi = np.max([e[1] for e in extent], axis=0)
-        pad = 0.04 * max(float(np.max(hi - lo)), 1e-9)
-        ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    ax.set_aspect("equal")
-    ax.set_xlabel(f"{spec.labels[0]} (m)")
-    ax.set_ylabel(f"{spec.labels[1]} (m)")
-    ax.grid(True, linewidth=0.3, alpha=0.4, zorder=-1)
-    ax.set_axisbelow(True)
-
-
-def _draw_robot_2d(ax: Any, problem: Problem, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from matplotlib.patches import Polygon
-
-    a, b, p = robot_points(problem, pose)
-    frame = _ring(a, a.mean(axis=0))
-    ax.add_patch(Polygon(frame, closed=True, fill=False, edgecolor="#616161", linewidth=1.0, linestyle=":", zorder=3))
-    if problem.robot.attachments is not None:
-        ring = _ring(b, p)
-        if len(ring) >= 3:
-            ax.add_patch(Polygon(ring, closed=True, facecolor="#5c7fc0", edgecolor="#1a237e", alpha=0.7, zorder=4))
-    for ai, bi in zip(a, b):
-        ax.plot([ai[0], bi[0]], [ai[1], bi[1]], color="#212121", linewidth=1.0, zorder=4)
-    ax.plot(b[:, 0], b[:, 1], "o", color="#1a237e", markersize=3, zorder=5)
-    ax.plot(p[0], p[1], "+", color="white" if problem.robot.attachments is not None else "black", markersize=8, zorder=6)
-    ax.plot(a[:, 0], a[:, 1], "s", color="black", markersize=6, zorder=5)
-    centre = a.mean(axis=0)
-    for i, ai in enumerate(a, 1):
-        off = ai - centre
-        off = 0.035 * max(np.ptp(a[:, 0]), np.ptp(a[:, 1]), 1e-9) * off / max(np.linalg.norm(off), 1e-12)
-        ax.annotate(f"A{i}", ai + off, ha="center", va="center", fontsize=8, zorder=6)
-    pts = np.vstack([a, b])
-    return pts.min(axis=0), pts.max(axis=0)
 
 
 def outer_faces(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -554,57 +439,9 @@ def outer_faces(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return quads_all[counts[inverse.ravel()] == 1]
 
 
-def _draw_3d(ax: Any, spec: _Spec) -> None:
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
-
-    ax.computed_zorder = False  # boxes first, the robot on top (it sits inside the workspace)
-    total = sum(len(lo) for _, lo, _ in spec.groups)
-    for c, lo, hi in spec.groups:
-        if not len(lo):
-            continue
-        faces = outer_faces(lo, hi)
-        lw = 0.2 if c == "inside" and total < 20000 else 0.8 if c == "witness" else 0.0
-        pc = Poly3DCollection(
-            faces,
-            facecolors=COLORS[c],
-            edgecolors=EDGES[c] if lw else "none",
-            linewidths=lw,
-            alpha=spec.alpha.get(c, ALPHA_3D[c]),
-            zorder=13 if c == "witness" else 1,
-        )
-        ax.add_collection3d(pc)
-    extent = [spec.outline] if spec.outline is not None else []
-    if spec.outline is not None:
-        lo, hi = spec.outline
-        ax.add_collection3d(Line3DCollection(_box_edges(lo, hi), colors="#616161", linewidths=0.6, linestyles="--"))
-    if spec.robot_drawn:
-        extent.append(_draw_robot_3d(ax, spec.problem, spec.pose))
-    if spec.marker is not None:  # after the robot: the witness is often under the platform
-        ax.scatter(*spec.marker, marker="x", color=COLORS["witness"], s=80, linewidths=2.5, zorder=14)
-        ax.scatter(*spec.marker, marker="o", facecolors="none", edgecolors=COLORS["witness"], s=300, linewidths=1.5,
-                   zorder=14)  # fmt: skip
-        ax.text(*spec.marker, "  witness", color=COLORS["witness"], fontsize=9, fontweight="bold", zorder=14)
-    if extent:
-        lo = np.min([e[0] for e in extent], axis=0)
-        hi = np.max([e[1] for e in extent], axis=0)
-        span = np.maximum(hi - lo, 1e-9)
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(span))
-    units = ["(m)" if "phi" not in lab and "theta" not in lab and "psi" not in lab else "(rad)" for lab in spec.labels]
-    ax.set_xlabel(f"{spec.labels[0]} {units[0]}")
-    ax.set_ylabel(f"{spec.labels[1]} {units[1]}")
-    ax.set_zlabel(f"{spec.labels[2]} {units[2]}")
-    ax.view_init(elev=22, azim=-58)
-
-
-def _box_edges(lo: np.ndarray, hi: np.ndarray) -> list:
-    c = np.array([[lo[0] if i & 1 == 0 else hi[0], lo[1] if i & 2 == 0 else hi[1], lo[2] if i & 4 == 0 else hi[2]] for i in range(8)])
-    return [(c[i], c[j]) for i in range(8) for j in range(8) if i < j and (i ^ j).bit_count() == 1]
-
-
-def _hull_faces(points: np.ndarray) -> list:
+def hull_faces(points: np.ndarray) -> list:
+    """Triangles of the convex hull of 3-D points (a spatial robot's platform): three points are
+    one triangle, four or more coplanar ones none (qhull refuses them)."""
     pts = np.unique(np.round(points, 12), axis=0)
     if len(pts) < 4:
         return [pts] if len(pts) == 3 else []
@@ -617,148 +454,12 @@ def _hull_faces(points: np.ndarray) -> list:
     return [pts[s] for s in hull.simplices]
 
 
-def _draw_robot_3d(ax: Any, problem: Problem, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
-
-    a, b, p = robot_points(problem, pose)
-    ax.add_collection3d(Line3DCollection(list(zip(a, b)), colors="#212121", linewidths=0.9, zorder=10))
-    faces = _hull_faces(b)
-    if faces:
-        platform = Poly3DCollection(faces, facecolors="#5c7fc0", edgecolors="#1a237e", linewidths=0.6, zorder=11)
-        ax.add_collection3d(platform)
-    if not faces:
-        ax.scatter([p[0]], [p[1]], [p[2]], marker="o", color="#1a237e", s=30, depthshade=False, zorder=11)
-    ax.scatter(a[:, 0], a[:, 1], a[:, 2], marker="s", color="black", s=25, depthshade=False, zorder=12)
-    for i, ai in enumerate(a, 1):
-        ax.text(ai[0], ai[1], ai[2], f" A{i}", fontsize=7, zorder=12)
-    pts = np.vstack([a, b])
-    return pts.min(axis=0), pts.max(axis=0)
-
-
-# --- HTML -------------------------------------------------------------------------------------------
-def _write_html(spec: _Spec, path: Path, dpi: int) -> Any:
-    try:
-        import plotly.graph_objects as go
-    except ImportError:
-        go = None
-    if go is None:
-        import io
-
-        buf = io.StringIO()
-        _figure(spec).savefig(buf, format="svg", bbox_inches="tight")
-        svg = buf.getvalue()
-        svg = svg[svg.index("<svg") :]
-        path.write_text(
-            f"<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>{_html_escape(spec.title)}</title></head>"
-            f"<body style='margin:0'>\n{svg}\n</body></html>\n"
-        )
-        return None
-    fig = _plotly(spec, go)
-    fig.write_html(str(path), include_plotlyjs=True, full_html=True)
-    return fig
-
-
-def _html_escape(text: str) -> str:
-    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
-
-
 def _plotly(spec: _Spec, go: Any) -> Any:
-    fig = go.Figure()
-    if spec.three_d:
-        for c, lo, hi in spec.groups:
-            if not len(lo):
-                continue
-            faces = outer_faces(lo, hi)
-            v = faces.reshape(-1, 3)
-            base = 4 * np.arange(len(faces))
-            i = np.r_[base, base]
-            j = np.r_[base + 1, base + 2]
-            k = np.r_[base + 2, base + 3]
-            fig.add_trace(
-                go.Mesh3d(
-                    x=v[:, 0], y=v[:, 1], z=v[:, 2], i=i, j=j, k=k,
-                    color=COLORS[c], opacity=spec.alpha.get(c, ALPHA_HTML[c]), flatshading=True,
-                    name=spec.legend.get(c, c), showlegend=True, hoverinfo="name",
-                )
-            )  # fmt: skip
-        if spec.robot_drawn:
-            a, b, p = robot_points(spec.problem, spec.pose)
-            fig.add_trace(
-                go.Scatter3d(
-                    x=a[:, 0], y=a[:, 1], z=a[:, 2], mode="markers+text", text=[f"A{i}" for i in range(1, len(a) + 1)],
-                    marker={"size": 4, "color": "black", "symbol": "square"}, name="anchors",
-                )
-            )  # fmt: skip
-            xs, ys, zs = [], [], []
-            for ai, bi in zip(a, b):
-                xs += [ai[0], bi[0], None]
-                ys += [ai[1], bi[1], None]
-                zs += [ai[2], bi[2], None]
-            fig.add_trace(go.Scatter3d(x=xs, y=ys, z=zs, mode="lines", line={"color": "#212121", "width": 3}, name="cables"))
-            faces = _hull_faces(b)
-            if faces:
-                tri = np.array(faces).reshape(-1, 3)
-                idx = np.arange(len(tri)).reshape(-1, 3)
-                fig.add_trace(
-                    go.Mesh3d(
-                        x=tri[:, 0], y=tri[:, 1], z=tri[:, 2], i=idx[:, 0], j=idx[:, 1], k=idx[:, 2],
-                        color="#5c7fc0", opacity=1.0, name="platform", showlegend=True,
-                    )
-                )  # fmt: skip
-        fig.update_layout(
-            scene={
-                "xaxis_title": spec.labels[0], "yaxis_title": spec.labels[1], "zaxis_title": spec.labels[2],
-                "aspectmode": "data",
-            }
-        )  # fmt: skip
-    else:
-        for c, lo, hi in spec.groups:
-            if not len(lo):
-                continue
-            nan = np.full(len(lo), np.nan)
-            xs = np.c_[lo[:, 0], hi[:, 0], hi[:, 0], lo[:, 0], lo[:, 0], nan].ravel()
-            ys = np.c_[lo[:, 1], lo[:, 1], hi[:, 1], hi[:, 1], lo[:, 1], nan].ravel()
-            if c in ("outside_some", "clearance_some"):
-                fig.add_trace(
-                    go.Scatter(
-                        x=xs, y=ys, mode="lines", fill="toself", fillcolor="rgba(0,0,0,0)",
-                        fillpattern={"shape": "/" if c == "outside_some" else "x", "fgcolor": EDGES[c.replace("_some", "") if c == "outside_some" else c],
-                                     "bgcolor": "rgba(0,0,0,0)"},
-                        line={"width": 0}, name=spec.legend.get(c, c), hoverinfo="name",
-                    )
-                )  # fmt: skip
-                continue
-            fig.add_trace(
-                go.Scatter(
-                    x=xs, y=ys, mode="lines", fill="toself", fillcolor=COLORS[c],
-                    line={"color": EDGES[c], "width": 0.5}, name=spec.legend.get(c, c), hoverinfo="name",
-                )
-            )  # fmt: skip
-        if spec.robot_drawn:
-            a, b, p = robot_points(spec.problem, spec.pose)
-            xs, ys = [], []
-            for ai, bi in zip(a, b):
-                xs += [ai[0], bi[0], None]
-                ys += [ai[1], bi[1], None]
-            fig.add_trace(go.Scatter(x=xs, y=ys, mode="lines", line={"color": "#212121", "width": 2}, name="cables"))
-            if spec.problem.robot.attachments is not None:
-                ring = _ring(b, p)
-                ring = np.vstack([ring, ring[:1]])
-                fig.add_trace(
-                    go.Scatter(x=ring[:, 0], y=ring[:, 1], fill="toself", fillcolor="#5c7fc0", mode="lines",
-                               line={"color": "#1a237e"}, name="platform")
-                )  # fmt: skip
-            fig.add_trace(
-                go.Scatter(x=a[:, 0], y=a[:, 1], mode="markers+text", text=[f"A{i}" for i in range(1, len(a) + 1)],
-                           textposition="top center", marker={"size": 9, "color": "black", "symbol": "square"},
-                           name="anchors")
-            )  # fmt: skip
-        fig.update_yaxes(scaleanchor="x", scaleratio=1)
-        fig.update_layout(xaxis_title=f"{spec.labels[0]} (m)", yaxis_title=f"{spec.labels[1]} (m)")
-    note = "<br>".join(_html_escape(line) for line in spec.note.splitlines())
-    title = spec.title + (f"<br><sub>{note}</sub>" if note else "")
-    fig.update_layout(title=title, legend={"orientation": "h", "y": -0.08}, template="plotly_white")
-    return fig
+    """The interactive figure of ``spec`` (the REST API's picture as plotly JSON,
+    service/api/routes/web.py)."""
+    from solver.plot_interactive import plotly_figure
+
+    return plotly_figure(spec, go)
 
 
 # ``solver.plot(result, ...)``: the module is callable, so that ``solver.plot`` works whether it

@@ -8,13 +8,14 @@ every failure becomes one :class:`~solver.errors.ProblemError` naming the field,
 
 Files are YAML or JSON with the same keys. Saving keeps exactly what was given (a scalar tension
 stays scalar, an omitted optional field stays omitted), so ``load`` then ``save`` round-trips.
+Parsing the text and translating pydantic's errors into field names is solver/problem_file.py.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal, NamedTuple, Union
 
@@ -26,12 +27,24 @@ from pydantic import (
     Discriminator,
     Field,
     Tag,
-    ValidationError,
     model_validator,
 )
 
-from solver.errors import ProblemError
+from solver.errors import ProblemError  # noqa: F401 (re-exported: service/cli/common.py)
 from solver.identity import PROBLEM_FORMAT, digest
+
+# Reading files and naming the fields of errors (solver/problem_file.py); importable from here too,
+# as synthesis.spec and synthesis.campaign do.
+from solver.problem_file import (  # noqa: F401 (re-exported)
+    UNION_TAGS,
+    InvalidFields,
+    check_fields,
+    field_errors,
+    format_of,
+    load_document,
+    parse_document,
+    validate_document,
+)
 
 #: The names the field uses for the same kinds (translational and rotational degrees of freedom).
 KIND_ALIASES = {"2T": "point2", "3T": "point3", "1R2T": "planar", "3R3T": "spatial"}
@@ -76,21 +89,6 @@ KINDS: dict[str, KindInfo] = {
 }
 
 
-class InvalidFields(ValueError):
-    """Raised by model validators (here and in synthesis.spec) with locs relative to the model;
-    unwrapped by :func:`field_errors`."""
-
-    def __init__(self, errors: list[tuple[str, str]]):
-        super().__init__("; ".join(f"{loc}: {msg}" for loc, msg in errors))
-        self.errors = errors
-
-
-def check_fields(errors: list[tuple[str, str]]) -> None:
-    """Raise :class:`InvalidFields` when a validator found errors ``(loc, msg)``."""
-    if errors:
-        raise InvalidFields(errors)
-
-
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -105,17 +103,19 @@ def _not_bool(v: Any) -> Any:
 Num = Annotated[float, BeforeValidator(_not_bool)]
 
 
+_SCALAR, _LIST = UNION_TAGS
+
+
 def _scalar_or_list(v: Any) -> str:
-    return "list" if isinstance(v, (list, tuple)) else "scalar"
+    return _LIST if isinstance(v, (list, tuple)) else _SCALAR
 
 
 # One number for every cable or one per cable. The discriminator keeps pydantic from reporting the
-# failure of both union branches; its tag is dropped from error locations (see _loc).
+# failure of both union branches; its tag is dropped from error locations (field_errors).
 ScalarOrList = Annotated[
-    Union[Annotated[Num, Tag("scalar")], Annotated[list[Num], Tag("list")]],
+    Union[Annotated[Num, Tag(_SCALAR)], Annotated[list[Num], Tag(_LIST)]],
     Discriminator(_scalar_or_list),
 ]
-_UNION_TAGS = ("scalar", "list")
 
 
 class Tolerance(_Model):
@@ -236,7 +236,7 @@ class BoxSpec(_Model):
         return self
 
 
-#: Most vertices of a platform body (the solver core's capacity, ``MAX_BODY`` in clearance.rs).
+#: Most vertices of a platform body (the solver core's capacity, ``MAX_BODY`` in solver/core/src/clearance.rs).
 MAX_BODY_VERTICES = 32
 
 
@@ -271,6 +271,27 @@ class Platform(_Model):
     vertices: list[list[Num]] = Field(min_length=1, json_schema_extra={"maxItems": MAX_BODY_VERTICES})
 
 
+def clearance_errors(kind: str, clearance: Clearance | None, platform: Platform | None, prefix: str = "") -> list[tuple[str, str]]:
+    """What is wrong with the clearance requirements and platform body of a robot of ``kind``, as
+    ``(loc, msg)`` pairs; ``prefix`` is where the two fields stand (a synthesis spec's
+    ``requirements.``)."""
+    errs, info = [], KINDS[kind]
+    point = not info.has_attachments
+    if clearance is not None and clearance.platform is not None and point:
+        errs.append((f"{prefix}clearance.platform", f"kind {kind} has no platform body (its cables meet at the point P)"))
+    if platform is not None:
+        if point:
+            errs.append((f"{prefix}platform", f"kind {kind} has no platform body (its cables meet at the point P)"))
+        elif clearance is None or clearance.platform is None:
+            errs.append((f"{prefix}platform", f"a platform body is used only by {prefix}clearance.platform, which is missing"))
+        if len(platform.vertices) > MAX_BODY_VERTICES:
+            errs.append((f"{prefix}platform.vertices", f"at most {MAX_BODY_VERTICES} vertices, got {len(platform.vertices)}"))
+        for i, v in enumerate(platform.vertices):
+            if len(v) != info.space_dim:
+                errs.append((f"{prefix}platform.vertices[{i}]", _coords_msg(info.space_dim, kind, len(v))))
+    return errs
+
+
 class Problem(_Model):
     """A complete verification problem: a robot, its tensions, the required wrenches, the workspace;
     optionally clearance requirements and the platform body they use."""
@@ -285,21 +306,7 @@ class Problem(_Model):
 
     @model_validator(mode="after")
     def _clearance(self) -> Problem:
-        errs, kind = [], self.kind
-        point = not self.robot.info.has_attachments
-        if self.clearance is not None and self.clearance.platform is not None and point:
-            errs.append(("clearance.platform", f"kind {kind} has no platform body (its cables meet at the point P)"))
-        if self.platform is not None:
-            if point:
-                errs.append(("platform", f"kind {kind} has no platform body (its cables meet at the point P)"))
-            elif self.clearance is None or self.clearance.platform is None:
-                errs.append(("platform", "a platform body is used only by clearance.platform, which is missing"))
-            if len(self.platform.vertices) > MAX_BODY_VERTICES:
-                errs.append(("platform.vertices", f"at most {MAX_BODY_VERTICES} vertices, got {len(self.platform.vertices)}"))
-            for i, v in enumerate(self.platform.vertices):
-                if len(v) != self.space_dim:
-                    errs.append((f"platform.vertices[{i}]", _coords_msg(self.space_dim, kind, len(v))))
-        check_fields(errs)
+        check_fields(clearance_errors(self.kind, self.clearance, self.platform))
         return self
 
     @model_validator(mode="after")
@@ -431,16 +438,7 @@ class Problem(_Model):
     @classmethod
     def from_dict(cls, data: Any, path: str | None = None) -> Problem:
         """Validate plain data (as parsed from YAML or JSON); raise ProblemError naming each field."""
-        if not isinstance(data, Mapping):
-            got = "nothing (empty document)" if data is None else type(data).__name__
-            raise ProblemError.single(
-                f"expected a mapping with keys robot, tensions, wrenches, workspace at the top level, got {got}",
-                path=path,
-            )
-        try:
-            return cls.model_validate(dict(data))
-        except ValidationError as exc:
-            raise ProblemError(field_errors(exc, Problem), path) from None
+        return validate_document(cls, data, path, "robot, tensions, wrenches, workspace")
 
     @classmethod
     def loads(cls, text: str, fmt: Literal["yaml", "json"] = "yaml", path: str | None = None) -> Problem:
@@ -450,12 +448,7 @@ class Problem(_Model):
     @classmethod
     def load(cls, path: str | Path) -> Problem:
         """Read a .yaml/.yml/.json file (any other extension is read as YAML, of which JSON is a subset)."""
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-            raise ProblemError.single(f"cannot read file: {reason}", path=str(path)) from None
-        return cls.loads(text, format_of(path), str(path))
+        return cls.from_dict(load_document(path), str(path))
 
     def to_dict(self) -> dict[str, Any]:
         """The data as given: fields left at their defaults and never set stay out."""
@@ -473,115 +466,3 @@ class Problem(_Model):
     def save(self, path: str | Path, header: str | None = None) -> None:
         """Write to ``path``, JSON if it ends in .json, YAML otherwise; ``header`` is a YAML comment."""
         Path(path).write_text(self.dumps(format_of(path), header), encoding="utf-8")
-
-
-def format_of(path: str | Path) -> Literal["yaml", "json"]:
-    """JSON for a .json file, YAML (of which JSON is a subset) for anything else."""
-    return "json" if Path(path).suffix.lower() == ".json" else "yaml"
-
-
-# --- parsing: malformed text and duplicate keys become ProblemErrors with line and column ---------
-class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate keys (PyYAML silently keeps the last one)."""
-
-
-def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
-    seen: set = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if not isinstance(key, (str, int, float, bool)):
-            continue  # unhashable keys are reported by construct_mapping itself
-        if key in seen:
-            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
-        seen.add(key)
-    return loader.construct_mapping(node, deep=deep)
-
-
-_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-
-
-def _json_pairs(pairs: list[tuple[str, Any]]) -> dict:
-    out: dict = {}
-    for k, v in pairs:
-        if k in out:
-            raise ValueError(f"duplicate key {k!r}")
-        out[k] = v
-    return out
-
-
-def parse_document(text: str, fmt: str, path: str | None) -> Any:
-    """Plain data from YAML or JSON text; malformed text and duplicate keys are a ProblemError with
-    the line and column (the strict readers of every file the project reads: problems, specs,
-    campaigns)."""
-    if fmt == "json":
-        try:
-            return json.loads(text, object_pairs_hook=_json_pairs)
-        except json.JSONDecodeError as exc:
-            msg = f"malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
-        except ValueError as exc:
-            msg = f"malformed JSON: {exc}"
-        raise ProblemError.single(msg, path=path)
-    if fmt != "yaml":
-        raise ValueError(f"fmt must be 'yaml' or 'json', got {fmt!r}")
-    try:
-        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        what = exc.problem or exc.context or "syntax error"
-        raise ProblemError.single(f"malformed YAML{where}: {what}", path=path) from None
-    except yaml.YAMLError as exc:
-        raise ProblemError.single(f"malformed YAML: {exc}", path=path) from None
-
-
-# --- pydantic errors -> {"loc", "msg"} ------------------------------------------------------------
-def _loc(parts: Sequence[Any]) -> str:
-    out = ""
-    for i, p in enumerate(parts):
-        if isinstance(p, int):
-            out += f"[{p}]"
-        elif p in _UNION_TAGS and i > 0 and isinstance(parts[i - 1], str):
-            continue  # the discriminator's tag of a number-or-list field
-        else:
-            out += f".{p}" if out else str(p)
-    return out
-
-
-def _allowed_keys(root: type[BaseModel], parts: Sequence[Any]) -> list[str]:
-    model: Any = root
-    for p in parts:
-        if isinstance(p, int):
-            continue
-        field = model.model_fields.get(p)
-        ann = getattr(field, "annotation", None)
-        args = getattr(ann, "__args__", ())  # list[Model] and Model | None
-        ann = next((a for a in (ann, *args) if isinstance(a, type) and issubclass(a, BaseModel)), None)
-        if ann is None:
-            return []
-        model = ann
-    return list(model.model_fields)
-
-
-def field_errors(exc: ValidationError, root: type[BaseModel]) -> list[dict[str, str]]:
-    """Pydantic's errors of ``root`` as ``[{"loc": "robot.anchors[2]", "msg": ...}]``: our
-    validators' :class:`InvalidFields` unwrapped, unknown keys with the allowed ones, no URLs."""
-    out = []
-    for e in exc.errors(include_url=False):
-        parts, kind = e["loc"], e["type"]
-        inner = (e.get("ctx") or {}).get("error")
-        if isinstance(inner, InvalidFields):
-            prefix = _loc(parts)
-            out += [{"loc": f"{prefix}.{loc}" if prefix else loc, "msg": msg} for loc, msg in inner.errors]
-            continue
-        msg = e["msg"]
-        if kind == "extra_forbidden":
-            allowed = _allowed_keys(root, parts[:-1])
-            msg = "unknown key" + (f" (allowed: {', '.join(allowed)})" if allowed else "")
-        elif kind == "missing":
-            msg = "required key missing"
-        elif kind == "finite_number":
-            msg = f"must be a finite number, got {e.get('input')!r}"
-        elif kind == "value_error":
-            msg = msg.removeprefix("Value error, ")
-        out.append({"loc": _loc(parts), "msg": msg})
-    return out

@@ -10,8 +10,10 @@ from service.cli.common import (
     CliError,
     emit_problem,
     fmt,
+    json_option,
     load_problem_or_exit,
     parse_vector,
+    pose_option,
     ranges,
 )
 
@@ -39,7 +41,7 @@ def examples_cmd(name: str | None, output: str | None) -> None:
 
 @click.command("show")
 @click.argument("file")
-@click.option("--json", "as_json", is_flag=True, help="Print the validated problem as JSON.")
+@json_option("Print the validated problem as JSON.")
 def show_cmd(file: str, as_json: bool) -> None:
     """Validate the problem FILE and print a summary of it."""
     p = load_problem_or_exit(file)
@@ -66,8 +68,8 @@ def show_cmd(file: str, as_json: bool) -> None:
 
 @click.command("check")
 @click.argument("file")
-@click.option("--pose", required=True, metavar="X,Y,...", help="The pose, n comma-separated numbers.")
-@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+@pose_option
+@json_option("Print the result as JSON.")
 @click.pass_context
 def check_cmd(ctx: click.Context, file: str, pose: str, as_json: bool) -> None:
     """Exact point test: is every wrench vertex producible at POSE? Exit 0 if so, 1 if not."""

@@ -1,11 +1,13 @@
 """What every command module of the ``wfw`` command line shares: the user-error exception, the
-problem loader and vector parser of the edges, the names of wrench components. A module of its
-own, so that any command module can be imported first (it needs nothing of the group in
-``service/cli/__init__.py``, which imports them all to register their commands)."""
+problem loader and vector parser of the edges, the names of wrench components, and the options
+that more than one command takes (one definition each). A module of its own, so that any command
+module can be imported first (it needs nothing of the group in ``service/cli/__init__.py``, which
+imports them all to register their commands)."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import click
@@ -69,18 +71,69 @@ def emit_problem(problem: Problem, output: str | None, header: str) -> bool:
     return True
 
 
-def engine_options(f: Any) -> Any:
-    """``--engine local|ray`` and ``--ray-address``, for the commands that can spread a run over
-    a Ray cluster (docs/distributed.md)."""
-    f = click.option(
-        "--ray-address",
-        metavar="ADDR",
-        help="The Ray cluster to run on (host:port, or ray://host:port).  [default: RAY_ADDRESS, else a Ray instance started here]",
-    )(f)
-    return click.option(
+# --- options of more than one command --------------------------------------------------------------
+Decorator = Callable[[Any], Any]
+
+
+def stack(*options: Decorator) -> Decorator:
+    """The decorators ``options`` as one; --help lists the options in this order."""
+
+    def apply(f: Any) -> Any:
+        for option in reversed(options):
+            f = option(f)
+        return f
+
+    return apply
+
+
+POSITIVE = click.FloatRange(min=0.0, min_open=True)
+
+#: ``--pose``, required (``wfw check``, ``wfw tensions``), read with :func:`parse_vector`.
+pose_option: Decorator = click.option(
+    "--pose", required=True, metavar="X,Y,...", help="The pose, n comma-separated numbers."
+)
+
+
+def json_option(text: str) -> Decorator:
+    """``--json`` (the parameter ``as_json``): print the answer as JSON; ``text`` is its help."""
+    return click.option("--json", "as_json", is_flag=True, help=text)
+
+
+def run_options(stopped: str, earlier: str) -> Decorator:
+    """The options of a paver run, shared by ``wfw verify``, ``map`` and ``orient``: resolution,
+    budget (``stopped``: what a run stopped by it gives), threads, resume (``earlier``: the result it
+    continues, and how it was written) and bisection rule."""
+    return stack(
+        click.option("--eps", type=POSITIVE, help="Resolution for every coordinate (m and rad).  [default: 0.01]"),
+        click.option("--eps-position", type=POSITIVE, help="Resolution of the positions (m); overrides --eps."),
+        click.option("--eps-orientation", type=POSITIVE, help="Resolution of the angles (rad); overrides --eps."),
+        click.option("--max-boxes", type=click.IntRange(min=1), help=f"Stop ({stopped}) after this many boxes."),
+        click.option("--time-limit", type=POSITIVE, metavar="SECONDS", help=f"Stop ({stopped}) after this long."),
+        click.option("--threads", type=click.IntRange(min=0), help="Worker threads (0 or omitted: all cores)."),
+        click.option("--resume", metavar="RESULT.json", help=f"Continue from the undecided boxes of an earlier {earlier}."),
+        click.option(
+            "--bisection",
+            type=click.Choice(["largest", "round-robin"]),
+            default="largest",
+            show_default=True,
+            help="Bisection rule: largest width scaled by eps, or the paper's round-robin.",
+        ),
+    )
+
+
+#: ``--engine local|ray`` and ``--ray-address``, for the commands that can spread a run over a Ray
+#: cluster (docs/distributed.md).
+engine_options: Decorator = stack(
+    click.option(
         "--engine",
         type=click.Choice(["local", "ray"]),
         default="local",
         show_default=True,
         help="Run on this machine's cores, or spread over a Ray cluster (pip install 'wfw[ray]').",
-    )(f)
+    ),
+    click.option(
+        "--ray-address",
+        metavar="ADDR",
+        help="The Ray cluster to run on (host:port, or ray://host:port).  [default: RAY_ADDRESS, else a Ray instance started here]",
+    ),
+)

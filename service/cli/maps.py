@@ -20,13 +20,14 @@ import click
 from service.cli.common import (
     CliError,
     engine_options,
+    json_option,
     load_problem_or_exit,
     parse_vector,
     ranges,
+    run_options,
+    stack,
 )
 from service.cli.progress import check_writable, run_live
-
-POSITIVE = click.FloatRange(min=0.0, min_open=True)
 
 _WHAT = {
     "map": "wrench-feasible workspace (Fig. 4)",
@@ -34,39 +35,18 @@ _WHAT = {
 }
 
 
-def _run_options(f: Any) -> Any:
-    options = [
-        click.option("--eps", type=POSITIVE, help="Resolution for every coordinate (m and rad).  [default: 0.01]"),
-        click.option("--eps-position", type=POSITIVE, help="Resolution of the positions (m); overrides --eps."),
-        click.option("--eps-orientation", type=POSITIVE, help="Resolution of the angles (rad); overrides --eps."),
-        click.option("--max-boxes", type=click.IntRange(min=1), help="Stop (partial map) after this many boxes."),
-        click.option("--time-limit", type=POSITIVE, metavar="SECONDS", help="Stop (partial map) after this long."),
-        click.option("--threads", type=click.IntRange(min=0), help="Worker threads (0 or omitted: all cores)."),
-        click.option(
-            "--resume",
-            metavar="RESULT.json",
-            help="Continue from the undecided boxes of an earlier map (written with --output).",
-        ),
-        click.option(
-            "--bisection",
-            type=click.Choice(["largest", "round-robin"]),
-            default="largest",
-            show_default=True,
-            help="Bisection rule: largest width scaled by eps, or the paper's round-robin.",
-        ),
-        click.option(
-            "--output",
-            "-o",
-            metavar="RESULT.json",
-            help="Write the result here (with a .npz of the boxes beside it for large maps).",
-        ),
-        click.option("--json", "as_json", is_flag=True, help="Print the whole result document as JSON on stdout."),
-        engine_options,
-        click.pass_context,
-    ]
-    for option in reversed(options):
-        f = option(f)
-    return f
+_run_options = stack(
+    run_options(stopped="partial map", earlier="map (written with --output)"),
+    click.option(
+        "--output",
+        "-o",
+        metavar="RESULT.json",
+        help="Write the result here (with a .npz of the boxes beside it for large maps).",
+    ),
+    json_option("Print the whole result document as JSON on stdout."),
+    engine_options,
+    click.pass_context,
+)
 
 
 def _run(ctx: click.Context, mode: str, file: str, options: dict[str, Any]) -> None:

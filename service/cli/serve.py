@@ -21,6 +21,7 @@ from service.cli.common import CliError
 from service.cli.extras import require
 
 LOG_LEVELS = click.Choice(["debug", "info", "warning", "error"])
+_log_level_option = click.option("--log-level", default="info", show_default=True, type=LOG_LEVELS)
 
 
 def _settings(command: str):  # -> service.settings.Settings, which needs the service extra
@@ -102,7 +103,7 @@ class LocalWorkers:
     type=click.IntRange(0, 64),
     help="local worker processes to start with the API (0: the API only)",
 )
-@click.option("--log-level", default="info", show_default=True, type=LOG_LEVELS)
+@_log_level_option
 def serve(host: str, port: int, workers: int, log_level: str) -> None:
     """Run the REST API and local workers; jobs and queue in WFW_DATA_DIR unless URLs say otherwise."""
     settings = _settings("serve")
@@ -132,7 +133,7 @@ def serve(host: str, port: int, workers: int, log_level: str) -> None:
     type=click.IntRange(1, 64),
     help="jobs this process runs at once (each solver run uses its own threads)",
 )
-@click.option("--log-level", default="info", show_default=True, type=LOG_LEVELS)
+@_log_level_option
 def worker(concurrency: int, log_level: str) -> None:
     """Run a worker: take jobs from the queue, run them, store their results.
 

@@ -17,11 +17,19 @@ from typing import Any
 
 import click
 
-from service.cli.common import CliError, engine_options
+from service.cli.common import CliError, Decorator, engine_options, json_option
 from service.cli.extras import require
 from service.cli.progress import EXIT_INTERRUPTED, Cancel, SynthDisplay, number
 
 EXIT_CERTIFIED, EXIT_NOT_CERTIFIED = 0, 1
+
+
+def _outdir_option(text: str) -> Decorator:
+    """``-o/--output OUTDIR`` (the parameter ``outdir``), required; ``text`` says what goes there."""
+    return click.option("-o", "--output", "outdir", required=True, metavar="OUTDIR", help=text)
+
+
+_quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
 
 
 def _outdir(path: str) -> Path:
@@ -37,22 +45,15 @@ def _outdir(path: str) -> Path:
 
 @click.command("synth", short_help="Design a robot whose workspace is proven wrench-feasible.")
 @click.argument("spec_file", metavar="SPEC")
-@click.option(
-    "-o",
-    "--output",
-    "outdir",
-    required=True,
-    metavar="OUTDIR",
-    help="Folder for design.yaml, result.json, history.json, geometry.png.",
-)
+@_outdir_option("Folder for design.yaml, result.json, history.json, geometry.png.")
 @click.option("--max-iterations", type=click.IntRange(min=1), help="Override options.max_iterations.")
 @click.option(
     "--time-limit", type=click.FloatRange(min=0, min_open=True), metavar="SECONDS", help="Override options.time_limit."
 )
 @click.option("--seed", type=click.IntRange(min=0), help="Override options.seed (random starts).")
 @click.option("--threads", type=click.IntRange(min=0), help="Verifier threads (0: all cores).")
-@click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
-@click.option("--json", "as_json", is_flag=True, help="Print the result document (without history) as JSON.")
+@_quiet_option
+@json_option("Print the result document (without history) as JSON.")
 @click.pass_context
 def synth_cmd(
     ctx: click.Context,
@@ -138,16 +139,9 @@ def _print_result(result: Any, paths: dict[str, Path]) -> None:
 
 @click.command("campaign", short_help="Run a grid of syntheses (specs x seeds x options) in parallel.")
 @click.argument("campaign_file", metavar="CAMPAIGN")
-@click.option(
-    "-o",
-    "--output",
-    "outdir",
-    required=True,
-    metavar="OUTDIR",
-    help="Folder for runs/, summary.csv, summary.md and plots.",
-)
+@_outdir_option("Folder for runs/, summary.csv, summary.md and plots.")
 @click.option("--workers", type=click.IntRange(min=1), help="Parallel processes (default: the campaign's workers).")
-@click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+@_quiet_option
 @engine_options
 @click.pass_context
 def campaign_cmd(

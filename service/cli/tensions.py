@@ -13,7 +13,13 @@ from typing import Any
 
 import click
 
-from service.cli.common import WRENCH_NAMES, load_problem_or_exit, parse_vector
+from service.cli.common import (
+    WRENCH_NAMES,
+    json_option,
+    load_problem_or_exit,
+    parse_vector,
+    pose_option,
+)
 
 
 def _wrenches(problem: Any, wrench: str | None) -> list[list[float]]:
@@ -26,7 +32,7 @@ def _wrenches(problem: Any, wrench: str | None) -> list[list[float]]:
 
 @click.command("tensions", short_help="Tension distribution at a pose, per wrench and cable.")
 @click.argument("file")
-@click.option("--pose", required=True, metavar="X,Y,...", help="The pose, n comma-separated numbers.")
+@pose_option
 @click.option(
     "--wrench",
     metavar="FX,FY,...",
@@ -39,7 +45,7 @@ def _wrenches(problem: Any, wrench: str | None) -> list[list[float]]:
     show_default=True,
     help="Least 2-norm, closest to the middle of the limits, or smallest largest tension.",
 )
-@click.option("--json", "as_json", is_flag=True, help="Print the results as a JSON list.")
+@json_option("Print the results as a JSON list.")
 @click.pass_context
 def tensions_cmd(ctx: click.Context, file: str, pose: str, wrench: str | None, method: str, as_json: bool) -> None:
     """Tensions within the limits that produce each wrench at POSE (nominal geometry), with the

@@ -17,8 +17,10 @@ from service.cli.common import (
     WRENCH_NAMES,
     CliError,
     engine_options,
+    json_option,
     load_problem_or_exit,
     ranges,
+    run_options,
 )
 from service.cli.progress import (
     PROGRESS_DELAY,  # noqa: F401 (re-exported)
@@ -95,32 +97,11 @@ def _print_text(problem: Any, file: str, result: Any, resumed: str | None, outpu
         )
 
 
-POSITIVE = click.FloatRange(min=0.0, min_open=True)
-
-
 @click.command("verify", short_help="Prove FILE's workspace wrench-feasible: true, false or unknown.")
 @click.argument("file")
-@click.option("--eps", type=POSITIVE, help="Resolution for every coordinate (m and rad).  [default: 0.01]")
-@click.option("--eps-position", type=POSITIVE, help="Resolution of the position coordinates (m); overrides --eps.")
-@click.option("--eps-orientation", type=POSITIVE, help="Resolution of the angles (rad); overrides --eps.")
-@click.option("--max-boxes", type=click.IntRange(min=1), help="Stop (verdict unknown) after this many boxes.")
-@click.option("--time-limit", type=POSITIVE, metavar="SECONDS", help="Stop (verdict unknown) after this long.")
-@click.option("--threads", type=click.IntRange(min=0), help="Worker threads (0 or omitted: all cores).")
-@click.option(
-    "--resume",
-    "resume",
-    metavar="RESULT.json",
-    help="Continue from the undecided boxes of an earlier result (written with --output or --json).",
-)
-@click.option(
-    "--bisection",
-    type=click.Choice(["largest", "round-robin"]),
-    default="largest",
-    show_default=True,
-    help="Bisection rule: largest width scaled by eps, or the paper's round-robin.",
-)
+@run_options(stopped="verdict unknown", earlier="result (written with --output or --json)")
 @click.option("--output", "-o", metavar="RESULT.json", help="Also write the result document to this file.")
-@click.option("--json", "as_json", is_flag=True, help="Print the result document as JSON on stdout.")
+@json_option("Print the result document as JSON on stdout.")
 @click.option(
     "--certificate",
     metavar="CERT",
