@@ -263,7 +263,7 @@ def verify(
     extra = {} if geometry_splits is None else {"geometry_splits": geometry_splits}
     extra.update(pending_options(pending, engine, resume, problem.clearance is not None))
     pave = pave_function(engine, ray_address)
-    start, resumed_from = None, None
+    start, resumed_from, previous = None, None, None
     if resume is not None:
         previous = load_result(resume)
         previous.check_answers(problem)
@@ -272,6 +272,7 @@ def verify(
         if not len(previous.undecided):
             raise OptionError("resume", "an 'unknown' result without undecided boxes is inconsistent")
         start, resumed_from = start_boxes(problem, previous.undecided), previous.checksum
+    start, clearance_start = _split_resumed(problem, previous, start)
     r = pave(
         problem.core_args(),
         eps_vec,
@@ -310,7 +311,7 @@ def verify(
         # verdicts combine (docs/model.md, "Cable interference").
         from solver import clearance as clr
 
-        c = clr.run_pass(problem, eps_vec, start=start, max_boxes=max_boxes, time_limit=budget.core_limit(),
+        c = clr.run_pass(problem, eps_vec, start=clearance_start, max_boxes=max_boxes, time_limit=budget.core_limit(),
                          threads=threads or 0, bisection=bisection,
                          progress=budget.hook(_callback(progress, cancel), lambda d: d["undecided"] + d["pending"]))
         clearance = clr.summary(c)
@@ -331,6 +332,21 @@ def verify(
         eps_orientation=eo,
         clearance=clearance,
     ).sealed()
+
+
+def _split_resumed(problem: Problem, previous: VerifyResult | None, start: list | None) -> tuple[list | None, list | None]:
+    """The start boxes of the wrench pass and of the clearance pass of a resumed verification.
+    A result's undecided boxes are the wrench pass's followed by the clearance pass's (their count
+    is ``clearance.stats.undecided``): each pass goes on from its own. Both from all of them would
+    be sound too, but each pass would then also hold the other's untested boxes, and a result cut
+    by a box budget would carry them twice: resumed with the same budget, the undecided boxes
+    doubled on every resume (planar hp = -0.2, 3 boxes a run: 11, 22, 48, 96, ... 387,808)."""
+    if previous is None or problem.clearance is None or previous.clearance is None:
+        return start, start
+    k = previous.clearance.stats.undecided
+    if not 0 <= k <= len(start):
+        raise OptionError("resume", f"the result counts {k} clearance boxes among {len(start)} undecided")
+    return start[: len(start) - k], start[len(start) - k :]
 
 
 def _check_budget(max_boxes: int | None, time_limit: float | None, threads: int | None) -> None:

@@ -6,8 +6,9 @@ violated and undecided become the map's clearance layer.
 
 The pass is the core's own branch and prune (solver/core/src/clearance_pave.rs) beside the wrench
 one: a verification with clearance is ``true`` only if both prove every box, ``false`` if either
-finds a witness, ``unknown`` otherwise, with the undecided boxes of both (a resumed run tests both
-again on them, which is sound: outside them both were proven).
+finds a witness, ``unknown`` otherwise, with the undecided boxes of both: the wrench pass's, then
+the clearance pass's, from which a resumed run goes on with each pass (``solver.api``,
+``_split_resumed``).
 """
 
 from __future__ import annotations

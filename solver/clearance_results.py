@@ -15,6 +15,13 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+def _label(cable: int, other: int | None) -> str:
+    """``cables 2 and 6`` or ``cable 3 and the platform`` (numbered from 1)."""
+    if other is None:
+        return f"cable {cable + 1} and the platform"
+    return f"cables {cable + 1} and {other + 1}"
+
+
 class ClearanceDistance(_Model):
     """One check at one pose, for the nominal geometry."""
 
@@ -30,9 +37,7 @@ class ClearanceDistance(_Model):
 
     def label(self) -> str:
         """``cables 2 and 6`` or ``cable 3 and the platform`` (numbered from 1)."""
-        if self.other is None:
-            return f"cable {self.cable + 1} and the platform"
-        return f"cables {self.cable + 1} and {self.other + 1}"
+        return _label(self.cable, self.other)
 
 
 class ClearanceCheckResult(_Model):
@@ -59,7 +64,7 @@ class ClearanceWitness(_Model):
     points: list[list[float]]
 
     def label(self) -> str:
-        return ClearanceDistance.label(self)  # type: ignore[arg-type]
+        return _label(self.cable, self.other)
 
 
 class ClearanceStats(_Model):
@@ -100,6 +105,9 @@ class ClearancePair(_Model):
     required: float
     boxes: int = Field(description="violated boxes proven for this check")
     volume: float
+
+    def label(self) -> str:
+        return _label(self.cable, self.other)
 
 
 class MapClearance(_Model):

@@ -231,7 +231,9 @@ def test_verdicts_combine_soundly():
     p = with_clearance(base, workspace=ws, platform=0.005)
     r = solver.verify(p, eps=0.01)
     assert r.verdict == "true" and r.clearance.verdict == "true" and r.clearance.stats.boxes > 0
-    # A clearance pass cut short leaves the verdict unknown, with its boxes among the undecided.
+    # A clearance pass cut short leaves the verdict unknown, with its boxes among the undecided
+    # (the whole turn proves 5 mm on its first box; 30 mm takes 63 boxes at eps 0.01).
+    p = with_clearance(base, workspace=ws, platform=0.03)
     r = solver.verify(p, eps=0.001, max_boxes=3)
     assert r.verdict == "unknown" and len(r.undecided) >= r.clearance.stats.undecided > 0
     # The same result document round-trips and its checksum holds.

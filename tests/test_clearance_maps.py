@@ -1,13 +1,16 @@
 """The clearance layer of workspace maps (docs/model.md, "Cable interference", maps): boxes proven
 violated are violated at sampled poses by an independent numpy computation, sampled poses clear by
 more than rounding lie in no violated box, total-orientation maps claim a colliding orientation at
-every position, the layer survives a save and a load, the picture has its legend entry, and a
-problem without clearance gives the map and checksum of the rule before the layer existed."""
+every position, the layer survives a save and a load, a resumed map ends with the layer of an
+unsliced one (and a resumed verification with its verdict), ``wfw map`` prints the layer, the
+picture has its legend entry, and a problem without clearance gives the map and checksum of the
+rule before the layer existed."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from commands import wfw
 from test_clearance import reference_distances, with_clearance
 
 import solver
@@ -96,18 +99,90 @@ def test_the_layer_survives_save_and_load(problem, cmap, tmp_path, binary):
     assert back.clearance_undecided == cmap.clearance_undecided
 
 
-def test_a_resumed_map_keeps_the_layer(problem, cmap):
-    cut = solver.map_workspace(problem, eps=0.04, max_boxes=300)
+def _box_set(b) -> list:
+    return sorted(map(tuple, np.concatenate([b.lo, b.hi], axis=1).tolist()))
+
+
+@pytest.mark.parametrize("kind", ["map", "orient"])
+@pytest.mark.parametrize("cut_at", [20, 300])
+def test_a_resumed_map_has_the_layer_of_an_unsliced_one(problem, cmap, kind, cut_at):
+    # The layer's undecided boxes are where a resumed map's pass goes on (every check tested
+    # again there); with its violated boxes kept it ends with the unsliced map's layer, box for
+    # box (a cut after 20 boxes stops the pass on its first level, after 300 deep in the tree).
+    run = solver.map_workspace if kind == "map" else solver.total_orientation
+    full = cmap if kind == "map" else run(problem, eps=0.04)
+    cut = run(problem, eps=0.04, max_boxes=cut_at)
     assert cut.clearance.stats.status == "box_limit"
-    done = solver.map_workspace(problem, eps=0.04, resume=cut)
+    assert len(cut.clearance_undecided) > len(full.clearance_undecided) or len(cut.clearance_violated) < len(full.clearance_violated)
+    done = run(problem, eps=0.04, resume=cut)
     assert done.clearance.stats.status == "complete"
-    assert done.clearance.volumes.violated == pytest.approx(
-        cmap.clearance.volumes.violated
-    )
-    assert done.clearance.volumes.undecided == pytest.approx(
-        cmap.clearance.volumes.undecided
-    )
-    assert len(done.clearance_violated) == len(cmap.clearance_violated)
+    for name in ("clearance_violated", "clearance_undecided"):
+        assert _box_set(getattr(done, name)) == _box_set(getattr(full, name)), name
+    for field in ("clear", "violated", "undecided", "total"):
+        assert getattr(done.clearance.volumes, field) == pytest.approx(getattr(full.clearance.volumes, field))
+    # Which pair a box is counted for is the first found violating it; in "orient" that depends on
+    # the order its orientation parts are tested in, which a resumed map's start list changes.
+    pairs = [(p.cable, p.other, p.boxes if kind == "map" else None) for p in done.clearance.pairs]
+    assert pairs == [(p.cable, p.other, p.boxes if kind == "map" else None) for p in full.clearance.pairs]
+    assert sum(p.boxes for p in done.clearance.pairs) == len(full.clearance_violated)
+    assert done.clearance.stats.clear == full.clearance.stats.clear
+
+
+def test_a_resumed_verification_has_the_verdict_of_an_unsliced_one():
+    # Cut short in either pass, the resumed verification proves what one run proves: true for the
+    # platform 30 mm away (63 clearance boxes), false for the crossing cables.
+    base = examples.get("planar-hp-0.2")
+    ws = ([-0.2, -0.2, -0.1], [0.2, 0.2, 0.1])
+    for req, verdict in (({"platform": 0.03}, "true"), ({"cables": 0.005}, "false")):
+        p = with_clearance(base, workspace=ws, **req)
+        full = solver.verify(p, eps=0.01)
+        assert full.verdict == verdict
+        for cut_at in (3, 30, 100):
+            r, runs = solver.verify(p, eps=0.01, max_boxes=cut_at), 1
+            # Each pass goes on from its own undecided boxes: with both from all of them, every
+            # resume doubled them (3 boxes a run: 387,808 after 15 runs).
+            while r.verdict == "unknown" and runs < 40:
+                assert len(r.undecided) <= 200, (req, cut_at, runs, len(r.undecided))
+                r, runs = solver.verify(p, eps=0.01, max_boxes=cut_at, resume=r), runs + 1
+            assert r.verdict == verdict and r.clearance.verdict == full.clearance.verdict, (req, cut_at)
+
+
+def test_a_pending_state_is_refused_with_clearance(problem):
+    # The service's checkpoints run from the paver's pending state, which does not hold the
+    # clearance pass's boxes: refused, naming the option (such jobs are not sliced).
+    from solver.api import Pending
+
+    for run in (solver.verify, solver.map_workspace, solver.total_orientation):
+        with pytest.raises(solver.OptionError, match="clearance requirement") as e:
+            run(problem, eps=0.04, pending=Pending())
+        assert e.value.field == "pending"
+
+
+def test_wfw_map_prints_the_clearance_layer(problem, plain, cmap, tmp_path):
+    f = tmp_path / "p.yaml"
+    problem.save(f)
+    out = wfw("map", f, "--eps", "0.04")
+    assert out.returncode == 0, out.stderr
+    v = cmap.clearance.volumes
+    text = out.stdout
+    assert "clearance (cables 0.01 m apart):" in text
+    violated = f"  violated  {len(cmap.clearance_violated):>9,} boxes  volume {v.violated:.6g}"
+    undecided = f"  undecided {len(cmap.clearance_undecided):>9,} boxes  volume {v.undecided:.6g}"
+    assert violated in text and undecided in text and f"volume {v.clear:.6g}" in text
+    for pair in cmap.clearance.pairs:
+        assert f"  {pair.label()}: violated in {pair.boxes:,} boxes" in text
+    assert "partial map" not in text
+    # A pass stopped by the budget says so and how to go on; the resumed map prints the layer of
+    # the whole run.
+    out = wfw("map", f, "--eps", "0.04", "--max-boxes", "300", "-o", tmp_path / "cut.json")
+    assert "pass status box_limit" in out.stdout and f"--resume {tmp_path / 'cut.json'}" in out.stdout
+    out = wfw("map", f, "--eps", "0.04", "--resume", tmp_path / "cut.json")
+    assert out.returncode == 0, out.stderr
+    assert violated in out.stdout and undecided in out.stdout
+    # A problem without clearance prints no layer.
+    plain.save(tmp_path / "plain.yaml")
+    out = wfw("map", tmp_path / "plain.yaml", "--eps", "0.04")
+    assert out.returncode == 0 and "clearance" not in out.stdout
 
 
 def test_the_picture_has_the_legend_entry(problem, cmap, tmp_path):

@@ -119,13 +119,42 @@ def _print_text(problem: Any, file: str, mode: str, result: Any, resumed: str | 
         count = len(getattr(result, name))
         click.echo(f"  {name:<9} {count:>9,} boxes  volume {volume:.6g}{share}")
     click.echo(f"  {'total':<9} {result.n_boxes:>9,} boxes  volume {v.total:.6g}")
-    if s.status != "complete":
+    if result.clearance is not None:
+        _print_clearance(problem, result)
+    # A map is partial when either pass stopped early (the clearance pass has its own budget).
+    status = s.status
+    if status == "complete" and result.clearance is not None:
+        status = result.clearance.stats.status
+    if status != "complete":
         hint = f"--resume {output}" if output else "--output RESULT.json, then --resume RESULT.json"
-        click.echo(f"partial map (run status: {s.status}); to continue: {hint}")
+        click.echo(f"partial map (run status: {status}); to continue: {hint}")
     click.echo(
         f"stats: boxes {s.boxes}, lps {s.lps}, seconds {s.seconds:.3f}, threads {s.threads}, "
         f"status {s.status}, bisections {s.bisections}"
     )
+
+
+def _print_clearance(problem: Any, result: Any) -> None:
+    """The map's clearance layer (docs/model.md, "Cable interference", maps), as the wrench
+    classes are printed: boxes and volume proven violated and undecided, the rest proven clear,
+    and the checks found violated."""
+    c, v = result.clearance, result.clearance.volumes
+    req = problem.clearance
+    wanted = [f"cables {req.cables:g} m apart"] if req.cables is not None else []
+    wanted += [f"platform {req.platform:g} m away"] if req.platform is not None else []
+    stopped = f"; pass status {c.stats.status}" if c.stats.status != "complete" else ""
+    click.echo(f"clearance ({', '.join(wanted)}{stopped}):")
+
+    def share(volume: float) -> str:
+        return f" ({100 * volume / v.total:5.1f}%)" if v.total > 0 else ""
+
+    for name in ("violated", "undecided"):
+        volume = getattr(v, name)
+        count = len(getattr(result, f"clearance_{name}"))
+        click.echo(f"  {name:<9} {count:>9,} boxes  volume {volume:.6g}{share(volume)}")
+    click.echo(f"  {'clear':<9} {'':>15}  volume {v.clear:.6g}{share(v.clear)}")
+    for p in c.pairs:
+        click.echo(f"  {p.label()}: violated in {p.boxes:,} boxes, volume {p.volume:.6g}")
 
 
 @click.command("map", short_help="Map FILE's workspace box: boxes inside, outside and undecided.")

@@ -12,15 +12,16 @@
 //! Proof of clearance (docs/numerics.md): for a direction n, every point x of a set X and y of Y
 //! satisfy |y - x| >= (n.y - n.x) / |n|, so dist(X, Y) >= (min_Y n.y - max_X n.x) / |n|. For convex
 //! hulls of points both extremes are reached at the points, and n.v is linear in them: the
-//! interval enclosures of the points over the box give a sound bound, rounded outward. n is the
-//! closest-point direction at the box centre (float, from `minnorm`). Proof of a violation: a
-//! convex combination of X's points and one of Y's whose distance is below the requirement, in
-//! interval arithmetic, and both parts certainly nonempty.
+//! interval enclosures of the points over the box give a sound bound, rounded outward. n is a
+//! float guess (from `minnorm`; any n is sound): a caller's hint if given, then the best
+//! direction for the whole box (`box_direction`), then the closest-point direction at the box
+//! centre. Proof of a violation: a convex combination of X's points and one of Y's whose distance
+//! is below the requirement, in interval arithmetic, and both parts certainly nonempty.
 
 use crate::interval::{Outward, I};
 use crate::minnorm::{min_norm, MAXP};
 use crate::robot::{PoseBox, Robot, MAXM, MAXN};
-use crate::wrench::{rotated_attachment, trig_of, V3};
+use crate::wrench::{rotated_attachment, trig_of, unit_component, V3};
 
 /// Most vertices of an explicit platform body.
 pub const MAX_BODY: usize = 32;
@@ -190,12 +191,16 @@ struct Sides {
     nonempty: bool,
 }
 
+/// Enclosures of l / |l| over the box of l (each component's exact range, `unit_component`, met
+/// with the quotient by the length's enclosure) and of |l|.
 fn unit(l: &V3) -> (V3, I) {
-    let len = (l[0].sqr() + l[1].sqr() + l[2].sqr()).sqrt();
+    let sq = [l[0].sqr(), l[1].sqr(), l[2].sqr()];
+    let len = (sq[0] + sq[1] + sq[2]).sqrt();
     let mut u = [I::UNIT; 3];
-    if len.lo > 0.0 {
-        for k in 0..3 {
-            u[k] = (l[k] / len).intersect(I::UNIT).unwrap_or(I::UNIT);
+    for k in 0..3 {
+        u[k] = unit_component(l[k], sq[(k + 1) % 3] + sq[(k + 2) % 3]);
+        if len.lo > 0.0 {
+            u[k] = u[k].meet(l[k] / len);
         }
     }
     (u, len)
@@ -269,6 +274,59 @@ fn separation(n: &[f64; 3], s: &Sides) -> Option<f64> {
     }
     let norm = (I::point(n[0]).sqr() + I::point(n[1]).sqr() + I::point(n[2]).sqr()).sqrt().hi;
     (gap > 0.0 && norm > 0.0).then(|| (gap / norm).dn())
+}
+
+/// The direction n that makes `separation`'s bound largest, up to rounding: its gap is the least
+/// n.d over the corners d of the difference boxes of point pairs (y - x, with p added, subtracted
+/// or cancelled as there), and the maximum of that least value over unit n is the distance of the
+/// hull of those corners from the origin, reached at its minimum-norm point. The centre's
+/// closest-point direction ignores how the points sweep over the box: on the planar hp = -0.2
+/// robot turning +-0.1 rad (cable 1 passes 0.11 m from the platform at the centre, 0.05 m at
+/// worst), the centre's directions prove 5 mm from the platform on 103 boxes, this one on the
+/// first. When the corners are more than `min_norm` takes (MAXP), the pairs whose
+/// points both move or both stay (no p in the difference, narrower boxes) count by their
+/// midpoints, and when that is still too many every pair does. A float guess: soundness rests on
+/// `separation`.
+fn box_direction(s: &Sides) -> [f64; 3] {
+    let mut boxes = [([I::ZERO; 3], false); MAXP];
+    let mut nb = 0;
+    for y in &s.y[..s.ny] {
+        for x in &s.x {
+            let mut d = sub(&y.q, &x.q);
+            match (y.moves, x.moves) {
+                (true, false) => d = add(&d, &s.p),
+                (false, true) => d = sub(&d, &s.p),
+                _ => {}
+            }
+            if nb < MAXP {
+                boxes[nb] = (d, y.moves != x.moves);
+                nb += 1;
+            }
+        }
+    }
+    let corners = |d: &V3| 1usize << d.iter().filter(|v| v.hi > v.lo).count();
+    let all: usize = boxes[..nb].iter().map(|(d, _)| corners(d)).sum();
+    let wide: usize = boxes[..nb].iter().map(|(d, w)| if *w { corners(d) } else { 1 }).sum();
+    let mut pts = [[0.0; 3]; MAXP];
+    let mut np = 0;
+    for (d, w) in &boxes[..nb] {
+        let each = all <= MAXP || (*w && wide <= MAXP);
+        if !each {
+            pts[np] = [d[0].mid(), d[1].mid(), d[2].mid()];
+            np += 1;
+            continue;
+        }
+        // Corner c takes coordinate k at its upper end when bit k is set; a thin coordinate has
+        // one end, so the corners differing only there are skipped.
+        for c in 0..8usize {
+            if (0..3).any(|k| (c >> k) & 1 == 1 && d[k].hi <= d[k].lo) {
+                continue;
+            }
+            pts[np] = [0, 1, 2].map(|k| if (c >> k) & 1 == 1 { d[k].hi } else { d[k].lo });
+            np += 1;
+        }
+    }
+    min_norm(&pts[..np]).x
 }
 
 /// An upper bound of the distance from a convex combination of X's points (weights wx) to one
@@ -392,16 +450,38 @@ impl Clearance {
         short(c.i, c.cut_i) || matches!(c.other, Other::Cable(j) if short(j, c.cut_j))
     }
 
-    /// Check `c` over a box: `fb` encloses it (with tolerances), `fc` is its centre (nominal).
-    /// `hint`: a direction to try before the centre's (the parent box's). Returns the verdict, the
-    /// direction that proved it (Clear) and the check at the centre (None when the hint proved it).
-    pub fn test(&self, c: &Check, fb: &Frame, fc: &Frame, hint: Option<[f64; 3]>) -> (BoxVerdict, Option<[f64; 3]>, Option<PointDistance>) {
+    /// A direction proving check `c` clear over the box `fb` encloses (with tolerances), if one
+    /// is found: `hint` first, then the box's own (`box_direction`).
+    pub fn prove_clear(&self, c: &Check, fb: &Frame, hint: Option<[f64; 3]>) -> Option<[f64; 3]> {
         let sb = self.sides(c, fb);
-        if let Some(n) = hint {
-            if separation(&n, &sb).is_some_and(|d| d >= c.need) {
-                return (BoxVerdict::Clear, Some(n), None);
-            }
+        self.clear_with(c, &sb, hint)
+    }
+
+    fn clear_with(&self, c: &Check, sb: &Sides, hint: Option<[f64; 3]>) -> Option<[f64; 3]> {
+        let proves = |n: &[f64; 3]| separation(n, sb).is_some_and(|d| d >= c.need);
+        if let Some(n) = hint.filter(|n| proves(n)) {
+            return Some(n);
         }
+        let n = box_direction(sb);
+        proves(&n).then_some(n)
+    }
+
+    /// Check `c` over a box: `fb` encloses it (with tolerances), `centre()` is its centre
+    /// (nominal), built only when the box is not proven clear without it. `hint`: a direction to
+    /// try first. Returns the verdict, the direction that proved it (Clear) and the check at the
+    /// centre (None when proven clear).
+    pub fn test<'f>(
+        &self,
+        c: &Check,
+        fb: &Frame,
+        centre: &dyn Fn() -> &'f Frame,
+        hint: Option<[f64; 3]>,
+    ) -> (BoxVerdict, Option<[f64; 3]>, Option<PointDistance>) {
+        let sb = self.sides(c, fb);
+        if let Some(n) = self.clear_with(c, &sb, hint) {
+            return (BoxVerdict::Clear, Some(n), None);
+        }
+        let fc = centre();
         let sc = self.sides(c, fc);
         let cl = closest(&sc);
         if separation(&cl.n, &sb).is_some_and(|d| d >= c.need) {
@@ -421,7 +501,7 @@ pub fn at_pose(robot: &Robot, clr: &Clearance, x: &[f64]) -> Vec<PointDistance> 
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::examples::{cube8, planar};
 
@@ -430,7 +510,7 @@ mod tests {
     }
 
     /// Float distance between segments by dense sampling of one and projection onto the other.
-    fn seg_dist(p0: [f64; 3], p1: [f64; 3], q0: [f64; 3], q1: [f64; 3]) -> f64 {
+    pub(crate) fn seg_dist(p0: [f64; 3], p1: [f64; 3], q0: [f64; 3], q1: [f64; 3]) -> f64 {
         let mut best = f64::INFINITY;
         let d = [q1[0] - q0[0], q1[1] - q0[1], q1[2] - q0[2]];
         let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
@@ -456,7 +536,7 @@ mod tests {
         let bx = PoseBox::new(&[-0.001, -0.001, -0.001], &[0.001, 0.001, 0.001]);
         let fb = Frame::new(&p.robot, &clr, &bx, false);
         let fc = Frame::new(&p.robot, &clr, &PoseBox::point(&bx.mid()[..3]), false);
-        let (v, _, _) = clr.test(&clr.checks[k], &fb, &fc, None);
+        let (v, _, _) = clr.test(&clr.checks[k], &fb, &|| &fc, None);
         assert_eq!(v, BoxVerdict::Violated);
         // hp = +0.1: the same cables do not cross; their distance matches sampling.
         let p = planar(0.2, 0.1, 0.0);
@@ -494,7 +574,7 @@ mod tests {
             let fb = Frame::new(&p.robot, &clr, &bx, true);
             let fc = Frame::new(&p.robot, &clr, &PoseBox::point(&bx.mid()[..6]), false);
             for c in &clr.checks {
-                let (v, _, _) = clr.test(c, &fb, &fc, None);
+                let (v, _, _) = clr.test(c, &fb, &|| &fc, None);
                 if v != BoxVerdict::Clear {
                     continue;
                 }

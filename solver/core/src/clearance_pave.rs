@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::clearance::{at_pose, BoxVerdict, Clearance, Frame, PointDistance, MAX_CHECKS};
+use crate::clearance::{BoxVerdict, Clearance, Frame, PointDistance, MAX_CHECKS};
 use crate::paver::{choose_dim, thread_pool, Config, Mode, Progress, Status};
 use crate::robot::{PoseBox, Problem, MAXN};
 
@@ -73,7 +73,9 @@ pub fn test_box(p: &Problem, clr: &Clearance, bx: &PoseBox, open: Open, verify: 
     let n = p.robot.n();
     let fb = Frame::new(&p.robot, clr, bx, true);
     let mid = bx.mid();
-    let fc = Frame::new(&p.robot, clr, &PoseBox::point(&mid[..n]), false);
+    // The centre's frame only for checks the box's own directions do not prove clear.
+    let fc = std::cell::OnceCell::new();
+    let centre = || fc.get_or_init(|| Frame::new(&p.robot, clr, &PoseBox::point(&mid[..n]), false));
     let mut left = open;
     let mut witness = None;
     let mut violated = None;
@@ -81,7 +83,7 @@ pub fn test_box(p: &Problem, clr: &Clearance, bx: &PoseBox, open: Open, verify: 
         if !open.has(k) {
             continue;
         }
-        let (v, _, point) = clr.test(c, &fb, &fc, None);
+        let (v, _, point) = clr.test(c, &fb, &centre, None);
         match v {
             BoxVerdict::Clear => left.clear(k),
             BoxVerdict::Violated => {
@@ -129,13 +131,23 @@ const SEQUENTIAL: usize = 8;
 /// The first violation at the centre or a corner of a start box, in order (the paver's
 /// `check_corners`): interference is often at the workspace's extremes, which the pass would
 /// reach only after many boxes (cube8 s = 0.3 against its platform: 12,415 boxes).
+/// Only the checks not proven clear over the start box are looked at (a check proven clear is
+/// violated nowhere in it): the same witness as looking at all, at a fraction of the cost.
 fn start_corners(p: &Problem, clr: &Clearance, stack: &[(PoseBox, Open, Option<usize>)]) -> Option<ClearanceWitness> {
     let n = p.robot.n();
     for (b, _, _) in stack.iter().rev() {
+        let fb = Frame::new(&p.robot, clr, b, true);
+        let open: Vec<usize> = (0..clr.checks.len()).filter(|&k| clr.prove_clear(&clr.checks[k], &fb, None).is_none()).collect();
+        if open.is_empty() {
+            continue;
+        }
         for x in std::iter::once(b.mid()).chain(b.corners_from(0)) {
-            let ds = at_pose(&p.robot, clr, &x[..n]);
-            if let Some(k) = ds.iter().position(|d| d.violated) {
-                return Some(ClearanceWitness { check: k, pose: x, at: ds[k] });
+            let f = Frame::new(&p.robot, clr, &PoseBox::point(&x[..n]), false);
+            for &k in &open {
+                let at = clr.at_point(&clr.checks[k], &f);
+                if at.violated {
+                    return Some(ClearanceWitness { check: k, pose: x, at });
+                }
             }
         }
     }
@@ -285,6 +297,54 @@ mod tests {
         let r = pave(&p, &clr, vec![p.workspace], &Config::new([0.01; MAXN], Mode::Verify), &mut |_| false);
         println!("planar hp 0.2 clearance: boxes {} undecided {} secs {:.4}", r.boxes, r.undecided.len(), r.seconds);
         assert!(r.witness.is_none() && r.undecided.is_empty() && r.status == Some(Status::Complete));
+    }
+
+    /// A box is clear only when every check was proven on it or on a box holding it: poses and
+    /// geometries sampled in the clear boxes of a map where some checks are proven on the first
+    /// box and others never (planar hp = -0.1: cables 1 and 4, and 2 and 3, cross at small
+    /// orientations and part towards +-1.2 rad; the other four pairs are proven on the first boxes)
+    /// keep every pair apart, by a distance computed here by sampling. Fails if a box inherits a
+    /// check's proof it does not have (e.g. all checks closed once one is).
+    #[test]
+    fn clear_boxes_hold_every_check_that_was_pruned() {
+        use crate::clearance::tests::seg_dist;
+        let tol = 0.001;
+        let p = planar(0.2, -0.1, tol);
+        let need = 0.01;
+        let spec = Spec { cables: Some(need), platform: None, exempt_cables: 0.02, exempt_platform: 0.0, body: None };
+        let clr = Clearance::new(&p.robot, &spec);
+        let ws = PoseBox::new(&[-0.1, -0.1, -1.2], &[0.1, 0.1, 1.2]);
+        let r = pave(&p, &clr, vec![ws], &Config::new([0.04; MAXN], Mode::Map), &mut |_| false);
+        assert!(r.n_clear > 20 && r.n_violated > 20, "clear {} violated {}", r.n_clear, r.n_violated);
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for k in 0..r.clear.len() * 4 {
+            let b = r.clear[k % r.clear.len()];
+            let x: Vec<f64> = (0..3).map(|d| b.lo[d] + (b.hi[d] - b.lo[d]) * rnd()).collect();
+            let (c, s) = (x[2].cos(), x[2].sin());
+            let mut ends = vec![];
+            for i in 0..4 {
+                let mut a = p.robot.anchors[i];
+                let mut q = p.robot.attachments[i];
+                for d in 0..2 {
+                    a[d] += (2.0 * rnd() - 1.0) * tol;
+                    q[d] += (2.0 * rnd() - 1.0) * tol;
+                }
+                let bi = [x[0] + c * q[0] - s * q[1], x[1] + s * q[0] + c * q[1], 0.0];
+                ends.push((bi, a));
+            }
+            for i in 0..4 {
+                for j in i + 1..4 {
+                    let d = seg_dist(ends[i].0, ends[i].1, ends[j].0, ends[j].1);
+                    assert!(d >= need, "cables {i} {j} at {x:?} in clear box {b:?}: {d}");
+                }
+            }
+        }
     }
 
     #[test]

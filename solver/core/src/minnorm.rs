@@ -78,10 +78,21 @@ fn affine_min(pts: &[[f64; 3]], s: &[usize]) -> Option<[f64; 4]> {
 /// The minimum-norm point of conv(pts), 1 <= pts.len() <= MAXP.
 pub fn min_norm(pts: &[[f64; 3]]) -> MinNorm {
     let n = pts.len().min(MAXP);
-    let big = pts[..n].iter().fold(0.0f64, |a, p| a.max(dot(p, p)));
-    let k0 = (0..n).min_by(|&i, &j| dot(&pts[i], &pts[i]).total_cmp(&dot(&pts[j], &pts[j]))).unwrap_or(0);
-    let mut s: Vec<usize> = vec![k0];
-    let mut lam: Vec<f64> = vec![1.0];
+    // The corral (at most 4 points of R^3 are affinely independent) and its weights, in arrays:
+    // the clearance pass calls this for every check of every box.
+    let mut s = [0usize; 4];
+    let mut lam = [0.0f64; 4];
+    let mut k = 1;
+    let (mut big, mut k0, mut least) = (0.0f64, 0, f64::INFINITY);
+    for (i, p) in pts[..n].iter().enumerate() {
+        let pp = dot(p, p);
+        big = big.max(pp);
+        if pp < least {
+            (k0, least) = (i, pp);
+        }
+    }
+    s[0] = k0;
+    lam[0] = 1.0;
     let mut x = pts[k0];
     let mut converged = false;
     for _ in 0..64 {
@@ -90,25 +101,32 @@ pub fn min_norm(pts: &[[f64; 3]]) -> MinNorm {
             converged = true; // the origin is (to rounding) in the hull
             break;
         }
-        let j = (0..n).min_by(|&i, &l| dot(&x, &pts[i]).total_cmp(&dot(&x, &pts[l]))).unwrap_or(0);
-        if dot(&x, &pts[j]) >= xx - 1e-13 * big || s.contains(&j) || s.len() == 4 {
-            converged = dot(&x, &pts[j]) >= xx - 1e-13 * big;
+        let (mut j, mut xj) = (0, f64::INFINITY);
+        for (i, p) in pts[..n].iter().enumerate() {
+            let d = dot(&x, p);
+            if d < xj {
+                (j, xj) = (i, d);
+            }
+        }
+        if xj >= xx - 1e-13 * big || s[..k].contains(&j) || k == 4 {
+            converged = xj >= xx - 1e-13 * big;
             break;
         }
-        s.push(j);
-        lam.push(0.0);
+        s[k] = j;
+        lam[k] = 0.0;
+        k += 1;
         let mut ok = false;
         for _ in 0..8 {
-            let Some(alpha) = affine_min(pts, &s) else { break };
-            if (0..s.len()).all(|t| alpha[t] > 0.0) {
-                lam.copy_from_slice(&alpha[..s.len()]);
+            let Some(alpha) = affine_min(pts, &s[..k]) else { break };
+            if (0..k).all(|t| alpha[t] > 0.0) {
+                lam[..k].copy_from_slice(&alpha[..k]);
                 ok = true;
                 break;
             }
             // Move from lam towards alpha until a weight reaches zero, and drop that point.
             let mut theta = 1.0f64;
             let mut out = 0;
-            for t in 0..s.len() {
+            for t in 0..k {
                 if alpha[t] <= 0.0 {
                     let th = lam[t] / (lam[t] - alpha[t]);
                     if th < theta {
@@ -117,15 +135,16 @@ pub fn min_norm(pts: &[[f64; 3]]) -> MinNorm {
                     }
                 }
             }
-            for t in 0..s.len() {
+            for t in 0..k {
                 lam[t] = (1.0 - theta) * lam[t] + theta * alpha[t];
             }
             lam[out] = 0.0;
             let mut t = 0;
-            while t < s.len() {
-                if lam[t] <= 0.0 && s.len() > 1 {
-                    s.remove(t);
-                    lam.remove(t);
+            while t < k {
+                if lam[t] <= 0.0 && k > 1 {
+                    s.copy_within(t + 1..k, t);
+                    lam.copy_within(t + 1..k, t);
+                    k -= 1;
                 } else {
                     t += 1;
                 }
@@ -133,15 +152,15 @@ pub fn min_norm(pts: &[[f64; 3]]) -> MinNorm {
         }
         if !ok {
             // Affinely dependent points (rounding): keep the last good combination.
-            let sum: f64 = lam.iter().sum();
-            for l in lam.iter_mut() {
+            let sum: f64 = lam[..k].iter().sum();
+            for l in lam[..k].iter_mut() {
                 *l = l.max(0.0) / sum;
             }
         }
         x = [0.0; 3];
-        for (t, &i) in s.iter().enumerate() {
+        for t in 0..k {
             for c in 0..3 {
-                x[c] += lam[t] * pts[i][c];
+                x[c] += lam[t] * pts[s[t]][c];
             }
         }
         if !ok {
@@ -149,8 +168,8 @@ pub fn min_norm(pts: &[[f64; 3]]) -> MinNorm {
         }
     }
     let mut w = [0.0; MAXP];
-    for (t, &i) in s.iter().enumerate() {
-        w[i] = lam[t].max(0.0);
+    for t in 0..k {
+        w[s[t]] = lam[t].max(0.0);
     }
     MinNorm { x, w, converged }
 }

@@ -122,7 +122,7 @@ pub fn trig_of(kind: Kind, pose: &PoseBox) -> [Trig; 3] {
 
 /// Exact range of l_k / |l| over the box l in L (one component against the others): the function
 /// x / sqrt(x^2 + s) increases with x and, for fixed sign of x, is monotone in s >= 0.
-fn unit_component(x: I, others: I) -> I {
+pub(crate) fn unit_component(x: I, others: I) -> I {
     let eval = |x: f64, s: f64| -> I {
         if x == 0.0 {
             return I::ZERO;
