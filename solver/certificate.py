@@ -5,7 +5,9 @@ certificate document (plain JSON data, format ``wfw-certificate-1``, docs/certif
 
 * ``true``: a bisection tree of the workspace (times the geometry box of the tolerances). Its
   starting partition is the inside boxes of :func:`solver.map_workspace` at the result's resolution
-  (a true problem's map has no other boxes), arranged as a tree by recovering the splits. Each leaf
+  (a true problem's map has no other boxes, but for those a verification with tolerances proved by
+  bisecting the geometry: they join as boxes to prove), arranged as a tree by recovering the
+  splits. Each leaf
   gets the paper's proof, far simpler to check than the core's mean-value forms: the enclosure
   [W*] of the denominator-free wrench matrix and [rho] of the cable lengths over the box (computed
   by the checker's own :func:`audit.enclosure.enclose`), and, for each of Rohn's 2^n vertex
@@ -459,12 +461,20 @@ def build(
 
     ep, eo = result.eps_position, result.eps_orientation
     wfw = map_workspace(problem, eps_position=ep, eps_orientation=eo, threads=threads)
-    if len(wfw.outside) or len(wfw.undecided) or not len(wfw.inside):
+    # A verification with tolerances proves some boxes at the resolution by bisecting the
+    # geometry, which maps do not do: the map leaves those undecided. They join the tree, and
+    # their leaves are proven like any other, splitting the pose or the geometry further.
+    by_geometry = int(getattr(getattr(result, "stats", None), "geometry_proven", 0) or 0)
+    undecided = len(wfw.undecided) if by_geometry else 0
+    if len(wfw.outside) or len(wfw.undecided) > undecided or not len(wfw.inside):
         raise CertificateBuildError(
             f"the workspace map at this resolution has {len(wfw.outside)} outside and {len(wfw.undecided)} undecided "
             "boxes; a certificate needs every box inside"
         )
     lo, hi = wfw.arrays("inside")
+    if undecided:
+        u_lo, u_hi = wfw.arrays("undecided")
+        lo, hi = np.concatenate([lo, u_lo]), np.concatenate([hi, u_hi])
     ws_lo = [float(v) for v in problem.workspace.min]
     ws_hi = [float(v) for v in problem.workspace.max]
     partition = _partition_tree(np.asarray(lo), np.asarray(hi), ws_lo, ws_hi)
@@ -473,9 +483,18 @@ def build(
     prover = _Prover(problem)
     stats = _Stats()
     eps = _eps_vector(problem, ep or 0.01, eo or 0.01)
-    doc["tree"] = _prove_tree(prover, partition, eps, max_depth, stats)
+    try:
+        doc["tree"] = _prove_tree(prover, partition, eps, max_depth, stats)
+    except CertificateBuildError as e:
+        if not undecided:
+            raise
+        raise CertificateBuildError(
+            f"{e}; the verification proved {by_geometry} boxes by bisecting the geometry, and {undecided} boxes the map "
+            "leaves undecided at this resolution went to the certificate's hull proofs, which could not prove this one"
+        ) from e
     doc["stats"] = {
         "map_boxes": len(wfw.inside),
+        "map_undecided": undecided,
         "leaves": stats.leaves,
         "extra_depth": stats.deepest,
         "geometry_splits": stats.geometry_splits,

@@ -107,3 +107,19 @@ def test_geometry_splits_option_is_checked():
     for bad in (-1, 1.5, True):
         with pytest.raises(solver.OptionError, match="geometry_splits"):
             solver.verify(problem, eps=0.01, geometry_splits=bad)
+
+
+def test_certificate_of_a_true_reached_by_geometry_bisection_names_it():
+    """A `true` that needed the geometry bisection: the map at its resolution leaves those boxes
+    undecided (maps do not bisect the geometry), so the certificate takes them as boxes to prove
+    with its hull proofs, splitting pose and geometry; where those cannot prove one (here, next to
+    the workspace boundary) the error says that the verification proved it by bisecting the
+    geometry, instead of a bare count of undecided map boxes."""
+    from solver import certificate
+
+    problem = examples.planar(lp=0.2, hp=-0.1, tolerance=0.0011)
+    r = solver.verify(problem, eps=0.01)
+    assert r.verdict == "true" and r.stats.geometry_proven > 0
+    with pytest.raises(certificate.CertificateBuildError, match=r"proved \d+ boxes by bisecting the geometry") as e:
+        certificate.build(problem, r, max_depth=10)
+    assert "cannot be proven inside" in str(e.value)

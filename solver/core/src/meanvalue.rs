@@ -567,43 +567,78 @@ fn enclosure(
         z[r] = I::new((s - d).dn(), (s + d).up());
     }
     // Single wrenches have only pose parameters (at most MAXN): a narrower kernel for them.
+    // With tolerances the products of two parameters join z2 (below), through their image.
+    let products = gp.is_none();
     let acc = if np <= MAXN {
-        residual_bounds::<MAXN>(mv, a0, tau, &dtau, &dtv, &rad, &fidx, np)
+        residual_bounds::<MAXN>(mv, a0, tau, &dtau, &dtv, &rad, &fidx, np, products)
     } else {
-        residual_bounds::<NPAR>(mv, a0, tau, &dtau, &dtv, &rad, &fidx, np)
+        residual_bounds::<NPAR>(mv, a0, tau, &dtau, &dtv, &rad, &fidx, np, products)
     };
     for r in 0..n {
         z[r] = z[r] + I::new(-acc[r], acc[r]);
     }
+    // With tolerances the residual's products of moves z2 (the columns' move times the tensions'
+    // move, the pose's move of the matrix times the geometry's of the tensions, and the pose's
+    // times the policy's pose and wrench terms) are kept out of z: their image in the tensions
+    // is bounded through P Gamma, P D_k u_g and P D_k dtau_q (`GeoPolicy::image_bound`,
+    // `product_image`), not through |P| |z2|.
     let mut lin_geo = [0.0f64; MAXM];
+    let mut zs = [0.0f64; MAXN];
+    let mut image = [0.0f64; MAXM];
+    let mut ew = [0.0f64; MAXN];
     if let Some(gp) = gp {
         lin_geo = gp.lin_geo(m, tau);
-        let res = gp.residual_bound(mv, tau, &lin, &lin_geo);
+        let res = gp.residual_bound(mv, tau);
         for r in 0..n {
             z[r] = z[r] + I::new(-res[r], res[r]);
         }
+        let mut d = [0.0f64; MAXM];
+        for j in 0..m {
+            d[j] = (lin[j] + lin_geo[j]).up();
+        }
+        zs = gp.moved_bound(mv, tau, &d);
+        let mut pz = gp.moved_image(m, tau, &d);
+        let (rows, img) = if np <= MAXN { product_image::<MAXN>(mv, pol, &dtau, &rad, np) } else { product_image::<NPAR>(mv, pol, &dtau, &rad, np) };
+        for r in 0..n {
+            zs[r] = (zs[r] + rows[r]).up();
+        }
+        for j in 0..m {
+            pz[j] = (pz[j] + img[j]).up();
+        }
+        (image, ew) = gp.image_bound(n, m, pol, &cor.gs, &cor.cmag, cor.q, &pz, &zs);
     }
-    let e = krawczyk_error(&z, &cor.cmag, cor.q, n)?;
+    let e1 = krawczyk_error(&z, &cor.cmag, cor.q, n)?;
     // tau_policy + P(x) e, with |P(x) - P| <= gs and e in em +- er: the float tau~ + P em, within
     // (n + 2) eps (|tau~| + |P| |em|) of the exact one, plus a radius of nonnegative terms. With
-    // tolerances the policy's geometry response adds lin_geo and P(x, delta) - P(x) gg |e|.
+    // tolerances e = e1 + (W P(x, delta))^-1 z2 (e1 from z without z2): the policy's geometry
+    // response adds lin_geo, P(x, delta) - P(x) gg |e1|, and z2's image.
     let (mut em, mut er) = ([0.0; MAXN], [0.0; MAXN]);
     for c in 0..n {
-        (em[c], er[c]) = (e[c].mid(), e[c].rad());
+        (em[c], er[c]) = (e1[c].mid(), e1[c].rad());
     }
     let gc = (n + 2) as f64 * f64::EPSILON;
     let mut tension = [I::ZERO; MAXM];
     for j in 0..m {
         let t = tau[j] + (0..n).map(|c| pol.p[j][c] * em[c]).sum::<f64>();
-        let spread = (0..n).map(|c| cor.gs[j][c] * e[c].mag() + pol.p[j][c].abs() * (er[c] + gc * em[c].abs())).sum::<f64>();
+        let spread = (0..n).map(|c| cor.gs[j][c] * e1[c].mag() + pol.p[j][c].abs() * (er[c] + gc * em[c].abs())).sum::<f64>();
         let mut r = inflate(lin[j] + spread + gc * tau[j].abs(), 3 * n + 3);
         if let Some(gp) = gp {
             r = (r + lin_geo[j]).up();
             for c in 0..n {
-                r = (r + (gp.gg[j][c] * e[c].mag()).up()).up();
+                r = (r + (gp.gg[j][c] * e1[c].mag()).up()).up();
             }
+            r = (r + image[j]).up();
         }
         tension[j] = I::new((t - r).dn(), (t + r).up());
+    }
+    // The residual and the correction with z2's share, for what they claim: every residual and
+    // every exact correction.
+    let mut e = e1;
+    if gp.is_some() {
+        for c in 0..n {
+            z[c] = z[c] + I::new(-zs[c], zs[c]);
+            e[c] = e[c] + I::new(-ew[c], ew[c]);
+        }
     }
     Some(Enclosure { z, e, tension, dtau, fidx, np })
 }
@@ -626,6 +661,7 @@ fn residual_bounds<const W: usize>(
     rad: &[f64; NPAR],
     fidx: &[usize; NPAR],
     np: usize,
+    products: bool,
 ) -> [f64; MAXN] {
     let n = mv.a0.n;
     let m = mv.a0.m;
@@ -672,8 +708,9 @@ fn residual_bounds<const W: usize>(
         for q in 0..np {
             sum += (s[q].abs() + a[q]) * radv[q];
         }
-        // Products of pose coordinate k and parameter q: |D_k dtau_q| r_k r_q.
-        for k in 0..kx {
+        // Products of pose coordinate k and parameter q: |D_k dtau_q| r_k r_q (unless
+        // `product_image` takes them).
+        for k in (0..kx).filter(|_| products) {
             let d = &mv.df[k];
             let mut s = [0.0f64; W];
             let mut a = [0.0f64; W];
@@ -693,6 +730,75 @@ fn residual_bounds<const W: usize>(
         acc[r] = (sum * (1.0 + h)).up() + 1e-300;
     }
     acc
+}
+
+/// The products of pose coordinate k and parameter q in the residual, -sum_k sum_q dx_k p_q D_k
+/// dtau_q, bounded row by row (|D_k dtau_q| r_k r_q, as `residual_bounds` does) and through the
+/// policy: |P_j . D_k dtau_q| for every D_k in [D_k] is at most |fl(P_j . y)| + |P_j| . (g |y| +
+/// err . |dtau_q|) (y = mid(D_k) dtau_q in floats, within err . |dtau_q| of D_k dtau_q, `MidRad`)
+/// up to `dot_bound`'s factor; the sums over k and q of nonnegative terms are inflated once, as
+/// in `residual_bounds`. (cube8 s = 0.3 with +-1 mm: the image is about half of |P| times the rows.)
+#[inline(always)]
+fn product_image<const W: usize>(mv: &MeanValue, pol: &Policy, dtau: &[[f64; MAXM]; NPAR], rad: &[f64; NPAR], np: usize) -> ([f64; MAXN], [f64; MAXM]) {
+    let n = mv.a0.n;
+    let m = mv.a0.m;
+    let kx = mv.k;
+    let g = dot_gamma(m);
+    let h = (m + np + kx + 8) as f64 * f64::EPSILON;
+    let mut dt = [[0.0f64; W]; MAXM];
+    let mut adt = [[0.0f64; W]; MAXM];
+    for q in 0..np {
+        for j in 0..m {
+            dt[j][q] = dtau[q][j];
+            adt[j][q] = dtau[q][j].abs();
+        }
+    }
+    let mut radv = [0.0f64; W];
+    radv[..np].copy_from_slice(&rad[..np]);
+    let mut rows = [0.0f64; MAXN];
+    let mut image = [0.0f64; MAXM];
+    for k in 0..kx {
+        let d = &mv.df[k];
+        let mut s = [[0.0f64; W]; MAXN];
+        let mut a = [[0.0f64; W]; MAXN];
+        for r in 0..n {
+            for j in 0..m {
+                let (dm, de) = (d.mid[r][j], d.err[r][j]);
+                for q in 0..W {
+                    s[r][q] += dm * dt[j][q];
+                    a[r][q] += de * adt[j][q];
+                }
+            }
+            let mut t = 0.0f64;
+            for q in 0..np {
+                t += (s[r][q].abs() + a[r][q]) * radv[q];
+            }
+            rows[r] += rad[k] * t;
+        }
+        for j in 0..m {
+            let mut py = [0.0f64; W];
+            let mut pa = [0.0f64; W];
+            for r in 0..n {
+                let (pj, pja) = (pol.p[j][r], pol.p[j][r].abs());
+                for q in 0..W {
+                    py[q] += pj * s[r][q];
+                    pa[q] += pja * (g * s[r][q].abs() + a[r][q]);
+                }
+            }
+            let mut t = 0.0f64;
+            for q in 0..np {
+                t += dot_bound(py[q], pa[q], 0.0, g) * radv[q];
+            }
+            image[j] += rad[k] * t;
+        }
+    }
+    for x in rows.iter_mut().take(n) {
+        *x = (*x * (1.0 + h)).up() + 1e-300;
+    }
+    for x in image.iter_mut().take(m) {
+        *x = (*x * (1.0 + h)).up() + 1e-300;
+    }
+    (rows, image)
 }
 
 #[cfg(test)]
@@ -890,6 +996,140 @@ mod tests {
             }
         }
         assert!(checked > 2000, "only {checked} samples checked");
+    }
+
+    /// `product_image` against the exact products it bounds: at sampled poses x (corners first)
+    /// and geometries (corners first), with Delta = sum_q dtau_q p_q the policy's pose and wrench
+    /// terms, (W*(x, delta) - W*(x_c, delta)) Delta = sum_k D_k dx_k Delta for matrices D_k of the
+    /// mean-value form, so its rows lie within `rows` and its image P (.) within `image`. Large
+    /// boxes (a tenth of the workspace), where the products are not small: a dropped term or one
+    /// with its sign flipped fails here (the image is visible in most samples).
+    #[test]
+    fn product_image_bounds_the_pose_products() {
+        let mut seed = 29u64;
+        let (mut checked, mut visible) = (0, 0);
+        for p in [cube8(0.3, 0.002), cube8(0.2, 0.0), planar(0.2, -0.1, 0.002), planar(0.3, 0.1, 0.0)] {
+            let n = p.robot.n();
+            let m = p.robot.m();
+            for trial in 0..60 {
+                let mut lo = [0.0; 6];
+                let mut hi = [0.0; 6];
+                for k in 0..n {
+                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    let w = 0.05 * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    lo[k] = c - w;
+                    hi[k] = c + w;
+                }
+                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
+                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some(cor) = correction(&mv, &pol) else { continue };
+                let mut fc = [0.0; MAXN];
+                let mut fr = [0.0; MAXN];
+                if trial % 2 == 1 {
+                    p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut fc);
+                } else {
+                    for i in 0..n {
+                        fc[i] = 0.5 * (p.req.f_min[i] + p.req.f_max[i]);
+                        fr[i] = 0.5 * (p.req.f_max[i] - p.req.f_min[i]);
+                    }
+                }
+                let tau0 = pol.centred(&mv, &tb, &fc, 0.5);
+                let Some(enc) = enclose(&mv, &cor, &pol, &fc, &fr, &tau0, None) else { continue };
+                let mut rad = [0.0; NPAR];
+                for q in 0..enc.np {
+                    rad[q] = if q < mv.k { mv.r[q] } else { fr[enc.fidx[q]] };
+                }
+                let (rows, image) = product_image::<NPAR>(&mv, &pol, &enc.dtau, &rad, enc.np);
+                let xc = bx.mid();
+                let coords: Vec<usize> = (0..n).filter(|&k| bx.width(k) > 0.0).collect();
+                for sample in 0..12 {
+                    let corner = sample < 6;
+                    let pick = |seed: &mut u64| if corner { (rnd(seed) < 0.5) as u8 as f64 } else { rnd(seed) };
+                    let mut x = [0.0; 6];
+                    for k in 0..n {
+                        x[k] = lo[k] + pick(&mut seed) * (hi[k] - lo[k]);
+                    }
+                    let mut delta_tau = [0.0; MAXM];
+                    for q in 0..enc.np {
+                        let pq = if q < mv.k { x[coords[q]] - xc[coords[q]] } else { (2.0 * pick(&mut seed) - 1.0) * fr[enc.fidx[q]] };
+                        for j in 0..m {
+                            delta_tau[j] += enc.dtau[q][j] * pq;
+                        }
+                    }
+                    let (geometry, _) = sampled_geometry(&p.robot, corner, &mut seed);
+                    let wx = box_matrices(&geometry, &PoseBox::point(&x[..n])).star;
+                    let wc = box_matrices(&geometry, &PoseBox::point(&xc[..n])).star;
+                    let mut prod = [0.0; MAXN];
+                    for r in 0..n {
+                        prod[r] = (0..m).map(|j| (wx.w[r][j].mid() - wc.w[r][j].mid()) * delta_tau[j]).sum();
+                        let tol = 1e-12 * (1.0 + (0..m).map(|j| wx.w[r][j].mid().abs() * delta_tau[j].abs()).sum::<f64>());
+                        assert!(prod[r].abs() <= rows[r] + tol, "row {r}: product {} beyond {}", prod[r], rows[r]);
+                    }
+                    for j in 0..m {
+                        let img: f64 = (0..n).map(|r| pol.p[j][r] * prod[r]).sum();
+                        let tol = 1e-12 * (1.0 + (0..n).map(|r| (pol.p[j][r] * prod[r]).abs()).sum::<f64>());
+                        assert!(img.abs() <= image[j] + tol, "tension {j}: image {img} beyond {}", image[j]);
+                        visible += (img.abs() > 1e3 * tol) as usize;
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 5000, "only {checked} checked");
+        assert!(visible * 2 > checked, "the image was visible in only {visible} of {checked}");
+    }
+
+    /// The enclosure with tolerances takes the pose products through `product_image`: at every
+    /// corner of large pose boxes (a fifth of the workspace, where the products of two pose
+    /// moves are as large as the enclosure's other second-order terms) and a tolerance too small
+    /// to matter, the exact tensions of the certificate's policy lie in the enclosure. (Dropping
+    /// the image from the enclosure is not seen here: the other second-order bounds leave that
+    /// much slack at these corners. `product_image_bounds_the_pose_products` checks the bound.)
+    #[test]
+    fn enclosure_holds_at_every_corner_of_large_boxes() {
+        let mut seed = 37u64;
+        let mut checked = 0;
+        for p in [cube8(0.3, 1e-7), cube8(0.2, 1e-7), planar(0.2, -0.1, 1e-7), planar(0.3, 0.1, 1e-7)] {
+            let n = p.robot.n();
+            let m = p.robot.m();
+            for _ in 0..80 {
+                let mut lo = [0.0; 6];
+                let mut hi = [0.0; 6];
+                for k in 0..n {
+                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    let w = 0.1 * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    lo[k] = c - w;
+                    hi[k] = c + w;
+                }
+                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
+                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some(cor) = correction(&mv, &pol) else { continue };
+                let mut f = [0.0; MAXN];
+                p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut f);
+                let tau0 = pol.centred(&mv, &tb, &f, 0.5);
+                let Some(enc) = enclose(&mv, &cor, &pol, &f, &[0.0; MAXN], &tau0, None) else { continue };
+                for corner in 0..1usize << n {
+                    let mut x = [0.0; 6];
+                    for k in 0..n {
+                        x[k] = if (corner >> k) & 1 == 1 { hi[k] } else { lo[k] };
+                    }
+                    let geometry = (p.robot.exact(), [[0.0; GEO_PARAMS]; MAXM]);
+                    let (_, tensions, _) = exact_tensions(&mv, &pol, &enc, &bx, &tau0, &geometry, &x, &f, &f);
+                    for (j, &t) in tensions.iter().enumerate().take(m) {
+                        let tol = 1e-10 * (1.0 + t.abs());
+                        assert!(enc.tension[j].lo - tol <= t && t <= enc.tension[j].hi + tol, "tau[{j}] = {t} not in {:?}", enc.tension[j]);
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 2000, "only {checked} corners checked");
     }
 
     /// A geometry within the robot's tolerances (as a robot without them), with its offsets by

@@ -165,8 +165,19 @@ impl Geometry {
 ///   per (k, g) may take a different D_k from its enclosure for each g: a larger sum, still a
 ///   bound. Kept per (k, g) rather than as |sum_k D_k dx_k| times |sum_g ...|: the sign
 ///   cancellations inside D_k u_g halved this term on cube8.
+/// - `v[j][i]` >= |(P Gamma_i(delta))_j| for every delta within tolerance, Gamma_i = J_i delta_i + Q_i
+///   the move of column i of the centre matrix: sum_s t_s |P_j . J_(i,s)| + |P_j| |Q_i|, with
+///   |P_j . J_g| <= `dot_bound`(u_g,j, |P_j| . jerr_g, 0) (`MidRad`'s error model for the float
+///   u_g). The tensions' image of the residual's term -Gamma Delta (`moved_image`, `image_bound`) keeps
+///   the sign cancellations inside P J_g, as u does.
+/// - `cross_image[j][i]` = sum_k r_k sum_s t_s |P_j . D_k u_(i,s)| over every D_k in [D_k]: the same
+///   for the pose-geometry products, whose residual term `cross` bounds row by row. With y the
+///   float mid(D_k) u_g (error below err(D_k) . |u_g|, `MidRad`), |P_j . D_k u_g| <= |fl(P_j . y)|
+///   + |P_j| . (g |y| + err . |u_g|) up to the factor of `dot_bound`.
 pub struct GeoPolicy {
     pub u: [[f64; MAXM]; MAXM],
+    pub v: [[f64; MAXM]; MAXM],
+    pub cross_image: [[f64; MAXM]; MAXM],
     pub gg: [[f64; MAXN]; MAXM],
     pub lin_res: [[f64; MAXM]; MAXN],
     pub cross: [[f64; MAXM]; MAXN],
@@ -183,7 +194,14 @@ impl GeoPolicy {
         let (n, m) = (mv.a0.n, mv.a0.m);
         let g = dot_gamma(m);
         let a0 = &geo.a0nomf;
-        let mut out = GeoPolicy { u: [[0.0; MAXM]; MAXM], gg: [[0.0; MAXN]; MAXM], lin_res: [[0.0; MAXM]; MAXN], cross: [[0.0; MAXM]; MAXN] };
+        let mut out = GeoPolicy {
+            u: [[0.0; MAXM]; MAXM],
+            v: [[0.0; MAXM]; MAXM],
+            cross_image: [[0.0; MAXM]; MAXM],
+            gg: [[0.0; MAXN]; MAXM],
+            lin_res: [[0.0; MAXM]; MAXN],
+            cross: [[0.0; MAXM]; MAXN],
+        };
         let mut pt = [[0.0f64; MAXM]; MAXN];
         for j in 0..m {
             for c in 0..n {
@@ -221,6 +239,18 @@ impl GeoPolicy {
                     x += ua[j][slot] * t[slot];
                 }
                 out.u[j][i] = inflate(x, slots);
+                let mut y = 0.0f64;
+                for c in 0..n {
+                    y += pt[c][j].abs() * geo.q[i][c].mag();
+                }
+                for slot in 0..slots {
+                    let mut a = 0.0f64;
+                    for c in 0..n {
+                        a += pt[c][j].abs() * geo.jerr[i][slot][c];
+                    }
+                    y += dot_bound(ug[j][slot], a, 0.0, g) * t[slot];
+                }
+                out.v[j][i] = inflate(y, slots + n);
             }
             for r in 0..n {
                 let (mut sd, mut ad) = ([0.0f64; S], [0.0f64; S]);
@@ -238,22 +268,45 @@ impl GeoPolicy {
                     x += rho * t[slot];
                 }
                 out.lin_res[r][i] = inflate(x, slots);
-                let mut x = 0.0f64;
-                for k in 0..mv.k {
-                    let d = &mv.df[k];
-                    let (mut sd, mut ad) = ([0.0f64; S], [0.0f64; S]);
+            }
+            // The pose-geometry products: y = mid(D_k) u_g row by row, with its error bound, for
+            // `cross` (by rows) and `cross_image` (through P).
+            let mut crossed = [0.0f64; MAXN];
+            let mut imaged = [0.0f64; MAXM];
+            for k in 0..mv.k {
+                let d = &mv.df[k];
+                let (mut y, mut ey) = ([[0.0f64; S]; MAXN], [[0.0f64; S]; MAXN]);
+                for r in 0..n {
                     for j in 0..MAXM {
                         let (dm, de) = (d.mid[r][j], d.err[r][j]);
                         for slot in 0..S {
-                            sd[slot] += dm * ug[j][slot];
-                            ad[slot] += de * ua[j][slot];
+                            y[r][slot] += dm * ug[j][slot];
+                            ey[r][slot] += de * ua[j][slot];
                         }
                     }
                     for slot in 0..slots {
-                        x += dot_bound(sd[slot], ad[slot], 0.0, g) * rts[k][slot];
+                        crossed[r] += dot_bound(y[r][slot], ey[r][slot], 0.0, g) * rts[k][slot];
                     }
                 }
-                out.cross[r][i] = inflate(x, slots * mv.k);
+                for j in 0..m {
+                    let (mut py, mut pa) = ([0.0f64; S], [0.0f64; S]);
+                    for r in 0..n {
+                        let (pj, pja) = (pt[r][j], pt[r][j].abs());
+                        for slot in 0..S {
+                            py[slot] += pj * y[r][slot];
+                            pa[slot] += pja * (g * y[r][slot].abs() + ey[r][slot]);
+                        }
+                    }
+                    for slot in 0..slots {
+                        imaged[j] += dot_bound(py[slot], pa[slot], 0.0, g) * rts[k][slot];
+                    }
+                }
+            }
+            for r in 0..n {
+                out.cross[r][i] = inflate(crossed[r], slots * mv.k);
+            }
+            for j in 0..m {
+                out.cross_image[j][i] = inflate(imaged[j], slots * mv.k);
             }
         }
         for j in 0..m {
@@ -306,27 +359,107 @@ impl GeoPolicy {
         out
     }
 
-    /// Bound of the residual's geometry terms, row by row: with Delta = tau_pol - tau~ (|Delta_i|
-    /// <= lin_i + lin_geo_i), f - W*(x, delta) tau_pol has, beyond the geometry-free terms (with
+    /// Bound of the residual's geometry terms but the moves (`moved_bound`), row by row: with
+    /// Delta = tau_pol - tau~, f - W*(x, delta) tau_pol has, beyond the geometry-free terms (with
     /// A0_nom for [A0]),
     ///     -(J delta tau~ + A0_nom sum_g dtau_g delta_g) = sum_g delta_g tau~_i (A0_nom u_g - J_g)
     ///                                                                     [lin_res |tau~|],
     ///     -Q tau~                                                            [|q| |tau~|],
-    ///     -Gamma Delta                                               [spread (lin + lin_geo)],
-    ///     -Dx sum_g dtau_g delta_g = sum_k sum_g dx_k delta_g tau~_i D_k u_g     [cross |tau~|].
-    pub fn residual_bound(&self, mv: &MeanValue, tau: &[f64; MAXM], lin: &[f64; MAXM], lin_geo: &[f64; MAXM]) -> [f64; MAXN] {
+    /// and the two products of moves, z2 = -Gamma Delta - Dx sum_g dtau_g delta_g.
+    pub fn residual_bound(&self, mv: &MeanValue, tau: &[f64; MAXM]) -> [f64; MAXN] {
         let geo = &mv.geo;
         let (n, m) = (mv.a0.n, mv.a0.m);
         let mut out = [0.0f64; MAXN];
         for r in 0..n {
             let mut x = 0.0f64;
             for i in 0..m {
-                x = (x + ((self.lin_res[r][i] + geo.q[i][r].mag() + self.cross[r][i]).up() * tau[i].abs()).up()).up();
-                x = (x + (geo.spread[r][i] * (lin[i] + lin_geo[i]).up()).up()).up();
+                x = (x + ((self.lin_res[r][i] + geo.q[i][r].mag()).up() * tau[i].abs()).up()).up();
             }
             out[r] = x;
         }
         out
+    }
+
+    /// Bound of |z2|, row by row, z2 = -Gamma(delta) Delta - Dx sum_g dtau_g delta_g the products
+    /// of moves, for |Delta_i| <= d_i = lin_i + lin_geo_i: spread d (|Gamma_ri| <= spread[r][i])
+    /// and, with dtau_g = -u_g tau~_i, Dx sum_g dtau_g delta_g = sum_k sum_g dx_k delta_g tau~_i
+    /// D_k u_g [cross |tau~|].
+    pub fn moved_bound(&self, mv: &MeanValue, tau: &[f64; MAXM], d: &[f64; MAXM]) -> [f64; MAXN] {
+        let geo = &mv.geo;
+        let (n, m) = (mv.a0.n, mv.a0.m);
+        let mut out = [0.0f64; MAXN];
+        for r in 0..n {
+            let mut x = 0.0f64;
+            for i in 0..m {
+                x = (x + (geo.spread[r][i] * d[i]).up()).up();
+                x = (x + (self.cross[r][i] * tau[i].abs()).up()).up();
+            }
+            out[r] = x;
+        }
+        out
+    }
+
+    /// Bound of |P z2|_j: sum_i v[j][i] d_i + cross_image[j][i] |tau~_i| (see `moved_bound`).
+    pub fn moved_image(&self, m: usize, tau: &[f64; MAXM], d: &[f64; MAXM]) -> [f64; MAXM] {
+        let mut out = [0.0f64; MAXM];
+        for j in 0..m {
+            let mut x = 0.0f64;
+            for i in 0..m {
+                x = (x + (self.v[j][i] * d[i]).up()).up();
+                x = (x + (self.cross_image[j][i] * tau[i].abs()).up()).up();
+            }
+            out[j] = x;
+        }
+        out
+    }
+
+    /// Bound of |P(x, delta) (W P(x, delta))^-1 z2|_j over the box, for the residual's products
+    /// of moves z2 (`moved_bound`) with |P z2| <= pz (`moved_image`) and |z2| <= zs. With
+    /// C = I - W P(x, delta) (|C| <= cmag, row sums <= q < 1) and (I - C)^-1 z2 = z2 + w,
+    /// w = C (z2 + w):
+    ///     P(x, delta) (z2 + w) = P z2 + (P(x, delta) - P) z2 + P(x, delta) w,
+    ///     |P z2|_j <= pz_j,
+    ///     |P(x, delta) - P| <= gs + gg,
+    ///     ||w|| <= q ||zs|| / (1 - q) =: wm, |w| <= cmag (zs + wm),
+    /// so P's image of z2 keeps the cancellations inside P J_g and P D_k u_g instead of |P| |z2| (cube8
+    /// s = 0.3 with +-1 mm, the cable nearest its bound on the boxes left undecided, Gamma Delta's
+    /// share: 2.9 -> 1.7 N).
+    /// Also the bound of |z2 + w| (`e`'s share of z2), component by component.
+    #[allow(clippy::too_many_arguments)]
+    pub fn image_bound(
+        &self,
+        n: usize,
+        m: usize,
+        pol: &Policy,
+        gs: &[[f64; MAXN]; MAXM],
+        cmag: &[[f64; MAXN]; MAXN],
+        q: f64,
+        pz: &[f64; MAXM],
+        zs: &[f64; MAXN],
+    ) -> ([f64; MAXM], [f64; MAXN]) {
+        let zm = zs[..n].iter().fold(0.0f64, |a, &x| a.max(x));
+        let wm = ((q * zm).up() / (1.0 - q).dn()).up();
+        let mut wb = [0.0f64; MAXN];
+        let mut ew = [0.0f64; MAXN];
+        for c in 0..n {
+            let mut x = 0.0f64;
+            for col in 0..n {
+                x = (x + (cmag[c][col] * (zs[col] + wm).up()).up()).up();
+            }
+            wb[c] = x;
+            ew[c] = (zs[c] + x).up();
+        }
+        let mut out = [0.0f64; MAXM];
+        for j in 0..m {
+            let mut x = pz[j];
+            for c in 0..n {
+                let moved = (gs[j][c] + self.gg[j][c]).up();
+                x = (x + (moved * zs[c]).up()).up();
+                x = (x + ((pol.p[j][c].abs() + moved).up() * wb[c]).up()).up();
+            }
+            out[j] = x;
+        }
+        (out, ew)
     }
 }
 
@@ -348,10 +481,12 @@ mod tests {
     /// Each term of `residual_bound` against its exact value at sampled poses and geometries
     /// (corners of both): with tensions on one cable only, so that no sign cancellation across
     /// cables can hide a missing term,
-    /// - Q tau~ and the pose-geometry product Dx Delta_g (exact: (W*(x, delta) - W*(x_c, delta))
-    ///   Delta_g) within residual_bound(tau~, 0, 0), which is all lin_res, |q| and `cross`;
+    /// - Q tau~ within residual_bound(tau~), which is all lin_res and |q|;
+    /// - the pose-geometry product Dx Delta_g (exact: (W*(x, delta) - W*(x_c, delta)) Delta_g)
+    ///   within moved_bound(tau~, 0) (`cross`), and its image P Dx Delta_g within
+    ///   moved_image(tau~, 0) (`cross_image`; nonzero in most samples, so a dropped term fails);
     /// - Gamma(delta) Delta for the worst Delta with |Delta_i| <= lin_i + lin_geo_i (exact:
-    ///   sum_i |Gamma_ri| (lin_i + lin_geo_i)) within what `lin` and `lin_geo` add to it.
+    ///   sum_i |Gamma_ri| (lin_i + lin_geo_i)) within moved_bound(0, lin + lin_geo).
     ///
     /// Dropping the q, the cross or the spread term fails this test; q and cross are too small
     /// (second order) for the end-to-end sampling tests of `meanvalue` to notice.
@@ -359,6 +494,7 @@ mod tests {
     fn residual_bound_covers_each_geometry_term() {
         let mut seed = 3u64;
         let mut checked = 0;
+        let mut imaged = 0;
         for p in [cube8(0.3, 0.001), cube8(0.2, 0.003), planar(0.2, -0.1, 0.002), cube8(0.3, 0.01)] {
             let n = p.robot.n();
             let m = p.robot.m();
@@ -384,13 +520,19 @@ mod tests {
                 let mut tau = [0.0; MAXM];
                 tau[cable] = 100.0;
                 let zero = [0.0; MAXM];
-                let base = gp.residual_bound(&mv, &tau, &zero, &zero);
+                let base = gp.residual_bound(&mv, &tau);
+                let crossed_bound = gp.moved_bound(&mv, &tau, &zero);
+                let crossed_image = gp.moved_image(m, &tau, &zero);
                 let mut lin = [0.0; MAXM];
                 for (j, l) in lin.iter_mut().enumerate().take(m) {
                     *l = 0.3 * (j + 1) as f64;
                 }
                 let lin_geo = gp.lin_geo(m, &tau);
-                let full = gp.residual_bound(&mv, &tau, &lin, &lin_geo);
+                let mut d = [0.0; MAXM];
+                for j in 0..m {
+                    d[j] = lin[j] + lin_geo[j];
+                }
+                let zs = gp.moved_bound(&mv, &zero, &d);
                 for sample in 0..12 {
                     let corner = sample < 8;
                     let mut g = p.robot.exact();
@@ -434,21 +576,32 @@ mod tests {
                             dg[j] -= u * tau[cable] * delta[cable][slot];
                         }
                     }
+                    let mut crossed_rows = [0.0; MAXN];
+                    for r in 0..n {
+                        crossed_rows[r] = (0..m).map(|j| (wx.w[r][j].mid() - wc.w[r][j].mid()) * dg[j]).sum();
+                    }
+                    for j in 0..m {
+                        let image: f64 = (0..n).map(|r| pol.p[j][r] * crossed_rows[r]).sum();
+                        let tol = 1e-12 * tau[cable] * (0..n).map(|r| pol.p[j][r].abs()).sum::<f64>();
+                        assert!(image.abs() <= crossed_image[j] + tol, "tension {j}: P Dx Delta_g = {image} beyond {}", crossed_image[j]);
+                        imaged += (image.abs() > 10.0 * tol) as usize;
+                    }
                     for r in 0..n {
                         let jd: f64 = (0..mv.geo.slots).map(|s| mv.geo.jac[cable][s][r].mid() * delta[cable][s]).sum();
                         let q = wc.w[r][cable].mid() - mv.geo.a0nom.w[r][cable].mid() - jd;
                         let crossed: f64 = (0..m).map(|j| (wx.w[r][j].mid() - wc.w[r][j].mid()) * dg[j]).sum();
-                        let exact = (q * tau[cable] + crossed).abs();
                         let tol = 1e-12 * (1.0 + wc.w[r][cable].mid().abs()) * tau[cable];
-                        assert!(exact <= base[r] + tol, "row {r}: Q tau + Dx Delta_g = {exact} beyond {}", base[r]);
+                        assert!((q * tau[cable]).abs() <= base[r] + tol, "row {r}: Q tau = {} beyond {}", q * tau[cable], base[r]);
+                        assert!(crossed.abs() <= crossed_bound[r] + tol, "row {r}: Dx Delta_g = {crossed} beyond {}", crossed_bound[r]);
                         let spread: f64 = (0..m).map(|i| (wc.w[r][i].mid() - mv.geo.a0nom.w[r][i].mid()).abs() * (lin[i] + lin_geo[i])).sum();
-                        assert!(spread <= full[r] - base[r] + tol, "row {r}: |Gamma| (lin + lin_geo) = {spread} beyond {}", full[r] - base[r]);
+                        assert!(spread <= zs[r] + tol, "row {r}: |Gamma| (lin + lin_geo) = {spread} beyond {}", zs[r]);
                     }
                     checked += 1;
                 }
             }
         }
         assert!(checked > 1000, "only {checked} samples");
+        assert!(imaged > 2 * checked, "the pose-geometry image was visible in only {imaged} of {} tensions", 8 * checked);
     }
 
     /// The terms of `correction_bound` against their exact values: at a point box (no pose terms)
@@ -522,6 +675,168 @@ mod tests {
             }
         }
         assert!(checked > 500, "only {checked} samples");
+    }
+
+    /// `v` bounds the tensions' image of each column's move: |(P Gamma_i(delta))_j| <= v[j][i] at
+    /// the geometries where the first-order part peaks (delta_(i,s) = +-t_s sign(P_j . J_(i,s)),
+    /// both signs: the second-order Q_i(delta) is even in delta, so for one of them it adds to
+    /// the peak). Large tolerances (5 to 20 mm) make Q visible: dropping the |P| |Q| term or
+    /// taking |P| |J| for |P J| the wrong way fails this test.
+    #[test]
+    fn the_image_of_a_columns_move_is_within_v() {
+        let mut seed = 17u64;
+        let mut checked = 0;
+        let mut q_visible = 0;
+        for p in [cube8(0.3, 0.01), cube8(0.2, 0.02), planar(0.2, -0.1, 0.01), planar(0.3, 0.1, 0.02)] {
+            let (n, m, np) = (p.robot.n(), p.robot.m(), p.robot.kind.npos());
+            for _ in 0..20 {
+                let mut x = [0.0; 6];
+                for k in 0..n {
+                    x[k] = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                }
+                let bx = PoseBox::point(&x[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
+                let Some(pol) = policy(&mv, &tb) else { continue };
+                let gp = GeoPolicy::new(&mv, &pol);
+                for i in 0..m {
+                    for j in 0..m {
+                        let mut worst = 0.0f64;
+                        for sign in [1.0, -1.0] {
+                            let mut g = p.robot.exact();
+                            for slot in 0..2 * np {
+                                let u: f64 = (0..n).map(|c| pol.p[j][c] * mv.geo.jmid[i][slot][c]).sum();
+                                let d = sign * if u >= 0.0 { 1.0 } else { -1.0 } * mv.geo.t[i][slot];
+                                if slot < np {
+                                    g.anchors[i][slot] += d;
+                                } else {
+                                    g.attachments[i][slot - np] += d;
+                                }
+                            }
+                            let w = box_matrices(&g, &bx).star;
+                            let image: f64 = (0..n).map(|c| pol.p[j][c] * (w.w[c][i].mid() - mv.geo.a0nom.w[c][i].mid())).sum();
+                            worst = worst.max(image.abs());
+                        }
+                        let tol = 1e-12 * (1.0 + gp.v[j][i]);
+                        assert!(worst <= gp.v[j][i] + tol, "cable {i} tension {j}: |P Gamma| = {worst} beyond v = {}", gp.v[j][i]);
+                        // How much of v the first-order part leaves (for the claim above).
+                        let first: f64 = (0..2 * np).map(|s| mv.geo.t[i][s] * (0..n).map(|c| pol.p[j][c] * mv.geo.jmid[i][s][c]).sum::<f64>().abs()).sum();
+                        q_visible += (worst > first * (1.0 + 1e-9) + 1e-12) as usize;
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 1000, "only {checked} checked");
+        assert!(q_visible * 4 > checked, "the second-order part showed beyond the first-order one in only {q_visible} of {checked}");
+    }
+
+    /// `image_bound`'s algebra on synthetic data with a large operator C (row sums up to 0.6)
+    /// and large moves of P, so that every term shows: for Gamma fixed, Delta at corners of
+    /// |Delta| <= d, C and P(x, delta) at corners of their bounds, the exact
+    /// P(x, delta) (I - C)^-1 Gamma Delta lies within the image bound and (I - C)^-1 Gamma Delta
+    /// within `e`'s share; each of the three terms (P z2 by v, (P(x, delta) - P) z2, P(x, delta) w)
+    /// is needed (the test checks that the bound without it is exceeded somewhere).
+    #[test]
+    fn image_bound_bounds_the_exact_image() {
+        let mut seed = 23u64;
+        let (n, m) = (3usize, 5usize);
+        let mut needed = [0usize; 3];
+        let mut checked = 0;
+        for _ in 0..40 {
+            let r = |seed: &mut u64| 2.0 * rnd(seed) - 1.0;
+            let mut pol = Policy { p: [[0.0; MAXN]; MAXM] };
+            let mut gamma = [[0.0; MAXM]; MAXN];
+            let mut gs = [[0.0; MAXN]; MAXM];
+            let mut gp = GeoPolicy {
+                u: [[0.0; MAXM]; MAXM],
+                v: [[0.0; MAXM]; MAXM],
+                cross_image: [[0.0; MAXM]; MAXM],
+                gg: [[0.0; MAXN]; MAXM],
+                lin_res: [[0.0; MAXM]; MAXN],
+                cross: [[0.0; MAXM]; MAXN],
+            };
+            for j in 0..m {
+                for c in 0..n {
+                    pol.p[j][c] = r(&mut seed);
+                    gs[j][c] = 0.1 * rnd(&mut seed);
+                    gp.gg[j][c] = 0.1 * rnd(&mut seed);
+                }
+            }
+            for c in 0..n {
+                for i in 0..m {
+                    gamma[c][i] = 0.05 * r(&mut seed);
+                }
+            }
+            for j in 0..m {
+                for i in 0..m {
+                    gp.v[j][i] = (0..n).map(|c| pol.p[j][c] * gamma[c][i]).sum::<f64>().abs() * (1.0 + 1e-12);
+                }
+            }
+            let mut cmag = [[0.0; MAXN]; MAXN];
+            for row in cmag.iter_mut().take(n) {
+                for x in row.iter_mut().take(n) {
+                    *x = 0.2 * rnd(&mut seed);
+                }
+            }
+            let q = (0..n).map(|c| cmag[c][..n].iter().sum::<f64>()).fold(0.0f64, f64::max) * (1.0 + 1e-12);
+            let mut d = [0.0; MAXM];
+            for x in d.iter_mut().take(m) {
+                *x = 10.0 * rnd(&mut seed);
+            }
+            let mut zs = [0.0; MAXN];
+            for c in 0..n {
+                zs[c] = (0..m).map(|i| gamma[c][i].abs() * d[i]).sum::<f64>() * (1.0 + 1e-12);
+            }
+            let v_part = gp.moved_image(m, &[0.0; MAXM], &d);
+            let (out, ew) = gp.image_bound(n, m, &pol, &gs, &cmag, q, &v_part, &zs);
+            // The bounds without each term (for `needed`).
+            let moved_part: Vec<f64> = (0..m).map(|j| (0..n).map(|c| (gs[j][c] + gp.gg[j][c]) * zs[c]).sum()).collect();
+            for _ in 0..200 {
+                let corner = |seed: &mut u64, b: f64| if rnd(seed) < 0.5 { -b } else { b };
+                let mut delta = [0.0; MAXM];
+                for i in 0..m {
+                    delta[i] = corner(&mut seed, d[i]);
+                }
+                let mut z2 = [0.0; MAXN];
+                for c in 0..n {
+                    z2[c] = -(0..m).map(|i| gamma[c][i] * delta[i]).sum::<f64>();
+                }
+                let mut cm: crate::linalg::FMat = [[0.0; MAXN]; MAXN];
+                let mut imc: crate::linalg::FMat = [[0.0; MAXN]; MAXN];
+                for a in 0..n {
+                    for b in 0..n {
+                        cm[a][b] = corner(&mut seed, cmag[a][b]);
+                        imc[a][b] = if a == b { 1.0 } else { 0.0 } - cm[a][b];
+                    }
+                }
+                let inv = crate::linalg::invert(&imc, n).unwrap();
+                let y: Vec<f64> = (0..n).map(|a| (0..n).map(|b| inv[a][b] * z2[b]).sum()).collect();
+                let w: Vec<f64> = (0..n).map(|a| y[a] - z2[a]).collect();
+                for c in 0..n {
+                    assert!(y[c].abs() <= ew[c] * (1.0 + 1e-9), "(I - C)^-1 z2 [{c}] = {} beyond {}", y[c], ew[c]);
+                }
+                for j in 0..m {
+                    let mut px = [0.0; MAXN];
+                    for c in 0..n {
+                        px[c] = pol.p[j][c] + corner(&mut seed, gs[j][c] + gp.gg[j][c]);
+                    }
+                    let exact: f64 = (0..n).map(|c| px[c] * y[c]).sum();
+                    assert!(exact.abs() <= out[j] * (1.0 + 1e-9), "image {j}: {exact} beyond {}", out[j]);
+                    let pz: f64 = (0..n).map(|c| pol.p[j][c] * z2[c]).sum();
+                    let moved: f64 = (0..n).map(|c| (px[c] - pol.p[j][c]) * z2[c]).sum();
+                    let pw: f64 = (0..n).map(|c| px[c] * w[c]).sum();
+                    needed[0] += (exact.abs() > out[j] - v_part[j] + 1e-12) as usize;
+                    needed[1] += (exact.abs() > out[j] - moved_part[j] + 1e-12) as usize;
+                    needed[2] += (exact.abs() > v_part[j] + moved_part[j] + 1e-12) as usize;
+                    assert!((pz + moved + pw - exact).abs() <= 1e-9 * (1.0 + exact.abs()));
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 10000);
+        assert!(needed.iter().all(|&k| k > 0), "a term of the image bound was never needed: {needed:?}");
     }
 
     fn geo_t(mv: &MeanValue, cable: usize, slot: usize) -> f64 {
