@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -45,6 +46,10 @@ TASK_BOXES = 2048
 #: Position boxes per call of the core in a total-orientation shard (see :func:`run_shard`).
 ORIENT_ROUND = 16
 #: A shard handed back with pending boxes is split into this many new shards.
+#: Fewer, larger tasks were measured too (bench/bench_scale.py's simulation, cube8's frame map):
+#: 256 seed shards and 4 pieces run the map in 603 tasks instead of 1,068 at eps 0.05 (4,193
+#: instead of 6,028 at eps 0.02), better at 8 workers (86 % against 80 %; 91 % against 89 %) but
+#: worse at 64 (79 % against 81 %; 83 % against 87 %): the last heavy shards fan out more slowly.
 RESPLIT = 8
 #: Task retries when a worker process or node dies (Ray resubmits the same shard).
 RETRIES = 5
@@ -145,7 +150,7 @@ def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: i
     n = len(eps)
     out = {k: sum(c[k] for c in calls) for k in _SUMS}
     for k in set(calls[0]) - set(out) - {"pending"}:
-        out[k] = _combined([c.get(k) for c in calls])
+        out[k] = _combined(k, [c.get(k) for c in calls])
     for c in _LISTS:
         out[c] = np.concatenate([r[c].reshape(-1, 2, n) for r in calls])
     for v in _VOLUMES:
@@ -427,21 +432,39 @@ class _Run:
         out["seconds"] = time.perf_counter() - self.t0
         out["threads"] = rs[0]["threads"]
         for k in set(rs[0]) - set(out) - {"pending", "cpu_seconds"}:
-            out[k] = _combined([r.get(k) for r in rs])
+            out[k] = _combined(k, [r.get(k) for r in rs])
         return out
 
 
-def _combined(values: list) -> Any:
-    """A further per-run statistic of the core: counts add up, per-item counts (lists, dicts)
-    item by item."""
+def _combined(key: str, values: list) -> Any:
+    """A further per-run statistic of the core, over the parts: counts add up; the halvings per
+    tolerance parameter (``geometry_splits``) add up parameter by parameter."""
+    if key == "geometry_splits":
+        return _geometry_splits(values)
     if all(isinstance(v, int) for v in values):
         return sum(values)
-    if all(isinstance(v, dict) for v in values):
-        return {k: _combined([v[k] for v in values if k in v]) for k in sorted(set().union(*values))}
-    if all(isinstance(v, (list, tuple)) for v in values):
-        width = max(map(len, values), default=0)
-        return [sum(v[i] for v in values if i < len(v)) for i in range(width)]
     return values[0]
+
+
+_PARAMETER = re.compile(r"(anchors|attachments)\[(\d+)\]\.([xyz])")
+
+
+def _geometry_splits(values: list[dict[str, int]]) -> dict[str, int]:
+    """The parts' halvings summed per parameter, listed in the core's order of the parameters
+    (cable by cable, its anchor's coordinates, then its attachment's), so that the dict, and the
+    result's JSON, are the local run's and not only equal to it as sets."""
+    total: dict[str, int] = {}
+    for v in values:
+        for k, c in v.items():
+            total[k] = total.get(k, 0) + c
+
+    def order(name: str) -> tuple:
+        m = _PARAMETER.fullmatch(name)
+        if m is None:  # a name this merge does not know: after the known ones, by name
+            return (math.inf, name)
+        return (int(m[2]), m[1] == "attachments", m[3])
+
+    return {k: total[k] for k in sorted(total, key=order)}
 
 
 def _left(deadline: float | None) -> float | None:

@@ -277,7 +277,7 @@ def test_orient_on_ray_gives_the_local_boxes(cluster, fine_shards, make, eps):
     assert_same_map(local, far)
 
 
-def test_a_false_verdict_on_ray_is_the_local_one_with_the_same_witness_every_time(cluster, fine_shards):
+def test_a_false_verdict_on_ray_is_the_local_one_with_a_proven_witness_the_same_every_time(cluster, fine_shards):
     # Without the corner check, the box proven outside is found deep in the search, by a shard.
     problem = examples.planar(hp=-0.1).with_workspace([-0.2, -0.2, -0.8], [0.2, 0.2, 0.4])
     args = problem.core_args()
@@ -290,8 +290,106 @@ def test_a_false_verdict_on_ray_is_the_local_one_with_the_same_witness_every_tim
     # Whichever task finished first, the witness is the first one in shard order: the same.
     assert runs[0]["witness"] == runs[1]["witness"]
     assert [runs[0][k] for k in ("boxes", "n_inside", "n_outside")] == [runs[1][k] for k in ("boxes", "n_inside", "n_outside")]
-    # ... and a proof: no tensions produce its wrench at its pose.
-    assert not solver.point_check(problem, runs[0]["witness"]["pose"]).feasible
+    # It need not be the local run's (docs/distributed.md, "Verdicts"), but it is a proof: its
+    # box is proven outside, so no tensions produce the wrench at its pose nor anywhere in it.
+    w = runs[0]["witness"]
+    lo, hi = np.array(w["min"]), np.array(w["max"])
+    assert np.all(lo <= w["pose"]) and np.all(np.array(w["pose"]) <= hi)
+    ws = problem.workspace
+    assert np.all(np.array(ws.min) <= lo) and np.all(hi <= np.array(ws.max))
+    rng = np.random.default_rng(16)
+    poses = [w["pose"], lo, hi, *(lo + (hi - lo) * rng.random(problem.n) for _ in range(20))]
+    assert not any(solver.point_check(problem, list(x)).feasible for x in poses)
+
+
+def test_a_witness_found_by_the_corner_check_is_the_local_one_and_starts_no_shard(cluster):
+    # The corner check runs first, on this machine, before any box is split: the witness, the
+    # whole result, is the local run's (the false verdicts of the examples are all found so).
+    problem = examples.get("cube8-s0.4")
+    local = solver.verify(problem, eps=0.05)
+    far = solver.verify(problem, eps=0.05, engine="ray", ray_address=cluster.address)
+    assert local.verdict == far.verdict == "false"
+    assert far.witness == local.witness and far.witness.point_check_confirms
+    assert not distributed.LAST_RUN.shards
+
+
+def without_seconds(model) -> dict:
+    """A result as a dict without its timings (and the checksum, which covers them)."""
+
+    def strip(d):
+        if isinstance(d, dict):
+            return {k: strip(v) for k, v in d.items() if k not in ("seconds", "checksum")}
+        if isinstance(d, list):
+            return [strip(v) for v in d]
+        return d
+
+    return strip(model.model_dump(mode="json"))
+
+
+def test_geometry_splits_on_ray_are_the_local_run_s(cluster, fine_shards):
+    # With tolerances, pose boxes at the resolution are proven by halving the tolerance box
+    # (issue 17): the halvings per parameter of every shard add up to the local run's.
+    problem = examples.planar(lp=0.2, hp=-0.1, tolerance=0.002)
+    local = solver.verify(problem, eps=0.01)
+    far = solver.verify(problem, eps=0.01, engine="ray", ray_address=cluster.address)
+    log = distributed.LAST_RUN
+    assert len(log.shards) > 1
+    assert local.stats.geometry_proven > 0 and len(local.stats.geometry_splits) > 1
+    # The seed's box tests alone split fewer: the shards' counts are in the sum.
+    seed = _core.pave(problem.core_args(), [0.01] * problem.n, mode="verify", max_boxes=log.seed_boxes)
+    assert sum(seed["geometry_splits"].values()) < sum(local.stats.geometry_splits.values())
+    assert far.verdict == local.verdict == "unknown"
+    assert without_seconds(far.stats) == without_seconds(local.stats)
+    assert list(far.stats.geometry_splits) == list(local.stats.geometry_splits)  # in the core's order
+    assert np.array_equal(sorted_rows(far.undecided), sorted_rows(local.undecided))
+
+
+def clearance_problem(base: str, workspace=None, **clearance) -> solver.Problem:
+    d = examples.get(base).to_dict()
+    d["clearance"] = clearance
+    if workspace is not None:
+        d["workspace"] = {"min": list(workspace[0]), "max": list(workspace[1])}
+    return solver.Problem.from_dict(d)
+
+
+@pytest.mark.parametrize(
+    "problem, eps, verdict, clear",
+    [
+        # Wrench-feasible and clear of the platform (tests/test_clearance.py): both passes prove it.
+        (clearance_problem("planar-hp-0.2", ([-0.2, -0.2, -0.1], [0.2, 0.2, 0.1]), platform=0.005), 0.01, "true", "true"),
+        # Wrench-feasible, but cables 1 and 4 cross: the clearance pass's witness.
+        (clearance_problem("planar-hp-0.1", cables=0.005), 0.01, "false", "false"),
+    ],
+    ids=["true", "false"],
+)
+def test_verify_with_clearance_on_ray_gives_the_local_result(cluster, monkeypatch, problem, eps, verdict, clear):
+    # A policy fine enough to spread even the 71 box tests of the true case.
+    for name, value in (("SEED_STEP", 8), ("SEED_PENDING", 4), ("SEED_SHARDS", 4), ("TASK_BOXES", 10), ("RESPLIT", 2)):
+        monkeypatch.setattr(distributed, name, value)
+    local = solver.verify(problem, eps=eps)
+    far = solver.verify(problem, eps=eps, engine="ray", ray_address=cluster.address)
+    assert len(distributed.LAST_RUN.shards) > 1  # the wrench pass was spread
+    assert far.verdict == local.verdict == verdict and far.clearance.verdict == clear
+    # The clearance pass runs on this machine after the Ray pave: its witness, counts and
+    # status are the local run's (docs/distributed.md, "Clearance").
+    assert without_seconds(far.clearance) == without_seconds(local.clearance)
+    assert without_seconds(far.stats) == without_seconds(local.stats)
+    assert far.witness == local.witness is None
+
+
+@pytest.mark.parametrize("kind", ["map", "orient"])
+def test_a_map_with_clearance_on_ray_has_the_local_layer(cluster, fine_shards, kind):
+    # tests/test_clearance_maps.py's case: boxes where cables 1 and 4 (2 and 3) collide.
+    problem = clearance_problem("planar-hp-0.1", ([-0.1, -0.1, -1.2], [0.1, 0.1, 1.2]), cables=0.01)
+    run = solver.map_workspace if kind == "map" else solver.total_orientation
+    local = run(problem, eps=0.04)
+    far = run(problem, eps=0.04, engine="ray", ray_address=cluster.address)
+    assert len(distributed.LAST_RUN.shards) > 1
+    assert_same_map(local, far)
+    assert len(local.clearance_violated) and local.clearance.stats.boxes > len(local.clearance_violated)
+    assert without_seconds(far.clearance) == without_seconds(local.clearance)
+    for c in ("clearance_violated", "clearance_undecided"):  # the same boxes, in the same order
+        assert np.array_equal(getattr(far, c).lo, getattr(local, c).lo) and np.array_equal(getattr(far, c).hi, getattr(local, c).hi), c
 
 
 # --- faults, cancel, resume -----------------------------------------------------------------------
