@@ -126,6 +126,11 @@ class Layout:
         if spec.robot.info.has_attachments:
             robot["attachments"] = [[float(v) for v in b] for b in attachments]
         robot["tolerance"] = req.tolerance.model_dump()
+        extra: dict[str, Any] = {}
+        if req.clearance is not None:
+            extra["clearance"] = req.clearance.model_dump(exclude_none=True)
+        if req.platform is not None:
+            extra["platform"] = req.platform.model_dump()
         data: dict[str, Any] = {"name": name if name is not None else spec.name}
         data = {k: v for k, v in data.items() if v is not None}
         data.update(
@@ -133,8 +138,37 @@ class Layout:
             tensions=req.tensions.model_dump(),
             wrenches=req.wrenches.model_dump(),
             workspace=req.workspace.model_dump(),
+            **extra,
         )
         return Problem.from_dict(data)
+
+    # --- shared ends (docs/model.md, "Cable interference") ----------------------------------------
+    def same(self, group: str, i: int, j: int) -> bool:
+        """Points i and j of ``group`` are one point by construction: every coordinate is made by
+        the same rule (the same free variable, the same tie, or equal fixed values), so they are
+        equal in every design."""
+        d = self.spec.robot.info.space_dim
+        return all(self.rules[(group, i, k)] == self.rules[(group, j, k)] for k in range(d))
+
+    def shares(self, i: int, j: int) -> tuple[bool, bool]:
+        """(anchor, attachment) shared by cables i and j in every design: the pairs the verifier
+        exempts near the shared end. Point kinds: every cable ends at P."""
+        robot = self.spec.robot
+        anchor = self.same("anchors", i, j)
+        if robot.attachments is None:
+            return anchor, True
+        pi, pj = robot.pairs()[i], robot.pairs()[j]
+        return anchor, pi == pj or self.same("attachments", pi, pj)
+
+    def spaced_pairs(self) -> list[tuple[int, int]]:
+        """The anchor pairs ``anchor_spacing`` applies to: all but those that are one anchor."""
+        m = self.spec.m
+        return [(i, j) for i in range(m) for j in range(i + 1, m) if not self.same("anchors", i, j)]
+
+    def anchor_value(self, i: int) -> list[float] | None:
+        """Anchor i's coordinates if every one is fixed, else None."""
+        rules = [self.rules[("anchors", i, k)] for k in range(self.spec.robot.info.space_dim)]
+        return [r.value for r in rules] if all(isinstance(r, Fixed) for r in rules) else None
 
     def named(self, x: np.ndarray) -> dict[str, float]:
         return {k: float(v) for k, v in zip(self.names, x)}

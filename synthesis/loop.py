@@ -100,6 +100,10 @@ class _Run:
         widths = self.ws_hi - self.ws_lo
         self.scale = np.where(widths > 0, widths, 1.0)
         self.samples = S.initial(self.ws_lo, self.ws_hi, len(self.vertices), spec.robot.info.orientation_indices)
+        if req.clearance is not None:  # every check at the first few poses: see synthesis.samples
+            every = S.every_check(spec.m, req.clearance.cables is not None, req.clearance.platform is not None)
+            for s in self.samples:
+                s.checks = list(every)
         self.delta = float(self.opt.delta)
         self.eps = [float(self.opt.eps_position), float(self.opt.eps_orientation)]
         self.x = self.layout.start if self.opt.start == "spec" else self.layout.random(self.rng)
@@ -191,7 +195,7 @@ class _Run:
             self.timing.build_seconds += nlp.build_seconds
             self.timing.ipopt_seconds += sol.seconds
             self.check_wall_time(sol)
-            ok = sol.success
+            ok = sol.success and self.spaced(sol.x, record)
             record.attempts.append(
                 NlpAttempt(
                     start=label,
@@ -205,6 +209,28 @@ class _Run:
             if ok:
                 return sol
         return None
+
+    def spaced(self, x: np.ndarray, record: Iteration) -> bool:
+        """Does design x meet ``anchor_spacing`` exactly (nominal anchors, in floats)? The NLP
+        asks for a little more; a solution short of it is not proposed."""
+        s = self.spec.requirements.anchor_spacing
+        if s is None:
+            return True
+        a = np.array(self.layout.points(x)[0], dtype=float)
+        close = [(i, j) for i, j in self.layout.spaced_pairs() if np.linalg.norm(a[i] - a[j]) < s]
+        if close:
+            record.action = f"anchors {close[0][0]} and {close[0][1]} closer than anchor_spacing {s:g} m"
+        return not close
+
+    def close_checks(self, x: np.ndarray) -> None:
+        """Every sample gains the clearance checks that come close in design x (the next NLP
+        keeps them clear there, and only those: a few per sample, not every pair)."""
+        if self.spec.requirements.clearance is None:
+            return
+        try:
+            S.add_close_checks(self.layout.problem(x), self.samples)
+        except solver.WfwError:
+            return  # e.g. a cable of zero length: the NLP and the verifier will say so
 
     # --- the verifier ------------------------------------------------------------------------
     def verify(self, problem: solver.Problem, record: Iteration, resume: VerifyResult | None = None) -> VerifyResult:
@@ -251,8 +277,14 @@ class _Run:
             index = int(np.flatnonzero(np.all(self.vertices == np.array(w.wrench), axis=1))[0])
             vertices = sorted(set(found[0].vertices if found else []) | {index})
             first.append(S.Sample(pose, vertices, "witness"))
+        if result.clearance is not None and result.clearance.witness is not None:
+            # Two cables (or a cable and the body) too close: the pose joins with that check.
+            w = result.clearance.witness
+            check = (w.cable, S.PLATFORM if w.other is None else w.other)
+            first.append(S.Sample(np.array(w.pose), [], "clearance", checks=[check]))
         points = S.undecided_points(result.undecided, UNDECIDED_TESTS)
         others = S.failing(problem, points, self.vertices, "undecided")
+        others += S.clearance_failing(problem, points, "undecided")
         if self.opt.probe:
             others += probed if probed is not None else self.probe(problem)
         room = self.opt.max_new_samples - len(first)
@@ -350,6 +382,7 @@ class _Run:
         record.design, record.objective, record.terms = self.layout.named(sol.x), sol.objective, sol.terms
         record.max_tension, record.delta = sol.max_tension, sol.delta
         self.report("proposal", sol.objective)
+        self.close_checks(sol.x)
         result = self.judge(self.layout.problem(sol.x), sol, record)
         record.verdict = result.verdict
         self.report("verdict", sol.objective, verdict=result.verdict, samples=record.samples, stats=result.stats)
@@ -665,9 +698,10 @@ class _Run:
         if certified:
             eps_p, eps_o = verification.eps_position, verification.eps_orientation
             eps = f"{eps_p:g} m" + (f", {eps_o:g} rad" if self.spec.robot.info.orientation_indices else "")
+            clear = " and clear (the clearance requirements)" if self.spec.requirements.clearance is not None else ""
             message = (
-                f"certified: every pose of the workspace is wrench-feasible for every geometry within tolerance "
-                f"(solver.verify: true at eps {eps})"
+                f"certified: every pose of the workspace is wrench-feasible{clear} for every geometry within "
+                f"tolerance (solver.verify: true at eps {eps})"
             )
             if gap is not None:
                 message += (
@@ -708,8 +742,8 @@ class _Run:
 
 
 def _signature(samples: list[S.Sample]) -> int:
-    """Grows whenever a sample or a vertex is added (samples are never removed)."""
-    return sum(1 + len(s.vertices) for s in samples)
+    """Grows whenever a sample, a vertex or a clearance check is added (none is ever removed)."""
+    return sum(1 + len(s.vertices) + len(s.checks) for s in samples)
 
 
 def _or_inf(value: float | None) -> float:

@@ -9,7 +9,17 @@ largest tension, the margin when it is rewarded) and normalised tensions t in [0
     delta <= t_sv <= 1 - delta             (the margin: tensions kept off their limits)
 
 so that a proposal is feasible at every sample with room to spare, and the verifier has a chance
-to prove it between samples. The objective is the spec's weighted sum plus a small pull of t
+to prove it between samples. With clearance requirements, each clearance check of a sample (two
+cables' checked parts X and Y, or a cable's and the platform body, docs/model.md) gets a
+separating direction n of its own::
+
+    n . (y - x) >= D  for every end point x of X and y of Y,     n . n <= 1
+
+which holds exactly when the hulls are at least D apart (D / |n| bounds the distance from below,
+and the closest-point direction attains it): smooth, and the verifier's own certificate form.
+D is the requirement raised by the margin (D = d (1 + delta)) and by how far the geometry within
+tolerance moves a cable's points. ``anchor_spacing`` adds |a_i - a_j|^2 >= s^2 for every pair of
+anchors that are not one anchor. The objective is the spec's weighted sum plus a small pull of t
 toward 0.5 (``options.regularization``), which keeps tensions centred and the solution unique.
 """
 
@@ -22,12 +32,17 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from scipy.optimize import nnls
 
 from synthesis.layout import Layout
-from synthesis.samples import Sample
+from synthesis.samples import PLATFORM, Check, Sample
 from synthesis.spec import IpoptOptions
 
 IPOPT_DEFAULTS = {"print_level": 0, "sb": "yes", "max_iter": 500, "tol": 1e-8, "mu_strategy": "monotone"}
+
+#: The NLP asks for anchor spacing s + SPACING_SLACK (m), so that a solution within Ipopt's
+#: tolerance still meets s exactly (the loop checks every proposal).
+SPACING_SLACK = 1e-6
 
 
 @dataclass
@@ -84,6 +99,74 @@ def wrench_equation(n: int, m: int, lo: np.ndarray, span: np.ndarray, scale: flo
     w, t, f = ca.SX.sym("w", n * m), ca.SX.sym("t", m), ca.SX.sym("f", n)
     tau = ca.DM(lo) + ca.DM(span) * t
     return ca.Function("eq", [w, t, f], [(ca.reshape(w, n, m) @ tau - f) / scale])
+
+
+def world_points(layout: Layout, x: ca.SX, pose: ca.SX) -> tuple[list[ca.SX], list[ca.SX], ca.SX, ca.SX]:
+    """(anchors A_i, attachments B_i = p + R b_i in the base frame, per cable; p; R)."""
+    spec = layout.spec
+    d = spec.robot.info.space_dim
+    anchors, attachments = layout.points(x)
+    r, p = rotation(spec.kind, pose), pose[:d]
+    return [ca.vertcat(*a) for a in anchors], [p + r @ ca.vertcat(*b) for b in attachments], p, r
+
+
+def check_points(layout: Layout, check: Check) -> ca.Function:
+    """(X, Y)(x, pose): the end points (columns) of the two hulls a clearance check keeps apart:
+    the checked parts of two cables, or a cable's and the platform body (docs/model.md, "Cable
+    interference": near a shared end, and near its attachment on an explicit body, only the part
+    beyond the exempt radius r counts)."""
+    spec = layout.spec
+    req = spec.requirements.clearance
+    x, pose = ca.SX.sym("x", layout.size), ca.SX.sym("pose", spec.n)
+    a, b, p, r = world_points(layout, x, pose)
+    i, j = check
+
+    def part(k: int, radius: float, from_attachment: bool, from_anchor: bool) -> ca.SX:
+        u = (a[k] - b[k]) / ca.norm_2(a[k] - b[k])
+        start = b[k] + radius * u if from_attachment else b[k]
+        end = a[k] - radius * u if from_anchor else a[k]
+        return ca.horzcat(start, end)
+
+    if j != PLATFORM:
+        anchor, attachment = layout.shares(i, j)
+        rc = req.exempt_cables
+        xs, ys = part(i, rc, attachment, anchor), part(j, rc, attachment, anchor)
+    else:
+        body = spec.requirements.platform
+        if body is not None:  # attached on the body's surface: checked from B_i + r u_i on
+            xs = part(i, req.exempt_platform, True, False)
+            ys = ca.horzcat(*[p + r @ ca.DM(v) for v in body.vertices])
+        else:  # the hull of the other attachments (those equal to cable i's own left out too)
+            xs = part(i, 0.0, False, False)
+            own = spec.robot.pairs()[i]
+            others = [
+                k for k in range(len(spec.robot.attachments)) if k != own and not layout.same("attachments", k, own)
+            ]
+            ys = ca.horzcat(*[p + r @ ca.vertcat(*layout.attachment_points(x)[k]) for k in others])
+    return ca.Function("points", [x, pose], [xs, ys])
+
+
+def separation(points: ca.Function, dim: int) -> ca.Function:
+    """gaps(x, pose, n, D): n . (y - x) - D for every pair of end points, and 1 - n . n."""
+    x, pose = ca.SX.sym("x", points.size1_in(0)), ca.SX.sym("pose", points.size1_in(1))
+    n, need = ca.SX.sym("n", dim), ca.SX.sym("D")
+    xs, ys = points(x, pose)
+    gaps = [ca.dot(n, ys[:, q] - xs[:, k]) - need for k in range(xs.size2()) for q in range(ys.size2())]
+    return ca.Function("gaps", [x, pose, n, need], [ca.vertcat(*gaps, 1 - ca.dot(n, n))])
+
+
+def closest_direction(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """The unit direction from hull X to hull Y at their closest points (columns are points):
+    the min-norm point of the differences y - x, by nonnegative least squares with the weights'
+    sum held at 1 by a heavy row. Any unit vector when the hulls meet."""
+    diff = np.array([ys[:, q] - xs[:, k] for k in range(xs.shape[1]) for q in range(ys.shape[1])]).T
+    heavy = 1e3 * max(1.0, float(np.max(np.abs(diff))))
+    w, _ = nnls(np.vstack([diff, np.full(diff.shape[1], heavy)]), np.concatenate([np.zeros(len(diff)), [heavy]]))
+    v = diff @ w
+    norm = float(np.linalg.norm(v))
+    if norm < 1e-12:
+        v, norm = np.eye(len(v))[-1], 1.0
+    return v / norm
 
 
 class Nlp:
@@ -157,6 +240,8 @@ class Nlp:
         if self.top:
             self._ineq(top - ca.vec(ca.repmat(ca.DM(self.lo), 1, npairs) + ca.diag(ca.DM(span)) @ t))
         self.size_t = m * npairs
+        self._clearance(x, d)
+        self._spacing(x)
         self.t_slices, k = [], 0
         for s in samples:
             self.t_slices.append((self.t_offset + k * m, m * len(s.vertices)))
@@ -169,6 +254,52 @@ class Nlp:
         self.f = objective + spec.options.regularization * ca.sumsqr(t - 0.5) / max(self.size_t, 1)
         self.term_names = list(terms)
         self.terms = ca.Function("terms", [z], [ca.vertcat(*terms.values()) if terms else ca.MX(0, 1)])
+
+    def _clearance(self, x: ca.MX, d: int) -> None:
+        """A separating direction n per (sample, check), the checks grouped so that each one's
+        gap function is mapped over the samples that have it."""
+        spec, layout = self.layout.spec, self.layout
+        self.clearance_blocks: list[tuple[Check, list[int], int, ca.Function]] = []
+        if spec.requirements.clearance is None:
+            return
+        by_check: dict[Check, list[int]] = {}
+        for k, s in enumerate(self.samples):
+            for c in s.checks:
+                by_check.setdefault(c, []).append(k)
+        for c in sorted(by_check):
+            ks = by_check[c]
+            points = check_points(layout, c)
+            if points.size2_out(1) == 0:
+                continue  # a default body with no other attachment: nothing to keep apart
+            gaps = separation(points, d).map(len(ks))
+            offset = self._size()
+            n = ca.reshape(self._var(f"n_{c[0]}_{c[1]}", d * len(ks), np.full(d * len(ks), -1.0), np.ones(d * len(ks))), d, len(ks))
+            self._ineq(ca.vec(gaps(x, self.poses[:, ks], n, self.clearance_need(c))))
+            self.clearance_blocks.append((c, ks, offset, points))
+
+    def clearance_need(self, check: Check) -> float:
+        """D of a check: its distance raised by the margin (as the tensions' margin keeps room
+        for the poses between samples) and by how far the geometries within tolerance move the
+        hulls' points (sqrt(dim) times the tolerance, per hull that moves with it)."""
+        spec = self.layout.spec
+        req, tol = spec.requirements.clearance, spec.requirements.tolerance
+        shift = np.sqrt(spec.robot.info.space_dim) * max(tol.anchors, tol.attachments)
+        if check[1] != PLATFORM:
+            return float(req.cables) * (1.0 + self.delta) + 2.0 * shift
+        body = shift if spec.requirements.platform is None else 0.0  # an explicit body is exact
+        return float(req.platform) * (1.0 + self.delta) + shift + body
+
+    def _spacing(self, x: ca.MX) -> None:
+        """|a_i - a_j|^2 >= (s + slack)^2 for every pair of anchors that are not one anchor (two
+        fixed ones are constant, and the spec's validation checked them)."""
+        s = self.layout.spec.requirements.anchor_spacing
+        if s is None:
+            return
+        anchors, _ = self.layout.points(x)
+        need = (float(s) + SPACING_SLACK) ** 2
+        for i, j in self.layout.spaced_pairs():
+            if self.layout.anchor_value(i) is None or self.layout.anchor_value(j) is None:
+                self._ineq(ca.sumsqr(ca.vertcat(*anchors[i]) - ca.vertcat(*anchors[j])) - need)
 
     # --- building blocks -----------------------------------------------------------------------
     def _size(self) -> int:
@@ -210,11 +341,15 @@ class Nlp:
             t = s.tensions if ok else np.full((len(s.vertices), self.m), 0.5)
             ts.append(np.clip(t, self.delta + 1e-6, 1.0 - self.delta - 1e-6))
         if self.top:
-            parts.append([max((float(np.max(self.lo + (self.hi - self.lo) * t)) for t in ts), default=0.0)])
+            parts.append([max((float(np.max(self.lo + (self.hi - self.lo) * t)) for t in ts if t.size), default=0.0)])
         if self.rewarded:
             parts.append([self.delta])
         parts.append(np.array(self.wfun(x, self.poses)).ravel(order="F"))
         parts += [t.ravel() for t in ts]  # vec of the m x k block = the rows of t (k x m)
+        for _, ks, _, points in self.clearance_blocks:  # the closest-point directions at x
+            for k in ks:
+                xs, ys = (np.array(v) for v in points(x, self.samples[k].pose))
+                parts.append(closest_direction(xs, ys))
         return np.concatenate([np.ravel(p) for p in parts])
 
     def solve(
@@ -246,7 +381,7 @@ class Nlp:
         terms = {name: float(v) for name, v in zip(self.term_names, values)}
         objective = sum(self.weights[name] * v for name, v in terms.items())
         delta = -terms["margin"] if self.rewarded else self.delta
-        top = max((float(np.max(self.lo + (self.hi - self.lo) * t)) for t in tensions), default=0.0)
+        top = max((float(np.max(self.lo + (self.hi - self.lo) * t)) for t in tensions if t.size), default=0.0)
         return Solution(
             x=z[: self.layout.size].copy(),
             tensions=tensions,

@@ -1,8 +1,14 @@
 """Sample poses of the exchange loop: where the NLP asks for wrench feasibility.
 
-A sample is a pose with the wrench vertices required there. The loop starts with the workspace's
+A sample is a pose with the wrench vertices required there, and the clearance checks (pairs of
+cables, or a cable and the platform body) the NLP keeps clear there. The loop starts with the workspace's
 corners and centre (every vertex; only the positions' corners when that would be too many); the verifier's witnesses, failing points of its undecided boxes
 and failing points of a coarse probe grid are added as it goes (with the vertices that fail).
+With clearance requirements, the first samples (a few poses) carry every clearance check, so that
+the first proposal already keeps every pair of cables apart there; the clearance witness and the
+undecided centres that are not certainly clear join with their failing checks, and every sample
+gains the checks that come close in a proposal (:func:`add_close_checks`): elsewhere the NLP keeps
+only the checks that matter.
 """
 
 from __future__ import annotations
@@ -23,8 +29,18 @@ MAX_PROBE_POINTS = 4096
 class Sample:
     pose: np.ndarray
     vertices: list[int]  # indices into the wrench vertex array
-    origin: str  # "corner", "centre", "witness", "undecided", "probe"
+    origin: str  # "corner", "centre", "witness", "undecided", "probe", "clearance"
     tensions: np.ndarray | None = field(default=None, repr=False)  # normalised, len(vertices) x m
+    checks: list[Check] = field(default_factory=list)  # clearance checks the NLP imposes here
+
+
+#: A clearance check: (cable, other cable) with cable < other, or (cable, PLATFORM).
+Check = tuple[int, int]
+PLATFORM = -1
+
+#: A check whose distance in a proposal is below this many times its requirement joins the
+#: samples (the NLP keeps only the checks that come close: a few per sample, not every pair).
+CLOSE = 3.0
 
 
 def wrench_vertices(f_min: list[float], f_max: list[float]) -> np.ndarray:
@@ -99,18 +115,60 @@ def spread(candidates: list[Sample], existing: list[Sample], scale: np.ndarray, 
 
 
 def merge(samples: list[Sample], new: Sample, scale: np.ndarray) -> bool:
-    """Add ``new`` (or its vertices to an equal pose already there); False if nothing was new."""
+    """Add ``new`` (or its vertices and checks to an equal pose already there); False if nothing
+    was new."""
     for s in samples:
         if np.max(np.abs((s.pose - new.pose) / scale)) < 1e-9:
             extra = [v for v in new.vertices if v not in s.vertices]
-            if not extra:
+            checks = [c for c in new.checks if c not in s.checks]
+            if not extra and not checks:
                 return False
-            if s.tensions is not None:
+            if extra and s.tensions is not None:
                 s.tensions = np.vstack([s.tensions, np.full((len(extra), s.tensions.shape[1]), 0.5)])
             s.vertices = s.vertices + extra
+            s.checks = s.checks + checks
             return True
     samples.append(new)
     return True
+
+
+def every_check(m: int, cables: bool, platform: bool) -> list[Check]:
+    """Every clearance check of m cables: each pair (``cables``), each cable and the body."""
+    pairs = [(i, j) for i in range(m) for j in range(i + 1, m)] if cables else []
+    return pairs + ([(i, PLATFORM) for i in range(m)] if platform else [])
+
+
+def _check(d) -> Check:
+    return (d.cable, PLATFORM if d.other is None else d.other)
+
+
+def clearance_failing(problem: Problem, poses: list[np.ndarray], origin: str) -> list[Sample]:
+    """The poses where a clearance check is not certainly met (its certified lower bound below
+    the requirement, nominal geometry), with those checks and no wrench vertex."""
+    if problem.clearance is None:
+        return []
+    out = []
+    for pose in poses:
+        r = solver.clearance_check(problem, pose.tolist())
+        bad = [_check(d) for d in r.distances if not d.exempt and d.lower < d.required]
+        if bad:
+            out.append(Sample(np.asarray(pose, dtype=float), [], origin, checks=bad))
+    return out
+
+
+def add_close_checks(problem: Problem, samples: list[Sample]) -> int:
+    """Give every sample the checks closer than CLOSE times their requirement for the design of
+    ``problem`` (the proposal): the next NLP keeps them clear there. How many were added."""
+    if problem.clearance is None:
+        return 0
+    added = 0
+    for s in samples:
+        r = solver.clearance_check(problem, s.pose.tolist())
+        close = [_check(d) for d in r.distances if not d.exempt and d.distance < CLOSE * d.required]
+        new = [c for c in close if c not in s.checks]
+        s.checks = s.checks + new
+        added += len(new)
+    return added
 
 
 def undecided_points(boxes: list[solver.Box], limit: int) -> list[np.ndarray]:

@@ -22,6 +22,8 @@ one :class:`~solver.errors.ProblemError` naming the field, e.g.
       wrenches:   {min: [-10, -10, -0.5], max: [10, 10, 0.5]}
       tensions:   {min: 1.0, max: 50.0}
       tolerance:  {anchors: 0.0, attachments: 0.0}
+      clearance:  {cables: 0.01}   # optional, as in a problem file (docs/model.md)
+      anchor_spacing: 0.05         # optional: least distance between two anchors (m)
     options: {max_iterations: 10}  # see Options; Ipopt options only those of IpoptOptions
 
 Coordinates are named ``anchors[i]`` (every axis of a point), ``anchors[i].x`` (one axis) and
@@ -30,6 +32,7 @@ Coordinates are named ``anchors[i]`` (every axis of a point), ``anchors[i].x`` (
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping
 from pathlib import Path
@@ -43,12 +46,15 @@ from solver.problem import (
     KINDS,
     MAX_CABLES,
     BoxSpec,
+    Clearance,
     Kind,
     Num,
+    Platform,
     ScalarOrList,
     Tensions,
     Tolerance,
     check_fields,
+    clearance_errors,
     field_errors,
     format_of,
     parse_document,
@@ -177,12 +183,18 @@ class Objective(_Model):
 
 class Requirements(_Model):
     """What the proof must cover: every pose of the workspace, every wrench of the box, tensions
-    within limits, for every geometry within tolerance."""
+    within limits, for every geometry within tolerance; optionally the clearance between cables
+    and from the platform body (``clearance`` and ``platform`` as in a problem file, docs/model.md,
+    "Cable interference"), and a least distance between any two anchors of the design
+    (``anchor_spacing``, nominal geometry, checked on every proposal)."""
 
     workspace: BoxSpec
     wrenches: BoxSpec
     tensions: Tensions
     tolerance: Tolerance = Field(default_factory=Tolerance)
+    clearance: Clearance | None = None
+    platform: Platform | None = None
+    anchor_spacing: Num | None = Field(None, gt=0, description="least distance between two anchors (m)")
 
 
 class IpoptOptions(_Model):
@@ -311,6 +323,9 @@ class Spec(_Model):
                     (f"requirements.{field}.min", f"expected {n} values for kind {self.kind}, got {len(box.min)}")
                 )
         errs += _check_coordinates(self)
+        errs += clearance_errors(self.kind, req.clearance, req.platform, prefix="requirements.")
+        if not errs and req.anchor_spacing is not None:
+            errs += _check_spacing(self)
         check_fields(errs)
         return self
 
@@ -445,6 +460,26 @@ def _check_coordinates(spec: Spec) -> list[tuple[str, str]]:
                 owner[t] = where
         except ValueError as exc:
             errs.append((where, str(exc)))
+    return errs
+
+
+def _check_spacing(spec: Spec) -> list[tuple[str, str]]:
+    """Two anchors fixed closer than ``anchor_spacing`` (and not one anchor shared by two cables)
+    make every design fail it."""
+    from synthesis.layout import Layout  # the layout is built from a valid spec
+
+    layout, s = Layout.of(spec), float(spec.requirements.anchor_spacing)
+    errs = []
+    for i, j in layout.spaced_pairs():
+        a, b = layout.anchor_value(i), layout.anchor_value(j)
+        if a is not None and b is not None and (dist := math.dist(a, b)) < s:
+            errs.append(
+                (
+                    "requirements.anchor_spacing",
+                    f"anchors {i} and {j} are fixed {dist:.6g} m apart, closer than {s:g} m: free one of them or "
+                    + "lower the spacing",
+                )
+            )
     return errs
 
 
