@@ -25,8 +25,8 @@ import os
 import re
 import signal
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from multiprocessing import active_children, get_context
 from pathlib import Path
 from typing import Any, Literal
@@ -34,9 +34,9 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from solver.errors import ProblemError
-from solver.problem import format_of, parse_document
-from synthesis.output import RESULT, write_outputs
 from solver.identity import software_version
+from solver.problem import load_document, validate_document
+from synthesis.output import RESULT, write_outputs
 from synthesis.results import SynthesisResult, spec_fingerprint
 from synthesis.spec import Options, Spec, errors
 
@@ -58,20 +58,7 @@ class Campaign(BaseModel):
 
     @classmethod
     def load(cls, path: str | Path) -> Campaign:
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-            raise ProblemError.single(f"cannot read file: {reason}", path=str(path)) from None
-        data = parse_document(text, format_of(path), str(path))
-        if not isinstance(data, dict):
-            raise ProblemError.single(
-                "expected a mapping with keys specs, seeds, grid, options, workers", path=str(path)
-            )
-        try:
-            return cls.model_validate(data)
-        except ValidationError as exc:
-            raise ProblemError(errors(exc, cls), str(path)) from None
+        return validate_document(cls, load_document(path), str(path), "specs, seeds, grid, options, workers", errors=errors)
 
 
 class Run(BaseModel):
@@ -137,9 +124,7 @@ def with_fields(spec: Spec, fields: dict[str, Any]) -> Spec:
         for i, part in enumerate(parts):
             last = i == len(parts) - 1
             key: Any = int(part) if part.isdigit() else part
-            if isinstance(node, list) and isinstance(key, int) and key < len(node):
-                pass
-            elif isinstance(node, dict) and (key in node or last):
+            if isinstance(node, list) and isinstance(key, int) and key < len(node) or isinstance(node, dict) and (key in node or last):
                 pass
             else:
                 raise ProblemError.single(f"no field {path!r} in the spec", loc=f"grid.{path}")

@@ -38,10 +38,16 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictInt,
+    ValidationError,
+    model_validator,
+)
 
 from solver.errors import ProblemError
-
 from solver.problem import (
     KINDS,
     MAX_CABLES,
@@ -56,8 +62,9 @@ from solver.problem import (
     check_fields,
     clearance_errors,
     field_errors,
-    format_of,
+    load_document,
     parse_document,
+    validate_document,
 )
 
 AXES = "xyz"
@@ -332,15 +339,7 @@ class Spec(_Model):
     # --- reading -------------------------------------------------------------------------------
     @classmethod
     def from_dict(cls, data: Any, path: str | None = None) -> Spec:
-        if not isinstance(data, Mapping):
-            got = "nothing (empty document)" if data is None else type(data).__name__
-            raise ProblemError.single(
-                f"expected a mapping with keys robot, requirements, ... at the top level, got {got}", path=path
-            )
-        try:
-            return cls.model_validate(dict(data))
-        except ValidationError as exc:
-            raise ProblemError(errors(exc, cls), path) from None
+        return validate_document(cls, data, path, "robot, requirements, ...", errors=errors)
 
     @classmethod
     def loads(cls, text: str, fmt: Literal["yaml", "json"] = "yaml", path: str | None = None) -> Spec:
@@ -348,12 +347,7 @@ class Spec(_Model):
 
     @classmethod
     def load(cls, path: str | Path) -> Spec:
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
-            raise ProblemError.single(f"cannot read file: {reason}", path=str(path)) from None
-        return cls.loads(text, format_of(path), str(path))
+        return cls.from_dict(load_document(path), str(path))
 
     def with_options(self, **overrides: Any) -> Spec:
         """A validated copy with some options replaced (campaigns, the command line)."""
