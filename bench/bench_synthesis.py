@@ -1,5 +1,6 @@
 """Syntheses as a designer runs them, timed: the certified objective against the sampled
-relaxation (the gap), starts, exchange iterations, verifier calls, Ipopt, verifier and total time.
+relaxation (the gap), starts, exchange iterations, verifier calls, boxes and Ipopt iterations (counts
+that do not depend on the machine's load), Ipopt, verifier and total time.
 
     python -m bench.bench_synthesis [--repeat 3] [--case planar-4] [--json FILE]
 
@@ -61,6 +62,8 @@ COLUMNS = [
     "starts",
     "iterations",
     "verifier calls",
+    "boxes",
+    "Ipopt its",
     "Ipopt s",
     "verifier s",
     "total s",
@@ -84,6 +87,10 @@ def bench_case(name: str, run: int) -> dict:
         "starts": f"{result.starts_certified}/{len(result.starts)}",
         "iterations": result.iterations,
         "verifier calls": result.verifier_calls,
+        # Counts that do not depend on the machine's load (the exchange iterations' verifier calls
+        # and Ipopt runs; the relaxation's are in the times only).
+        "boxes": sum(c.stats.boxes for h in result.history for c in h.verifier),
+        "Ipopt its": sum(a.iterations for h in result.history for a in h.attempts),
         "Ipopt s": round(t.ipopt_seconds, 3),
         "NLP build s": round(t.build_seconds, 3),
         "verifier s": round(t.verify_seconds, 3),
@@ -99,7 +106,7 @@ def medians(rows: list[dict]) -> list[dict]:
     for name in dict.fromkeys(r["case"] for r in rows):
         mine = [r for r in rows if r["case"] == name]
         row = dict(mine[0], run="median")
-        for c in ("objective", "relaxation", "gap %", "iterations", "verifier calls", "Ipopt s", "verifier s", "total s"):
+        for c in ("objective", "relaxation", "gap %", "iterations", "verifier calls", "boxes", "Ipopt its", "Ipopt s", "verifier s", "total s"):
             values = [r[c] for r in mine if r[c] is not None]
             row[c] = statistics.median(values) if values else None
         row["certified"] = f"{sum(bool(r['certified']) for r in mine)}/{len(mine)}"

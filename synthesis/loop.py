@@ -6,7 +6,8 @@ the tolerance box of the spec:
 
 - ``true``: the design is certified; the loop ends.
 - ``false``: the witness pose joins the samples with its failing wrench vertices.
-- ``unknown``: the centres of undecided boxes are point-tested and failing ones join the samples;
+- ``unknown``: the centres of undecided boxes are point-tested and those where the tension margin
+  is below MARGIN_TEST times the NLP's join the samples (with the probe grid's);
   if none fails, the same design is verified again from its undecided boxes at a finer resolution
   (``refine_steps`` halvings, more while verifying costs less than solving the NLP, down to the
   finest resolution), and then the margin delta is raised. Refining stops early when a geometry
@@ -80,6 +81,12 @@ SAME_DESIGN = 1e-3
 #: Two starts whose first NLP solutions differ by less than this fraction of every variable's
 #: range lead to the same local optimum: only the first is pursued.
 SAME_START = 1e-2
+
+#: A pose joins the samples when the proposal's tension margin there is below this fraction of
+#: the NLP's margin (not only where it fails outright): the exchange then converges to the
+#: semi-infinite problem at that margin, with several samples per proposal, instead of one
+#: witness at a time (planar-6).
+MARGIN_TEST = 0.5
 
 #: Smallest positive margin when raising it from 0.
 DELTA_STEP = 0.01
@@ -238,25 +245,38 @@ class _Run:
         return result
 
     def new_samples(
-        self, problem: solver.Problem, result: VerifyResult, probed: list[S.Sample] | None = None
+        self,
+        problem: solver.Problem,
+        result: VerifyResult,
+        probed: list[S.Sample] | None = None,
+        level: float | None = None,
     ) -> list[S.Sample]:
-        """Failing poses: the witness first, then undecided centres and the probe grid (``probed``:
-        its failing poses for this design, when already tested: the grid does not change as the
-        resolution is refined, and in 6-D it is thousands of point tests)."""
+        """Poses where the design's tension margin is below ``level`` (default MARGIN_TEST times
+        the NLP's margin): the witness first, then undecided centres and the probe grid
+        (``probed``: its poses for this design, when already tested: the grid does not change as
+        the resolution is refined, and in 6-D it is thousands of point tests). Poses that fail
+        outright come before those that only break the margin (the worst first, spread out)."""
+        level = MARGIN_TEST * self.delta if level is None else level
+        test = S.tightened(problem, level)
         first: list[S.Sample] = []
         if result.verdict == "false" and result.witness is not None:
             w = result.witness
             pose = np.array(w.pose)
-            found = S.failing(problem, [pose], self.vertices, "witness")
+            found = S.failing(test, [pose], self.vertices, "witness")
             index = int(np.flatnonzero(np.all(self.vertices == np.array(w.wrench), axis=1))[0])
             vertices = sorted(set(found[0].vertices if found else []) | {index})
             first.append(S.Sample(pose, vertices, "witness"))
         points = S.undecided_points(result.undecided, UNDECIDED_TESTS)
-        others = S.failing(problem, points, self.vertices, "undecided")
+        others = S.failing(test, points, self.vertices, "undecided")
         if self.opt.probe:
-            others += probed if probed is not None else self.probe(problem)
-        room = self.opt.max_new_samples - len(first)
-        return first + S.spread(others, self.samples + first, self.scale, max(room, 0))
+            others += probed if probed is not None else self.probe(test)
+        room = max(self.opt.max_new_samples - len(first), 0)
+        if test is problem:
+            return first + S.spread(others, self.samples + first, self.scale, room)
+        worst = {id(s) for s in others if not solver.point_check(problem, s.pose.tolist()).feasible}
+        chosen = S.spread([s for s in others if id(s) in worst], self.samples + first, self.scale, room)
+        rest = [s for s in others if id(s) not in worst]
+        return first + chosen + S.spread(rest, self.samples + first + chosen, self.scale, room - len(chosen))
 
     def probe(self, problem: solver.Problem) -> list[S.Sample]:
         return S.failing(problem, S.grid(self.ws_lo, self.ws_hi, self.opt.probe), self.vertices, "probe")
@@ -286,7 +306,7 @@ class _Run:
             if result.verdict == "true" or self.cancel() or self.remaining() <= 0 or self.cut_short is not None:
                 return result
             if probed is None and self.opt.probe:
-                probed = self.probe(problem)
+                probed = self.probe(S.tightened(problem, MARGIN_TEST * self.delta))
             candidates = self.new_samples(problem, result, probed)
             added = [s.pose.tolist() for s in candidates if S.merge(self.samples, s, self.scale)]
             if added:
@@ -402,11 +422,12 @@ class _Run:
 
     def close_gap(self, last_iteration: int) -> str:
         """After a certified design: bisect the margin between the last one that failed and the
-        last certified one, each trial warm-started from the best certified design, until the
-        certified objective is within ``options.gap`` of the sampled relaxation, the margins meet,
-        or a budget ends. Why it stopped."""
+        last certified one (each margin's first proposal warm-started from the relaxed design, its
+        retries from the previous proposal), until the certified objective is within
+        ``options.gap`` of the sampled relaxation, the margins meet with no sample added since the
+        failure, or a budget ends. Why it stopped."""
         failed, certified = self.opt.min_delta, self.delta
-        retries = 0
+        retries, failed_with = 0, _signature(self.samples)
         while True:
             if self.stop_reason(last_iteration) is not None:
                 return "budget"
@@ -415,11 +436,19 @@ class _Run:
             if relaxed is not None and _gap(best[0], relaxed) <= self.opt.gap:
                 return "gap"
             if certified - failed <= self.opt.delta_resolution:
-                return "margins met"
+                # A margin fails for want of samples as often as for want of room: once samples
+                # were added since it failed, it is tried again (and the margins below it).
+                if failed <= self.opt.min_delta or _signature(self.samples) == failed_with:
+                    return "margins met"
+                failed, failed_with = max(self.opt.min_delta, 0.5 * failed), _signature(self.samples)
             if retries == 0:
                 self.delta = 0.5 * (failed + certified)
-            self.from_relaxation()
-            record, _, result = self.step("close")
+                self.from_relaxation()
+            # else: warm from the last proposal, which the new samples cut off (the exchange
+            # follows one design at one margin instead of jumping between basins).
+            record, sol, result = self.step("close")
+            if sol is not None:
+                self.x = sol.x
             if result is not None and result.verdict == "true":
                 certified, retries = self.delta, 0
                 record.action = f"certified at margin {self.delta:g}"
@@ -429,7 +458,7 @@ class _Run:
             elif result is not None and record.added and retries < self.opt.retries:
                 retries += 1  # the same margin again, with the new samples
             else:
-                failed, retries = self.delta, 0
+                failed, retries, failed_with = self.delta, 0, _signature(self.samples)
                 record.action = (record.action + "; " if record.action else "") + f"margin {self.delta:g} not certified"
 
     def from_relaxation(self) -> None:
@@ -488,13 +517,17 @@ class _Run:
             self.calls += 1
             if result.verdict == "true":
                 break  # the relaxed design is certified itself: nothing left to tighten
-            candidates = self.new_samples(problem, result)
+            candidates = self.new_samples(problem, result, level=0.0)
             if not candidates:  # a design on the boundary of the samples fails between them
                 failing = S.failing(problem, S.grid(self.ws_lo, self.ws_hi, RELAXATION_PROBE), self.vertices, "probe")
                 candidates = S.spread(failing, self.samples, self.scale, self.opt.max_new_samples)
             added = [c for c in candidates if S.merge(self.samples, c, self.scale)]
             if not added:
                 break
+        if value is None and label in self.relaxed_solution and (self.remaining() <= 0 or self.cancel()):
+            # A budget ended the run before this solve: the last relaxation solved for the start
+            # (over fewer samples: in its basin no higher, so the gap reported is not understated).
+            return self.relaxed_solution[label].objective
         self.relaxed[(label, _signature(self.samples))] = value
         return value
 

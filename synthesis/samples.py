@@ -142,3 +142,18 @@ def fails_within_tolerance(
         if any(not solver.point_check(perturbed, p.tolist()).feasible for p in points):
             return True
     return False
+
+
+def tightened(problem: Problem, level: float) -> Problem:
+    """The problem with every cable's tension range shrunk by ``level`` of its width at both ends:
+    a pose fails its point test iff the design's tension margin there (the largest fraction of
+    every cable's range that can be kept free, as in the NLP) is below ``level``. The exchange
+    looks for such poses: where the proposal breaks the NLP's margin between the samples, long
+    before it fails outright (which the point test of ``problem`` itself would show)."""
+    if level <= 0:
+        return problem
+    lo, hi = np.array(problem.tau_min), np.array(problem.tau_max)
+    span = hi - lo
+    d = problem.to_dict()
+    d["tensions"] = {"min": (lo + level * span).tolist(), "max": (hi - level * span).tolist()}
+    return Problem.from_dict(d)

@@ -1,0 +1,71 @@
+"""The exchange of the synthesis loop adds poses where a proposal breaks the NLP's tension margin,
+not only where it fails outright: the tightened point test that finds them fails exactly below the
+margin asked for, and a design that fails nowhere still gets samples where its margin is short."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import solver
+from synthesis import Spec
+from synthesis import samples as S
+from synthesis.loop import MARGIN_TEST, _Run
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "synthesis"
+
+
+def margin_fraction(problem: solver.Problem, pose: np.ndarray, vertices: np.ndarray) -> float:
+    """The largest fraction of every cable's range that can be kept free at ``pose`` for every
+    wrench vertex (negative: infeasible), from the tension LP of solver.tension_distribution."""
+    span = problem.tau_max[0] - problem.tau_min[0]
+    out = np.inf
+    for v in vertices:
+        r = solver.tension_distribution(problem, pose.tolist(), v.tolist(), "centred")
+        out = min(out, (r.margin / span) if r.feasible else -1.0)
+    return out
+
+
+@pytest.fixture(scope="module")
+def run() -> _Run:
+    """planar-4 with a smaller workspace, which the spec's start design covers."""
+    d = Spec.load(EXAMPLES / "planar-4.yaml").model_dump(exclude_unset=True)
+    d["requirements"]["workspace"] = {"min": [-0.1, -0.1, -0.3], "max": [0.1, 0.1, 0.3]}
+    return _Run(Spec.from_dict(d), None, None)
+
+
+def test_the_tightened_point_test_fails_exactly_below_the_margin(run):
+    problem = run.layout.problem(run.layout.start)
+    assert S.tightened(problem, 0.0) is problem
+    rng = np.random.default_rng(1)
+    checked = 0
+    for _ in range(20):
+        pose = run.ws_lo + (run.ws_hi - run.ws_lo) * rng.uniform(size=3)
+        frac = margin_fraction(problem, pose, run.vertices)
+        if not 0.01 < frac < 0.45:
+            continue
+        checked += 1
+        assert solver.point_check(S.tightened(problem, 0.95 * frac), pose.tolist()).feasible, (pose, frac)
+        assert not solver.point_check(S.tightened(problem, 1.05 * frac), pose.tolist()).feasible, (pose, frac)
+    assert checked >= 5
+
+
+def test_a_design_that_fails_nowhere_gets_samples_where_its_margin_is_short(run):
+    x = run.layout.start
+    problem = run.layout.problem(x)
+    result = solver.verify(problem, eps_position=0.04, eps_orientation=0.04)
+    assert result.verdict == "true"  # nothing fails: the exchange of outright failures adds nothing
+    assert run.new_samples(problem, result, level=0.0) == []
+    # A margin asked of the NLP that the probe grid's median pose does not have.
+    grid = S.grid(run.ws_lo, run.ws_hi, run.opt.probe)
+    run.delta = float(np.median([margin_fraction(problem, p, run.vertices) for p in grid])) / MARGIN_TEST
+    level = MARGIN_TEST * run.delta
+    added = run.new_samples(problem, result)
+    assert 0 < len(added) <= run.opt.max_new_samples
+    for s in added:
+        assert solver.point_check(problem, s.pose.tolist()).feasible
+        # the margin is short at the vertices the sample asks for, and only there
+        short = [margin_fraction(problem, s.pose, run.vertices[[v]]) < level for v in range(len(run.vertices))]
+        assert sorted(s.vertices) == [v for v, b in enumerate(short) if b], (s.pose, s.vertices)
