@@ -58,6 +58,27 @@ impl Outward for f64 {
     }
 }
 
+/// The relative bound k eps of `sum_up`, for float results that went through at most k roundings.
+#[inline(always)]
+pub const fn gamma(k: usize) -> f64 {
+    k as f64 * f64::EPSILON
+}
+
+/// An upper bound of an exact sum of nonnegative terms from its float evaluation `sum`, inflated
+/// once: `sum_up(sum, gamma(k))` when every term reached `sum` through at most k float
+/// operations (products and sums, in any order), with g = `gamma(k)` or more.
+///
+/// Why it holds: all operands are nonnegative, so nothing cancels, and each rounding to nearest
+/// multiplies a result by some 1 + d with |d| <= u = eps / 2. A term through at most k roundings
+/// lands in the float sum at no less than (1 - u)^k times its exact value, so the exact sum is at
+/// most sum / (1 - u)^k <= sum (1 + 2 k u) = sum (1 + k eps) (for k u <= 1/2). `up` covers the
+/// rounding of that product, and 1e-300 the absolute error of underflow (at most u 2^-1022 per
+/// operation), which no relative bound covers.
+#[inline(always)]
+pub fn sum_up(sum: f64, g: f64) -> f64 {
+    (sum * (1.0 + g)).up() + 1e-300
+}
+
 /// A float at or below the predecessor of x.
 #[inline(always)]
 pub fn dn(x: f64) -> f64 {

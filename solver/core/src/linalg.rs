@@ -2,7 +2,7 @@
 //! interval linear system [A] x = [b] (Krawczyk's operator with a midpoint inverse; Rump's
 //! verifylss and Neumaier 1990, ch. 4), n <= MAXN.
 
-use crate::interval::{Outward, I};
+use crate::interval::{gamma, sum_up, Outward, I};
 use crate::robot::MAXN;
 
 pub type FMat = [[f64; MAXN]; MAXN];
@@ -133,13 +133,13 @@ pub fn krawczyk_error(z: &IVec, cmag: &FMat, q: f64, n: usize) -> Option<IVec> {
     if !beta.is_finite() {
         return None;
     }
-    // Sums of n nonnegative products are within (1 + g) of the exact ones.
-    let g = (n + 2) as f64 * f64::EPSILON;
+    // Sums of n nonnegative products: `sum_up` with gamma(n + 2).
+    let g = gamma(n + 2);
     let mut e = [I::new(-beta, beta); MAXN];
     for _ in 0..2 {
         let mut ne = [I::ZERO; MAXN];
         for i in 0..n {
-            let t = ((0..n).map(|j| cmag[i][j] * e[j].mag()).sum::<f64>() * (1.0 + g)).up();
+            let t = sum_up((0..n).map(|j| cmag[i][j] * e[j].mag()).sum::<f64>(), g);
             ne[i] = I::new((z[i].lo - t).dn(), (z[i].hi + t).up()).meet(e[i]);
         }
         e = ne;

@@ -96,19 +96,18 @@ pub fn op_lp_proof(a: &IMat, tb: &TensionBox, req: &Requirements, y: usize) -> (
     if lp.solve() != LpStatus::Infeasible {
         return (None, 1);
     }
-    for sign in [1.0, -1.0] {
-        for combo in 0..2 {
-            let mut g = [0.0; MAXN];
-            for i in 0..n {
-                let v = if combo == 0 { lp.y[i] + lp.y[n + i] } else { lp.y[n + i] - lp.y[i] };
-                g[i] = sign * v * scale[i];
-            }
-            if proves_outside(&g, a, tb, req) {
-                return (Some(g), 1);
-            }
-        }
+    // The phase-1 multipliers are y = c_B B^-1 with cost +1 on a basic above its upper bound and
+    // -1 below its lower one (`Lp::y`), so y_r < 0 where row r wants a larger upper bound and
+    // y_r > 0 where it wants a smaller lower one. Row i (A_lo tau <= f_i) wanting more room
+    // means f_i is below the wrenches the tensions reach, a proof direction with g_i < 0; row
+    // n + i (A_hi tau >= f_i) likewise means f_i above them, g_i > 0. Both have the sign of
+    // their multiplier: g_i = y_i + y_(n+i), on the unscaled rows. (`proves_outside` checks the
+    // candidate; a candidate that fails only leaves the box undecided.)
+    let mut g = [0.0; MAXN];
+    for i in 0..n {
+        g[i] = (lp.y[i] + lp.y[n + i]) * scale[i];
     }
-    (None, 1)
+    (proves_outside(&g, a, tb, req).then_some(g), 1)
 }
 
 /// Candidate from an infeasible equality LP at a point (rows scaled by `scale`): the phase-1

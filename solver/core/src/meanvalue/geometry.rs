@@ -13,7 +13,7 @@
 //! entered the certificate only as interval widths of [A0] (q grew from 0.002 to 0.14 on
 //! cube8 s = 0.3 with +-1 mm, and the correction e from 0.1 to 8 N/m).
 
-use crate::interval::{Outward, I};
+use crate::interval::{gamma, sum_up, Outward, I};
 use crate::meanvalue::{dot_bound, dot_gamma, MeanValue, MidRad, Policy};
 use crate::robot::{Kind, PoseBox, Robot, MAXM, MAXN};
 use crate::wrench::{cross, cross_unit, nominal_star_matrix, rotated_attachment, trig_of, IMat, V3};
@@ -208,8 +208,8 @@ impl GeoPolicy {
                 pt[c][j] = pol.p[j][c];
             }
         }
-        // (The last term covers underflow, whose error the relative bound does not.)
-        let inflate = |x: f64, terms: usize| (x * (1.0 + (terms + 2) as f64 * f64::EPSILON)).up() + 1e-300;
+        // A sum of `terms` nonnegative products, inflated once (`sum_up`).
+        let inflate = |x: f64, terms: usize| sum_up(x, gamma(terms + 2));
         const S: usize = GEO_PARAMS;
         let slots = geo.slots;
         for i in 0..m {
@@ -467,16 +467,10 @@ impl GeoPolicy {
 mod tests {
     use super::*;
     use crate::examples::{cube8, planar};
+    use crate::meanvalue::testkit::{geometry_response, rnd};
     use crate::meanvalue::{mean_value, policy};
     use crate::tensions::TensionBox;
     use crate::wrench::box_matrices;
-
-    fn rnd(seed: &mut u64) -> f64 {
-        *seed ^= *seed << 13;
-        *seed ^= *seed >> 7;
-        *seed ^= *seed << 17;
-        (*seed >> 11) as f64 / (1u64 << 53) as f64
-    }
 
     /// Each term of `residual_bound` against its exact value at sampled poses and geometries
     /// (corners of both): with tensions on one cable only, so that no sign cancellation across
@@ -841,5 +835,88 @@ mod tests {
 
     fn geo_t(mv: &MeanValue, cable: usize, slot: usize) -> f64 {
         mv.geo.t[cable][slot]
+    }
+
+    /// The geometry terms are exact: at the box centre, column i of W* for the geometry moved by
+    /// delta (within tolerance) lies in A0_nom,i + J_i delta + Q_i, for random and extreme delta.
+    #[test]
+    fn geometry_terms_give_the_moved_columns() {
+        let mut seed = 31u64;
+        let mut checked = 0;
+        for p in [planar(0.2, -0.1, 0.002), planar(0.3, 0.1, 0.003), cube8(0.3, 0.002), cube8(0.2, 0.003)] {
+            let n = p.robot.n();
+            let m = p.robot.m();
+            let np = p.robot.kind.npos();
+            for _ in 0..30 {
+                let mut lo = [0.0; 6];
+                let mut hi = [0.0; 6];
+                for k in 0..n {
+                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
+                    lo[k] = c - 0.01;
+                    hi[k] = c + 0.01;
+                }
+                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let whole = box_matrices(&p.robot, &bx).star;
+                let mv = mean_value(&p.robot, &bx, &whole);
+                let geo = &mv.geo;
+                assert!(geo.active && geo.slots == 2 * np);
+                let centre = PoseBox::point(&bx.mid()[..n]);
+                // The policy's geometry terms, for this box's policy.
+                let response = TensionBox::star_inside(&p.req, &whole).and_then(|tb| policy(&mv, &tb)).map(|pol| {
+                    let gp = GeoPolicy::new(&mv, &pol);
+                    (pol, gp)
+                });
+                for sample in 0..10 {
+                    let mut g = p.robot.exact();
+                    let mut delta = [[0.0; GEO_PARAMS]; MAXM];
+                    for i in 0..m {
+                        for c in 0..np {
+                            let draw = |seed: &mut u64, t: f64| {
+                                if sample < 5 {
+                                    if rnd(seed) < 0.5 {
+                                        -t
+                                    } else {
+                                        t
+                                    }
+                                } else {
+                                    (2.0 * rnd(seed) - 1.0) * t
+                                }
+                            };
+                            delta[i][c] = draw(&mut seed, p.robot.tol_anchors[i][c]);
+                            delta[i][np + c] = draw(&mut seed, p.robot.tol_attachments[i][c]);
+                            g.anchors[i][c] += delta[i][c];
+                            g.attachments[i][c] += delta[i][np + c];
+                        }
+                    }
+                    let moved = box_matrices(&g, &centre).star;
+                    for i in 0..m {
+                        for r in 0..n {
+                            let mut x = geo.a0nom.w[r][i] + geo.q[i][r];
+                            for slot in 0..geo.slots {
+                                x = x + geo.jac[i][slot][r].scale(delta[i][slot]);
+                            }
+                            let w = moved.w[r][i].mid();
+                            let tol = 1e-12 * (1.0 + w.abs());
+                            assert!(x.lo - tol <= w && w <= x.hi + tol, "cable {i} row {r}: {w} not in {x:?}");
+                            // And the spread bounds the move.
+                            assert!((w - geo.a0nom.w[r][i].mid()).abs() <= geo.spread[r][i] + tol);
+                        }
+                        if let Some((pol, gp)) = &response {
+                            // u bounds the policy's linear response, and that response is P's
+                            // image of the column's move up to the second-order |P| |q|.
+                            for j in 0..m {
+                                let lin: f64 = (0..geo.slots).map(|slot| geometry_response(&mv, pol, i, slot)[j] * delta[i][slot]).sum();
+                                assert!(lin.abs() <= gp.u[j][i] * (1.0 + 1e-9) + 1e-15, "cable {i} tension {j}: {lin} beyond {}", gp.u[j][i]);
+                                let t: f64 = (0..n).map(|c| pol.p[j][c] * (moved.w[c][i].mid() - geo.a0nom.w[c][i].mid())).sum();
+                                let q2: f64 = (0..n).map(|c| pol.p[j][c].abs() * geo.q[i][c].mag()).sum();
+                                assert!((t - lin).abs() <= q2 + 1e-9 * (1.0 + t.abs()), "cable {i} tension {j}: first order {lin} vs {t}");
+                            }
+                        }
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 1000, "only {checked} geometries checked");
     }
 }
