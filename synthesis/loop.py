@@ -402,6 +402,12 @@ class _Run:
         record.design, record.objective, record.terms = self.layout.named(sol.x), sol.objective, sol.terms
         record.max_tension, record.delta = sol.max_tension, sol.delta
         self.report("proposal", sol.objective)
+        if phase == "close" and sol.objective >= self.start_best[0]:
+            # Certified or not, it would not improve on the start's best design: no verification
+            # (in 6-D a proof near the margin takes millions of boxes); the margin counts as failed.
+            record.action = f"objective {sol.objective:g} not below the certified {self.start_best[0]:g}: not verified"
+            record.seconds = time.perf_counter() - t_it
+            return record, sol, None
         self.close_checks(sol.x)
         result = self.judge(self.layout.problem(sol.x), sol, record)
         record.verdict = result.verdict
