@@ -69,3 +69,19 @@ def test_a_design_that_fails_nowhere_gets_samples_where_its_margin_is_short(run)
         # the margin is short at the vertices the sample asks for, and only there
         short = [margin_fraction(problem, s.pose, run.vertices[[v]]) < level for v in range(len(run.vertices))]
         assert sorted(s.vertices) == [v for v, b in enumerate(short) if b], (s.pose, s.vertices)
+
+
+def test_a_close_proposal_no_better_than_the_certified_design_is_not_verified():
+    d = Spec.load(EXAMPLES / "planar-4.yaml").model_dump(exclude_unset=True)
+    d["requirements"]["workspace"] = {"min": [-0.1, -0.1, -0.3], "max": [0.1, 0.1, 0.3]}
+    r = _Run(Spec.from_dict(d), None, None)
+    r.start_label = "spec"
+    r.start_best = (-np.inf, r.x, None, None)  # a certified design that nothing beats
+    calls = r.calls
+    record, sol, result = r.step("close")
+    assert sol is not None and result is None
+    assert "not verified" in record.action and record.verdict is None
+    assert r.calls == calls  # the verifier was not called
+    r.start_best = (np.inf, r.x, None, None)  # anything beats it: the proposal is verified
+    record, sol, result = r.step("close")
+    assert result is not None and r.calls > calls
