@@ -190,7 +190,7 @@ def test_real_verify_and_check_jobs_over_http(processes: Any) -> None:
 
 @needs_solver
 @pytest.mark.timeout(180)
-@pytest.mark.parametrize("name", ["point-mass-4", "planar-4"])
+@pytest.mark.parametrize("name", ["point-mass-4", "planar-4", "point-top-2-clearance"])
 def test_a_synthesize_job_over_http_runs_to_a_certified_design_that_re_verifies(processes: Any, name: str) -> None:
     import solver
 
@@ -212,6 +212,8 @@ def test_a_synthesize_job_over_http_runs_to_a_certified_design_that_re_verifies(
         assert design["certified"] is True and design["status"] == "certified", design["message"]
         assert design["spec"]["options"]["seed"] == 1 and design["spec"]["options"]["threads"] == 1
         problem = solver.Problem.from_dict(design["problem"])
+        # a clearance requirement of the spec is proven for the design, and checked again below
+        assert (problem.clearance is not None) == ("clearance" in spec["requirements"])
         again = solver.verify(
             problem, eps_position=design["eps_position"], eps_orientation=design["eps_orientation"], time_limit=60
         )
