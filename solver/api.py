@@ -160,11 +160,16 @@ class Budget:
         if self.time_limit is None:
             return inner
         deadline = self.t0 + self.time_limit - self.FIXED
+        last = [time.perf_counter()]
 
         def report(d: dict) -> bool:
             # The core's final report comes with nothing pending: it always goes to ``inner``.
             # A stop here is not forwarded: that final report follows, with the same counts.
-            late = time.perf_counter() + self.PER_BOX * boxes_held(d) >= deadline
+            # The core stops after the round in flight: reserve one more round, as long as the
+            # last one took (expensive boxes, or a loaded machine, make rounds long).
+            now = time.perf_counter()
+            round_time, last[0] = now - last[0], now
+            late = now + round_time + self.PER_BOX * boxes_held(d) >= deadline
             if d["pending"] and not self.stopped and late:
                 self.stopped = True
                 return True
