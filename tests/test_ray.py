@@ -6,6 +6,7 @@ mid-map loses nothing; a cancelled run can be resumed; a campaign's folder is th
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import secrets
@@ -393,28 +394,51 @@ def test_a_map_with_clearance_on_ray_has_the_local_layer(cluster, fine_shards, k
 
 
 # --- faults, cancel, resume -----------------------------------------------------------------------
+@contextlib.contextmanager
+def head_node_held():
+    """Holds the head node's one CPU with an idle actor, so that every shard runs on the second
+    node: left to Ray, a short map can run whole on the head before the second node's first
+    worker has started (CI saw it)."""
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    class Holder:
+        def ready(self) -> bool:
+            return True
+
+    head = next(n["NodeID"] for n in ray.nodes() if n["Alive"] and "node:__internal_head__" in n["Resources"])
+    holder = ray.remote(num_cpus=1)(Holder).options(
+        scheduling_strategy=NodeAffinitySchedulingStrategy(head, soft=False)).remote()
+    ray.get(holder.ready.remote(), timeout=240)
+    try:
+        yield
+    finally:
+        ray.kill(holder)
+
+
 def test_a_worker_killed_mid_map_loses_nothing(cluster, monkeypatch):
     monkeypatch.setattr(distributed, "TASK_BOXES", 500)
     problem = cube8_frame()
     local = solver.total_orientation(problem, eps=0.1)
     killed: list[int] = []
+    done = threading.Event()
 
     def kill_one() -> None:
-        t0 = time.monotonic()
-        while not killed and time.monotonic() - t0 < 60:
+        while not killed and not done.is_set():
             for pid in cluster.second_node_workers():
                 os.kill(pid, signal.SIGKILL)  # one worker process of the second node, mid-shard
                 killed.append(pid)
                 break
-            time.sleep(0.02)
+            time.sleep(0.005)
 
-    killer = threading.Thread(target=kill_one)
-    killer.start()
-    try:
-        far = solver.total_orientation(problem, eps=0.1, engine="ray", ray_address=cluster.address)
-    finally:
-        killer.join()
-    assert killed, "no shard ran on the second node"
+    with head_node_held():
+        killer = threading.Thread(target=kill_one)
+        killer.start()
+        try:
+            far = solver.total_orientation(problem, eps=0.1, engine="ray", ray_address=cluster.address)
+        finally:
+            done.set()
+            killer.join()
+    assert killed, "no shard was seen running on the second node"
     assert_same_map(local, far)
 
 
