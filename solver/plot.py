@@ -99,6 +99,17 @@ def plot(
     return fig
 
 
+def interactive_figure(result: Any, problem: Problem | str | Path | None = None, *, view: str | None = None) -> Any:
+    """The interactive plotly figure of ``result`` (what an .html picture holds; the web page's
+    3-D plot). Raises ModuleNotFoundError without plotly (the ``service`` extra)."""
+    import plotly.graph_objects as go
+
+    from solver.plot_interactive import plotly_figure
+
+    spec = _Spec.make(load_any(result), _problem(problem), None, None, None, None, view, None, None)
+    return plotly_figure(spec, go)
+
+
 def load_any(source: Any) -> MapResult | VerifyResult:
     """A map or verification result from a model, a dict, or a file (map files may have a .npz)."""
     if isinstance(source, (MapResult, VerifyResult)):
@@ -452,14 +463,6 @@ def hull_faces(points: np.ndarray) -> list:
     except Exception:  # noqa: BLE001 (coplanar points: qhull refuses; draw nothing)
         return []
     return [pts[s] for s in hull.simplices]
-
-
-def _plotly(spec: _Spec, go: Any) -> Any:
-    """The interactive figure of ``spec`` (the REST API's picture as plotly JSON,
-    service/api/routes/web.py)."""
-    from solver.plot_interactive import plotly_figure
-
-    return plotly_figure(spec, go)
 
 
 # ``solver.plot(result, ...)``: the module is callable, so that ``solver.plot`` works whether it

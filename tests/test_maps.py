@@ -561,6 +561,23 @@ def test_without_plotly_an_html_picture_is_the_svg_in_a_page(planar_result_file,
     assert page.startswith("<!DOCTYPE html>") and "<svg" in page and page.count("<path") > 100
 
 
+def test_the_interactive_figure_draws_inside_and_undecided_boxes_with_their_counts(planar_result_file, monkeypatch):
+    pytest.importorskip("plotly")
+    f = planar_result_file
+    fig = solver.plot.interactive_figure(f / "map.json", f / "problem.yaml", view="3d")
+    result = MapResult.load(f / "map.json")
+    legends = sorted(t.name for t in fig.data if t.type == "mesh3d")
+    assert [n.split(":")[0] for n in legends] == ["inside", "undecided"]  # outside hidden in 3-D, as in plot()
+    for n in legends:
+        c = n.split(":")[0]
+        assert f"{len(getattr(result, c))} boxes" in n
+    import sys
+
+    monkeypatch.setitem(sys.modules, "plotly.graph_objects", None)  # as if plotly were not installed
+    with pytest.raises(ModuleNotFoundError):
+        solver.plot.interactive_figure(f / "map.json", f / "problem.yaml")
+
+
 def test_solver_plot_is_callable_and_import_solver_does_not_import_matplotlib():
     import subprocess
     import sys

@@ -101,22 +101,16 @@ def picture(
     result = _with_boxes(plot.load_any(doc), row, results)
     try:
         if format == "plotly":
-            go = _plotly()
             if view is None:  # interactive: in 3-D, unless the robot moves in a plane without turning
                 view = "2d" if problem is not None and problem.kind == "point2" else "3d"
-            spec = plot._Spec.make(result, problem, None, None, None, None, view, None, None)
-            return Response(plot._plotly(spec, go).to_json(), media_type="application/json")
+            try:
+                fig = plot.interactive_figure(result, problem, view=view)
+            except ModuleNotFoundError:
+                raise ApiError(406, "no-picture", "plotly is not installed on this server: no 3-D plots") from None
+            return Response(fig.to_json(), media_type="application/json")
         return _figure_response(plot.plot(result, problem, view=view), format)
     except WfwError as exc:  # e.g. view=3d of a point2 robot
         raise ApiError(422, "invalid", str(exc)) from None
-
-
-def _plotly() -> Any:
-    try:
-        import plotly.graph_objects as go
-    except ModuleNotFoundError:
-        raise ApiError(406, "no-picture", "plotly is not installed on this server: no 3-D plots") from None
-    return go
 
 
 def _with_boxes(result: Any, row: Any, results: Any) -> Any:
