@@ -138,3 +138,18 @@ with TestClient(create_app(Settings(data_dir={str(tmp_path)!r}))) as client:
     ok, no, detail = r.stdout.strip().split(" ", 2)
     assert (ok, no) == ("202", "422")
     assert detail.startswith("kind 'synthesize' is not available on this server") and "casadi" in detail
+
+
+def test_the_installed_distribution_states_its_license_and_the_paper_it_implements():
+    import importlib.metadata
+
+    import yaml
+
+    meta = importlib.metadata.metadata("wfw")
+    assert meta["License-Expression"] == "MIT"
+    assert "LICENSE" in (meta.get_all("License-File") or [])
+    assert "MIT License" in (ROOT / "LICENSE").read_text()
+    doi = "10.1109/TRO.2010.2090064"
+    assert any(doi in url for url in meta.get_all("Project-URL") or [])
+    cff = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert [r["doi"] for r in cff["references"]] == [doi] and cff["license"] == "MIT"
