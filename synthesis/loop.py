@@ -544,24 +544,7 @@ class _Run:
             # Where the relaxed design fails, found by the verifier (its witness, failing points of
             # its undecided boxes, the probe grid), joins the samples: a tighter relaxation, and
             # samples the margin's proposals need too.
-            problem = self.layout.problem(sol.x)
-            result = solver.verify(
-                problem,
-                eps_position=self.opt.eps_position,
-                eps_orientation=self.opt.eps_orientation,
-                max_boxes=RELAXATION_BOXES,
-                threads=self.opt.threads,
-                cancel=self.cancel,
-            )
-            self.calls += 1
-            if result.verdict == "true":
-                break  # the relaxed design is certified itself: nothing left to tighten
-            candidates = self.new_samples(problem, result, level=0.0)
-            if not candidates:  # a design on the boundary of the samples fails between them
-                failing = S.failing(problem, S.grid(self.ws_lo, self.ws_hi, RELAXATION_PROBE), self.vertices, "probe")
-                candidates = S.spread(failing, self.samples, self.scale, self.opt.max_new_samples)
-            added = [c for c in candidates if S.merge(self.samples, c, self.scale)]
-            if not added:
+            if not self.add_relaxed_failures(self.layout.problem(sol.x)):
                 break
         if value is None and label in self.relaxed_solution and (self.remaining() <= 0 or self.cancel()):
             # A budget ended the run before this solve: the last relaxation solved for the start
@@ -569,6 +552,42 @@ class _Run:
             return self.relaxed_solution[label].objective
         self.relaxed[(label, _signature(self.samples))] = value
         return value
+
+    def add_relaxed_failures(self, problem: solver.Problem) -> list[S.Sample]:
+        """Add the poses where a relaxed design fails outright to the samples: the verifier's
+        witness, failing centres of its undecided boxes, the probe grid; when none of them is new
+        at one resolution, the undecided boxes are verified again at a finer one, down to the
+        finest (RELAXATION_BOXES each: a witness is sought, not a proof), and then a finer grid is
+        tested. A relaxed design that fails only between coarse boxes keeps the relaxation low
+        (planar-6: a relaxed 0.331 failed at 7 poses of a 15-point grid, none of them found at
+        eps 0.04). The samples added (none when the design is certified)."""
+        eps = [float(self.opt.eps_position), float(self.opt.eps_orientation)]
+        probed = self.probe(problem) if self.opt.probe else None
+        result = None
+        while True:
+            result = solver.verify(
+                problem,
+                eps_position=eps[0],
+                eps_orientation=eps[1],
+                max_boxes=RELAXATION_BOXES,
+                threads=self.opt.threads,
+                resume=result,
+                cancel=self.cancel,
+            )
+            self.calls += 1
+            if result.verdict == "true":
+                return []  # the relaxed design is certified itself: nothing left to tighten
+            added = [c for c in self.new_samples(problem, result, probed, level=0.0) if S.merge(self.samples, c, self.scale)]
+            if added:
+                return added
+            finer = [max(eps[0] / 2, float(self.opt.min_eps_position)), max(eps[1] / 2, float(self.opt.min_eps_orientation))]
+            if result.verdict != "unknown" or finer == eps or self.cancel() or self.remaining() <= 0:
+                break
+            eps = finer
+        # A design on the boundary of the samples that fails between them, in no box tested.
+        failing = S.failing(problem, S.grid(self.ws_lo, self.ws_hi, RELAXATION_PROBE), self.vertices, "probe")
+        chosen = S.spread(failing, self.samples, self.scale, self.opt.max_new_samples)
+        return [c for c in chosen if S.merge(self.samples, c, self.scale)]
 
     def twin_of(self, x: np.ndarray) -> str | None:
         """Another start that certified design x (within SAME_DESIGN of each range) before: from

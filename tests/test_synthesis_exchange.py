@@ -12,7 +12,7 @@ import pytest
 import solver
 from synthesis import Spec
 from synthesis import samples as S
-from synthesis.loop import MARGIN_TEST, _Run
+from synthesis.loop import MARGIN_TEST, RELAXATION_BOXES, RELAXATION_PROBE, _Run
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "synthesis"
 
@@ -85,3 +85,28 @@ def test_a_close_proposal_no_better_than_the_certified_design_is_not_verified():
     r.start_best = (np.inf, r.x, None, None)  # anything beats it: the proposal is verified
     record, sol, result = r.step("close")
     assert result is not None and r.calls > calls
+
+
+#: planar-6's relaxed design (objective 0.3315, seed 0): it fails between the boxes of the
+#: coarse resolution (at 7 poses of a 15-point grid), and the relaxation stayed at 0.3315 for it.
+PLANAR_6_RELAXED = [-0.25903, 0.229295, -0.11213, -0.336458, 0.208848, 0.371975, 0.087441, 0.371975, 0.208848, -0.316453, -0.25903, -0.336457]
+
+
+def test_a_relaxed_design_failing_only_between_coarse_boxes_gets_samples_from_a_finer_resolution():
+    r = _Run(Spec.load(EXAMPLES / "planar-6.yaml"), None, None)
+    problem = r.layout.problem(np.array(PLANAR_6_RELAXED))
+
+    def coarse_failures() -> list[S.Sample]:
+        coarse = solver.verify(problem, eps_position=r.opt.eps_position, eps_orientation=r.opt.eps_orientation, max_boxes=RELAXATION_BOXES)
+        assert coarse.verdict == "unknown"
+        grid = S.failing(problem, S.grid(r.ws_lo, r.ws_hi, RELAXATION_PROBE), r.vertices, "probe")
+        return [s for s in r.new_samples(problem, coarse, level=0.0) + grid if S.merge(r.samples, s, r.scale)]
+
+    assert coarse_failures()
+    assert coarse_failures() == []  # at the coarse resolution nothing new fails any more
+    before = [s.pose.copy() for s in r.samples]
+    added = r.add_relaxed_failures(problem)
+    assert added and r.samples[len(before) :] == added
+    for s in added:
+        assert not solver.point_check(problem, s.pose.tolist()).feasible, s.pose  # fails outright
+        assert all(np.max(np.abs(s.pose - p)) > 1e-9 for p in before)

@@ -21,5 +21,5 @@ options:
   max_iterations: 20
   eps_position: 0.04
   eps_orientation: 0.04
-  min_eps_position: 0.0003125
-  min_eps_orientation: 0.0003125
+  min_eps_position: 0.00015625
+  min_eps_orientation: 0.00015625
