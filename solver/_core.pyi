@@ -42,6 +42,7 @@ def pave(
     pending: dict[str, Any] | None = None,
     keep_pending: bool = False,
     geometry_splits: int | None = None,
+    batch: int | None = None,
 ) -> dict[str, Any]:
     """Branch and prune over the workspace (or ``start`` boxes) at resolution ``eps`` (one value
     per pose coordinate). ``mode``: ``"verify"`` (the paper's Fig. 5: stops at the first box proven
@@ -56,6 +57,9 @@ def pave(
     times per pose box undecided at the resolution (None: the core's default, 0: never); the
     result's ``geometry_splits`` counts the halvings per parameter (``"anchors[3].z"``) and
     ``geometry_proven`` the pose boxes they proved inside.
+    ``batch``: boxes per round instead of the core's default (128; 512 in ``"orient"`` mode); the
+    budget, time limit and ``progress`` are checked between rounds. No box's outcome depends on it,
+    only which box a ``"verify"`` run names as witness (the first of its round).
 
     ``keep_pending``: the boxes still pending when the run stopped are not counted undecided but
     returned as ``pending``, a state of plain numpy arrays: ``boxes`` (k, 2, n), ``hints`` (k, 30:

@@ -43,13 +43,14 @@ SEED_SHARDS = 512
 #: about 13 us of CPU: 1024 tests made tasks of ~13 ms, too short against Ray's few ms per task
 #: (simulated efficiency at 8 workers 73 %); many shards keep many workers busy (bench/bench_scale.py).
 TASK_BOXES = 2048
-#: Position boxes per call of the core in a total-orientation shard (see :func:`run_shard`).
+#: Position boxes per round of the core in a total-orientation shard (see :func:`run_shard`).
+#: Rounds of 4 stop nearer the budget but simulated worse at 64 workers (docs/distributed.md,
+#: "Scale-up").
 ORIENT_ROUND = 16
 #: A shard handed back with pending boxes is split into this many new shards.
-#: Fewer, larger tasks were measured too (bench/bench_scale.py's simulation, cube8's frame map):
-#: 256 seed shards and 4 pieces run the map in 603 tasks instead of 1,068 at eps 0.05 (4,193
-#: instead of 6,028 at eps 0.02), better at 8 workers (86 % against 80 %; 91 % against 89 %) but
-#: worse at 64 (79 % against 81 %; 83 % against 87 %): the last heavy shards fan out more slowly.
+#: Fewer, larger tasks cost less over Ray (about 5.5 ms of CPU per task) but every policy measured
+#: with fewer (fewer seed shards, fewer pieces, larger budgets) simulated worse at 64 workers: the
+#: heavy shards' chains of re-splits grow longer (docs/distributed.md, "Scale-up").
 RESPLIT = 8
 #: Task retries when a worker process or node dies (Ray resubmits the same shard).
 RETRIES = 5
@@ -124,41 +125,18 @@ def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: i
 
     The core checks its budget between rounds, and a round of a total-orientation map is up to
     512 position boxes of hundreds of part tests each: one round would overshoot the budget many
-    times over (cube8's frame map: one shard held 6 % of the work). So the shard runs in calls of
-    at most ``ORIENT_ROUND`` position boxes there; the calls continue each other exactly (the
-    pending state), so the boxes are the same."""
-    t0, cpu0 = time.perf_counter(), time.process_time()
-    deadline = None if time_limit is None else t0 + time_limit
-    calls, done = [], 0
-    while True:
-        step = max_boxes - done if mode != "orient" else min(ORIENT_ROUND, max_boxes - done)
-        r = _core.pave(
-            args, eps, mode=mode, pending=state, keep_pending=True, check_corners=False, threads=1,
-            max_boxes=step, time_limit=_left(deadline), progress=None, **options,
-        )
-        calls.append(r)
-        done += r["boxes"]
-        state = r["pending"]
-        if r["witness"] is not None or r["status"] in ("cancelled", "time_limit") or not state_size(state):
-            break
-        if done >= max_boxes:
-            break
+    times over (cube8's frame map: one shard held 6 % of the work). So the shard's rounds are of
+    ``ORIENT_ROUND`` position boxes there, in one call (the problem, the pending state and the
+    result are converted once: calls of one round each cost 0.3 ms apiece, a few per shard)."""
+    cpu0 = time.process_time()
+    r = _core.pave(
+        args, eps, mode=mode, pending=state, keep_pending=True, check_corners=False, threads=1,
+        max_boxes=max_boxes, time_limit=time_limit, progress=None,
+        batch=ORIENT_ROUND if mode == "orient" else None, **options,
+    )
     # The work itself, whatever else the machine runs (bench/bench_scale.py simulates from it).
-    cpu = time.process_time() - cpu0
-    if len(calls) == 1:
-        return {**calls[0], "cpu_seconds": cpu}
-    n = len(eps)
-    out = {k: sum(c[k] for c in calls) for k in _SUMS}
-    for k in set(calls[0]) - set(out) - {"pending"}:
-        out[k] = _combined(k, [c.get(k) for c in calls])
-    for c in _LISTS:
-        out[c] = np.concatenate([r[c].reshape(-1, 2, n) for r in calls])
-    for v in _VOLUMES:
-        out[v] = math.fsum(r[v] for r in calls)
-    last = calls[-1]
-    out.update(status=last["status"], witness=last["witness"], pending=state, volume_total=calls[0]["volume_total"],
-               threads=last["threads"], seconds=time.perf_counter() - t0, cpu_seconds=cpu)
-    return out
+    r["cpu_seconds"] = time.process_time() - cpu0
+    return r
 
 
 # --- pending states -------------------------------------------------------------------------------
@@ -284,7 +262,6 @@ class _Run:
 
     def distribute(self, ray, state: dict, deadline: float | None, progress, options: dict) -> dict:
         task = _shard_task()
-        args_ref = ray.put(self.problem)
         queue = [((1, i), s) for i, s in enumerate(split_state(state, SEED_SHARDS))]
         running: dict[Any, tuple[tuple[int, ...], dict, int]] = {}
         attempts: dict[tuple[int, ...], int] = {}
@@ -296,7 +273,9 @@ class _Run:
         last_report = 0.0
 
         def launch(path: tuple[int, ...], s: dict, n: int) -> None:
-            ref = task.remote(args_ref, self.eps, self.mode, s, n, _left(deadline), options)
+            # The problem (a few kB) goes inline with each task: as an object of the store
+            # (ray.put) every task fetched it through the raylet, about 1 ms of CPU per task.
+            ref = task.remote(self.problem, self.eps, self.mode, s, n, _left(deadline), options)
             running[ref] = (path, s, n)
 
         try:

@@ -212,18 +212,23 @@ def assert_same_map(local, far) -> None:
 
 
 # --- the core's pending state (no Ray needed) ------------------------------------------------------
-@pytest.mark.parametrize("make, mode, eps", [(fig7, "map", 0.01), (fig8, "orient", 0.05)], ids=["map", "orient"])
-def test_a_run_cut_into_slices_of_its_pending_state_gives_the_boxes_of_one_run(make, mode, eps):
+@pytest.mark.parametrize(
+    "make, mode, eps, batch",
+    [(fig7, "map", 0.01, None), (fig8, "orient", 0.05, None), (fig8, "orient", 0.05, 4)],
+    ids=["map", "orient", "orient-rounds-of-4"],
+)
+def test_a_run_cut_into_slices_of_its_pending_state_gives_the_boxes_of_one_run(make, mode, eps, batch):
     problem = make()
     args = problem.core_args()
     ev, _, _ = resolution(problem, eps, None, None)
     whole = _core.pave(args, ev, mode=mode)
-    first = _core.pave(args, ev, mode=mode, max_boxes=100, keep_pending=True)
+    first = _core.pave(args, ev, mode=mode, max_boxes=100, keep_pending=True, batch=batch)
     assert first["status"] == "box_limit" and distributed.state_size(first["pending"]) > 3
     got = {c: [first[c]] for c in ("inside", "outside", "undecided")}
     todo = distributed.split_state(first["pending"], 3)
     while todo:  # slices run in any order, each stopped and split again
-        r = _core.pave(args, ev, mode=mode, pending=todo.pop(), max_boxes=150, keep_pending=True, check_corners=False)
+        r = _core.pave(args, ev, mode=mode, pending=todo.pop(), max_boxes=150, keep_pending=True, check_corners=False,
+                       batch=batch)
         for c in got:
             got[c].append(r[c])
         todo += distributed.split_state(r["pending"], 2)
@@ -231,6 +236,24 @@ def test_a_run_cut_into_slices_of_its_pending_state_gives_the_boxes_of_one_run(m
         parts = np.concatenate(got[c]).reshape(-1, 2 * problem.n)
         mine = whole[c].reshape(-1, 2 * problem.n)
         assert np.array_equal(parts[np.lexsort(parts.T[::-1])], mine[np.lexsort(mine.T[::-1])]), c
+
+
+def test_small_rounds_keep_a_total_orientation_shard_near_its_budget():
+    # The core checks a budget between rounds: in rounds of 512 position boxes (its default in
+    # total-orientation maps) a shard overshoots it several times over, in rounds of 4 it stops soon
+    # after it (solver/distributed.py, run_shard). cube8's frame, where a position box takes up to
+    # hundreds of part tests.
+    problem = cube8_frame()
+    args = problem.core_args()
+    ev, _, _ = resolution(problem, 0.05, None, None)
+    state = _core.pave(args, ev, mode="orient", max_boxes=5000, keep_pending=True)["pending"]
+    big = _core.pave(args, ev, mode="orient", pending=state, max_boxes=500, keep_pending=True, check_corners=False)
+    small = _core.pave(args, ev, mode="orient", pending=state, max_boxes=500, keep_pending=True, check_corners=False,
+                       batch=4)
+    assert big["boxes"] > 2 * 500
+    assert 500 <= small["boxes"] < 1.5 * 500
+    with pytest.raises(ValueError, match="batch"):
+        _core.pave(args, ev, mode="orient", batch=0)
 
 
 def test_a_pending_state_that_does_not_fit_is_refused():

@@ -298,10 +298,14 @@ fn pending_dict<'py>(py: Python<'py>, pending: &[Pending], n: usize) -> PyResult
 /// `progress(dict) -> bool` is called between batches with the GIL held; True stops the run.
 /// `pending` (a state from an earlier run's result) replaces `start`; `keep_pending` returns the
 /// boxes still pending when the run stopped as `pending` instead of counting them undecided.
+/// `batch` replaces the core's boxes per round (`Config::batch`): the budget is checked between
+/// rounds, so a total-orientation shard of solver/distributed.py keeps to its budget with small
+/// rounds in one call. Outcomes do not depend on it (only which box a `false` names does).
 #[pyfunction]
 #[pyo3(signature = (problem, eps, mode="verify", start=None, max_boxes=None, time_limit=None, threads=0,
                     bisection="largest", one_shot=true, check_corners=true, progress=None,
-                    flip_rohn_for_testing=false, pending=None, keep_pending=false, geometry_splits=None))]
+                    flip_rohn_for_testing=false, pending=None, keep_pending=false, geometry_splits=None,
+                    batch=None))]
 #[allow(clippy::too_many_arguments)]
 fn pave(
     py: Python<'_>,
@@ -320,6 +324,7 @@ fn pave(
     pending: Option<Bound<'_, PyDict>>,
     keep_pending: bool,
     geometry_splits: Option<u32>,
+    batch: Option<usize>,
 ) -> PyResult<Py<PyDict>> {
     let p = problem_from(problem)?;
     let n = p.robot.n();
@@ -343,6 +348,12 @@ fn pave(
     cfg.flip_for_testing = flip_rohn_for_testing;
     if let Some(k) = geometry_splits {
         cfg.geometry_splits = k;
+    }
+    if let Some(b) = batch {
+        if b == 0 {
+            return Err(PyValueError::new_err("batch must be at least 1"));
+        }
+        cfg.batch = b;
     }
     cfg.bisection = bisection_of(bisection)?;
     let start: Vec<Pending> = match pending {
