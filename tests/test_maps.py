@@ -42,6 +42,8 @@ ROOT = Path(__file__).resolve().parent.parent
 KINDS = ("point2", "point3", "planar", "spatial")
 EPS = {"eps_position": 0.02, "eps_orientation": 0.05}
 MAX_BOXES = 400
+# The core's grid of orientations for outside proofs at the resolution (paver.rs, ORIENTATION_STEPS).
+ORIENTATION_STEPS = 4
 
 
 def small_problems(kind: str):
@@ -157,9 +159,11 @@ def test_map_inside_poses_pass_and_outside_poses_fail_the_reference(kind):
 def test_total_orientation_inside_holds_for_every_orientation_and_outside_for_some(kind):
     """Inside: sampled poses (any orientation of the range) are feasible. Outside: at a sampled
     position, some orientation of the range's dyadic grid is infeasible. An outside proof holds at
-    one orientation, the midpoint of an orientation sub-box cut from the range by halving, so it
-    lies on the grid of 2^(d+1) steps, d the halvings needed to reach eps_orientation. Checked for
-    kinds with at most one angle, where the grid is cheap."""
+    one orientation: the midpoint of an orientation sub-box cut from the range by halving, on the
+    grid of 2^(d+1) steps, d the halvings needed to reach eps_orientation, or (a position box at
+    the resolution, piece by piece) one of the range's grid of 4 steps (`orientations_to_try`). The
+    finer of the two grids holds both. Checked for kinds with at most one angle, where the grid is
+    cheap (the core's tests check cube8's two angles)."""
 
     @settings(max_examples=max(examples_for(kind) // 2, 3))
     @given(problem=small_problems(kind), seed=S.seeds())
@@ -176,7 +180,7 @@ def test_total_orientation_inside_holds_for_every_orientation_and_outside_for_so
         for k in angles:
             width = hi0[k] - lo0[k]
             halvings = max(0, math.ceil(math.log2(width / EPS["eps_orientation"]))) if width > 0 else 0
-            grid = [np.linspace(lo0[k], hi0[k], 2 ** (halvings + 1) + 1)]
+            grid = [np.linspace(lo0[k], hi0[k], max(2 ** (halvings + 1), ORIENTATION_STEPS) + 1)]
         for x in sample_in(rng, *result.arrays("outside"), 3):
             margins = []
             for value in grid[0] if angles else [None]:
@@ -258,8 +262,8 @@ def test_fig7_constant_orientation_map_is_produced_with_volumes_stated():
 
 def test_fig8_total_orientation_map_is_produced_with_volumes_stated():
     """The paper's Fig. 8 (phi in [-pi/5, pi/5]) at eps 0.05: measured inside 0.255 m^2, outside
-    0.568, undecided 0.137 of 0.9604 (0.242 before position boxes at the resolution were proven
-    outside at the ends of the orientation range, piece by piece)."""
+    0.582, undecided 0.124 of 0.9604 (0.242 before position boxes at the resolution were proven
+    outside at orientations of the range, piece by piece; 0.137 with pieces of a quarter)."""
     problem = fig8_problem()
     result = solver.total_orientation(problem, eps=0.05)
     assert result.stats.status == "complete"

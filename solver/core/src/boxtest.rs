@@ -375,16 +375,28 @@ fn inside_test<'a>(
 /// that failed nearby: one LP where a full point test takes one per vertex) or, without one, for
 /// every vertex; on a failure, proven with its candidates and the Oettli-Prager LP. Proven, every
 /// position of the box misses a wrench at orientation `o`: a total-orientation map's position box
-/// is then outside, `o` being in the orientation range.
-pub fn outside_at_orientation(p: &Problem, bx: &PoseBox, npos: usize, o: &[f64; MAXN], vertex: Option<usize>, lps: &mut usize) -> Option<([f64; MAXN], usize)> {
+/// is then outside, `o` being in the orientation range. `run`: the run, for the memo of rotations
+/// (the orientations tried recur across boxes).
+pub fn outside_at_orientation(
+    p: &Problem,
+    bx: &PoseBox,
+    npos: usize,
+    o: &[f64; MAXN],
+    vertex: Option<usize>,
+    run: u64,
+    lps: &mut usize,
+) -> Option<([f64; MAXN], usize)> {
     let mut at = *bx;
     for k in npos..bx.n {
         at.lo[k] = o[k];
         at.hi[k] = o[k];
     }
     let (v, cands) = first_failure(p, &at.mid()[..bx.n], vertex, vertex.is_some(), 0, lps)?;
-    let mats = box_matrices(&p.robot, &at);
-    let g = prove_outside(&mats.star, &|| &mats.unit, p, &cands, v, true, lps)?;
+    // The unit-vector form only if the candidates fail on [W*].
+    let rot = rotations::of(&p.robot, &at, run);
+    let star = star_matrix_rotated(&p.robot, &at, &rot);
+    let unit = OnceCell::new();
+    let g = prove_outside(&star, &|| unit.get_or_init(|| unit_matrix(&p.robot, &star, &rot)), p, &cands, v, true, lps)?;
     Some((g, vertex_for(&g, &p.req)))
 }
 

@@ -523,12 +523,18 @@ fn orientation_test(
             // prove more of its sub-boxes inside: the position box is split instead.
             Class::Undecided if o.midpoint_fails => {
                 // The orientations where a position box fails are mostly at the ends of the
-                // range, not at a part's middle: one corner of the part that fails at every
-                // position makes the position box outside.
+                // range, not at a part's middle: one orientation of the range (corners first)
+                // that fails at every position of the box, or of each of its pieces, makes the
+                // position box outside.
                 let at_eps = (0..npos).all(|k| bx.width(k) <= cfg.eps[k]);
                 // A position box that can still be split is left to its halves (trying here too
                 // cost Fig. 8 13 % more instructions for the same map).
-                let proof = if at_eps { outside_somewhere(p, bx, npos, o.hint.vertex, OUTSIDE_SPLIT_DEPTH, &mut lps) } else { None };
+                let proof = if at_eps {
+                    let orients = orientations_to_try(bx, npos, ORIENTATION_STEPS);
+                    outside_somewhere(p, bx, npos, o.hint.vertex, &orients, &mut 0, outside_depth(npos), opt.run, &mut lps)
+                } else {
+                    None
+                };
                 if let Some((g, vertex)) = proof {
                     return (BoxOutcome { class: Class::Outside { g, vertex }, hint: child, lps, witness: None, boxes, midpoint_fails: false }, vec![]);
                 }
@@ -551,70 +557,176 @@ fn orientation_test(
     (BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes, midpoint_fails: false }, vec![])
 }
 
-/// How often a position box at the resolution may be halved (in every position coordinate at
-/// once) to prove it outside, the orientation that fails differing across the box: at most 16
-/// pieces for planar robots, 64 for spatial ones. Fig. 8 at eps 0.05: undecided 25.2 -> 14.3 % of
-/// the frame for 15 % more instructions; the cube8 octant x, y, z >= 0 at eps 0.05: 42 -> 19.5 %
-/// for 22 % more (halved once: 21.5 %, 13 % more).
-const OUTSIDE_SPLIT_DEPTH: u32 = 2;
+/// How many pieces a position box at the resolution may be cut into (halving it in every position
+/// coordinate at once, depth first) to prove it outside, the orientation that fails differing
+/// across the box: 64, three halvings for planar robots, two for spatial ones. Fig. 8 at eps 0.05:
+/// undecided 25.2 % of the frame without pieces, 14.3 % with 16 pieces, 12.9 % with 64 (5 % more
+/// instructions than 16); the cube8 frame at eps 0.05, with the orientations of
+/// ORIENTATION_STEPS: 19.5 % with 64 pieces, 17.9 % with 512, which took 51 % more instructions
+/// (the octant x, y, z >= 0: 12.0 -> 18.2 G).
+const OUTSIDE_PIECES: u32 = 64;
 
-/// Proves the position box `bx` outside: at a corner of its orientation range (where failures
-/// mostly are; a part's midpoint, where the outside proofs of `test_box` are made, is within half a
-/// part of it at best), or, with `depth` left, each of its halves in every position coordinate by
-/// the same rule: the halves cover the box, so an orientation that fails at every position of each
-/// makes the box outside. `vertex`: the wrench that failed nearby, tried alone at each corner.
-/// Returns the first piece's proof.
-fn outside_somewhere(p: &Problem, bx: &PoseBox, npos: usize, vertex: Option<usize>, depth: u32, lps: &mut usize) -> Option<([f64; MAXN], usize)> {
-    for o in bx.corners_from(npos) {
-        if let Some(proof) = outside_at_orientation(p, bx, npos, &o, vertex, lps) {
+/// The halvings that cut a position box into at most OUTSIDE_PIECES pieces.
+fn outside_depth(npos: usize) -> u32 {
+    OUTSIDE_PIECES.ilog2() / npos as u32
+}
+
+/// Orientations tried by [`outside_somewhere`]: the corners of the range first (where failures
+/// mostly are), then each free orientation coordinate at ORIENTATION_STEPS + 1 evenly spaced values,
+/// ends included. With two free angles the failing orientation of a piece is often on an edge of
+/// the range: the cube8 frame at eps 0.05 (halved twice), undecided 20.85 % with the corners alone,
+/// 20.2 % with 2 steps, 19.5 % with 4 (the octant x, y, z >= 0: 9.42 -> 12.04 G instructions, 64 pieces);
+/// Fig. 8 (one angle) gains nothing, for 2 % more instructions.
+const ORIENTATION_STEPS: usize = 4;
+
+/// The orientations of `bx`'s range to try, `steps` per free coordinate (corners first), each at
+/// the box's centre position.
+fn orientations_to_try(bx: &PoseBox, npos: usize, steps: usize) -> Vec<[f64; MAXN]> {
+    let mut out = bx.corners_from(npos);
+    let free: Vec<usize> = (npos..bx.n).filter(|&k| bx.width(k) > 0.0).collect();
+    for c in 0..(steps + 1).pow(free.len() as u32) {
+        let mut x = bx.mid();
+        let (mut r, mut end) = (c, true);
+        for &k in &free {
+            let i = r % (steps + 1);
+            r /= steps + 1;
+            end &= i == 0 || i == steps;
+            x[k] = if i == steps { bx.hi[k] } else { bx.lo[k] + bx.width(k) * i as f64 / steps as f64 };
+        }
+        if !end {
+            out.push(x);
+        }
+    }
+    out
+}
+
+/// Proves the position box `bx` outside: at one of the orientations `orients` (a part's
+/// midpoint, where the outside proofs of `test_box` are made, is within half a part of where the
+/// failures are at best), or, with `depth` left, each of its halves in every position coordinate
+/// by the same rule: the halves cover the box, so an orientation that fails at every position of
+/// each (not the same for all) makes the box outside. `vertex`: the wrench that failed nearby,
+/// tried alone at each orientation. Returns the first piece's proof; `first` is the index of the
+/// orientation to try first (the one that proved the last piece: neighbours mostly fail alike).
+#[allow(clippy::too_many_arguments)]
+fn outside_somewhere(
+    p: &Problem,
+    bx: &PoseBox,
+    npos: usize,
+    vertex: Option<usize>,
+    orients: &[[f64; MAXN]],
+    first: &mut usize,
+    depth: u32,
+    run: u64,
+    lps: &mut usize,
+) -> Option<([f64; MAXN], usize)> {
+    for i in std::iter::once(*first).chain((0..orients.len()).filter(|&i| i != *first)) {
+        if let Some(proof) = outside_at_orientation(p, bx, npos, &orients[i], vertex, run, lps) {
+            *first = i;
             return Some(proof);
         }
     }
     if depth == 0 {
         return None;
     }
-    let mut first = None;
+    let mut proof = None;
     for half in halves(bx, (1u32 << npos) - 1) {
-        let proof = outside_somewhere(p, &half, npos, vertex, depth - 1, lps)?;
-        first.get_or_insert(proof);
+        let piece = outside_somewhere(p, &half, npos, vertex, orients, first, depth - 1, run, lps)?;
+        proof.get_or_insert(piece);
     }
-    first
+    proof
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// A position box proven outside at the corners of the orientation range (whole, or piece by
-    /// piece) holds no position where every orientation is feasible: at sampled positions, one of
-    /// the range's ends fails the point test. Fig. 8's robot, position boxes of 0.03 m over the
-    /// frame; the box around the centre, feasible at every orientation, is never proven outside.
-    #[test]
-    fn outside_at_the_ends_of_the_range_fails_somewhere_at_every_position() {
-        let p = crate::examples::planar(0.2, -0.2, 0.0);
-        let a = std::f64::consts::PI / 5.0;
-        let (mut proven, mut lps) = (0, 0);
+    /// Position boxes proven outside at the orientations of `orientations_to_try` (whole, or piece
+    /// by piece) over a layer of boxes of side `side`: at sampled positions of each, one of those
+    /// orientations fails the point test. Returns how many boxes were proven outside, and how
+    /// many of them needed an orientation inside the range (not a corner) somewhere.
+    fn outside_proofs_fail_at_every_sampled_position(p: &Problem, npos: usize, lo: [f64; 3], side: f64, count: usize) -> (usize, usize) {
+        let (mut proven, mut inner, mut lps) = (0, 0, 0);
         let mut seed = 7u64;
         let mut uniform = move || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
-        for i in 0..32 {
-            for j in 0..32 {
-                let (x, y) = (-0.49 + 0.03 * i as f64, -0.49 + 0.03 * j as f64);
-                let bx = PoseBox::new(&[x, y, -a], &[x + 0.03, y + 0.03, a]);
-                let centre = x <= 0.0 && 0.0 <= x + 0.03 && y <= 0.0 && 0.0 <= y + 0.03;
-                let Some(_) = outside_somewhere(&p, &bx, 2, None, 2, &mut lps) else { continue };
-                assert!(!centre, "the box around the centre was proven outside");
-                proven += 1;
-                for _ in 0..20 {
-                    let (u, v) = (x + 0.03 * uniform(), y + 0.03 * uniform());
-                    let fails = |phi: f64| !crate::point::point_check(&p.robot, &p.req, &[u, v, phi], true).feasible;
-                    assert!(fails(-a) || fails(a), "position ({u}, {v}) of a box proven outside is feasible at both ends");
+        let ws = p.workspace;
+        let orients = orientations_to_try(&ws, npos, ORIENTATION_STEPS);
+        let corners = ws.corners_from(npos).len();
+        for i in 0..count {
+            for j in 0..count {
+                let mut bx = ws;
+                for (k, c) in [(0, i), (1, j)] {
+                    bx.lo[k] = lo[k] + side * c as f64;
+                    bx.hi[k] = bx.lo[k] + side;
                 }
+                if npos == 3 {
+                    bx.lo[2] = lo[2];
+                    bx.hi[2] = lo[2] + side;
+                }
+                let Some(_) = outside_somewhere(p, &bx, npos, None, &orients, &mut 0, outside_depth(npos), 0, &mut lps) else { continue };
+                assert!(!(0..npos).all(|k| bx.lo[k] <= 0.0 && 0.0 <= bx.hi[k]), "the box around the centre was proven outside");
+                proven += 1;
+                let mut needs_inner = false;
+                for _ in 0..20 {
+                    let mut x = bx.mid();
+                    for (k, xk) in x.iter_mut().enumerate().take(npos) {
+                        *xk = bx.lo[k] + bx.width(k) * uniform();
+                    }
+                    let fails = |o: &[f64; MAXN]| {
+                        let mut y = x;
+                        y[npos..bx.n].copy_from_slice(&o[npos..bx.n]);
+                        !crate::point::point_check(&p.robot, &p.req, &y[..bx.n], true).feasible
+                    };
+                    let at = orients.iter().position(fails);
+                    assert!(at.is_some(), "position {:?} of a box proven outside is feasible at every orientation tried", &x[..npos]);
+                    needs_inner |= at.unwrap() >= corners;
+                }
+                inner += needs_inner as usize;
             }
         }
+        (proven, inner)
+    }
+
+    /// Fig. 8's robot, boxes of 0.03 m over the frame; the box around the centre, feasible at
+    /// every orientation, is never proven outside.
+    #[test]
+    fn planar_outside_proofs_at_orientations_of_the_range_fail_somewhere_at_every_position() {
+        let mut p = crate::examples::planar(0.2, -0.2, 0.0);
+        let a = std::f64::consts::PI / 5.0;
+        p.workspace = PoseBox::new(&[-0.49, -0.49, -a], &[0.49, 0.49, a]);
+        let (proven, _) = outside_proofs_fail_at_every_sampled_position(&p, 2, [-0.49, -0.49, 0.0], 0.03, 32);
         assert!(proven > 100, "only {proven} boxes proven outside");
+    }
+
+    /// cube8's frame (two free angles, so orientations between the corners of the range are
+    /// tried): boxes of 1/32 m in the layer z in [0.25, 0.28125]; some boxes need such an
+    /// orientation, which is what makes the inner orientations worth trying.
+    #[test]
+    fn spatial_outside_proofs_at_orientations_of_the_range_fail_somewhere_at_every_position() {
+        let mut p = crate::examples::cube8(1.0, 0.0);
+        let a = std::f64::consts::PI / 12.0;
+        p.workspace = PoseBox::new(&[-0.5, -0.5, -0.5, -a, -a, 0.0], &[0.5, 0.5, 0.5, a, a, 0.0]);
+        let (proven, inner) = outside_proofs_fail_at_every_sampled_position(&p, 3, [-0.5, -0.5, 0.25], 1.0 / 32.0, 32);
+        assert!(proven > 100 && inner > 0, "{proven} boxes proven outside, {inner} at an inner orientation");
+    }
+
+    /// The orientations tried lie in the range: its corners first, then the grid of
+    /// ORIENTATION_STEPS + 1 values per free coordinate, each pose once; positions at the box's
+    /// centre.
+    #[test]
+    fn orientations_to_try_are_the_range_grid_corners_first() {
+        let b = PoseBox::new(&[0.0, 0.0, 0.0, -0.3, -0.2, 0.1], &[1.0, 1.0, 1.0, 0.3, 0.2, 0.1]);
+        let o = orientations_to_try(&b, 3, 4);
+        assert_eq!(o.len(), 25);
+        for (i, x) in o.iter().enumerate() {
+            assert!((0..3).all(|k| x[k] == 0.5) && x[5] == 0.1);
+            assert!((3..5).all(|k| b.lo[k] <= x[k] && x[k] <= b.hi[k]));
+            assert_eq!(i < 4, (3..5).all(|k| x[k] == b.lo[k] || x[k] == b.hi[k]), "{i}: {:?}", &x[3..5]);
+            assert!(o[i + 1..].iter().all(|y| y != x));
+        }
+        assert!(o.iter().any(|x| (x[3] - 0.15).abs() < 1e-15 && x[4] == 0.0));
     }
 
     /// Halving in several coordinates at once partitions the box: 2^d pieces, each of half the
