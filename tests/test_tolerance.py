@@ -54,6 +54,9 @@ CASES = [
     ("cube8-s0.3-tol0.001", lambda: examples.cube8(0.3, tolerance=0.001), (1, 1, -1, -1, 1, 0), 0.15),
     ("cube8-s0.2-tol0.003", lambda: examples.cube8(0.2, tolerance=0.003), (1, 1, -1, -1, 1, 0), 0.2),
     ("cube8-s0.3-tol0.002", lambda: examples.cube8(0.3, tolerance=0.002), (-1, 1, 1, 1, 1, 0), 0.15),
+    # 5 mm: the offsets' share of the pose terms (the mixed derivatives, docs/numerics.md) is five
+    # times that at 1 mm, on boxes certified with it.
+    ("cube8-s0.2-tol0.005", lambda: examples.cube8(0.2, tolerance=0.005), (1, 1, -1, -1, 1, 0), 0.2),
     ("planar-hp-0.1-tol0.002", lambda: examples.planar(lp=0.2, hp=-0.1, tolerance=0.002), (1, 1, 1), 0.3),
     ("planar-hp-0.1-tol0.003", lambda: examples.planar(lp=0.2, hp=-0.1, tolerance=0.003), (-1, 1, -1), 0.3),
 ]

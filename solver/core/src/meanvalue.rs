@@ -16,7 +16,8 @@
 //! How the pieces fit (one job each):
 //!   `midrad`      interval matrices as floats and the bound of a dot product with them (the
 //!                 error model of every float bound below);
-//!   `form`        the entries of the form: centre matrix [A0] and derivatives [D_k];
+//!   `form`        the entries of the form: centre matrix [A0] and derivatives [D_k] (with
+//!                 tolerances also [D_k] at the nominal geometry and the mixed derivatives);
 //!   `geometry`    with tolerances, the centre matrix's dependence on each cable's geometry;
 //!   `policy`      the right inverse P of the centre matrix through which tensions follow;
 //!   `correction`  C = I - W(x) P(x) bounded over the box (q = ||C|| < 1 or no certificate);

@@ -185,15 +185,7 @@ mod tests {
             let n = p.robot.n();
             let m = p.robot.m();
             for _ in 0..200 {
-                let mut lo = [0.0; 6];
-                let mut hi = [0.0; 6];
-                for k in 0..n {
-                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    let w = 0.1 * rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    lo[k] = c - w;
-                    hi[k] = c + w;
-                }
-                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let (bx, lo, hi) = random_box(&p, Width::Random(0.1), &mut seed);
                 let whole = box_matrices(&p.robot, &bx).star;
                 let mv = mean_value(&p.robot, &bx, &whole);
                 let Some(tb) = TensionBox::star_inside(&p.req, &whole) else {

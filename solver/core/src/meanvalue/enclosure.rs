@@ -2,7 +2,7 @@
 //! the tensions, for all poses of the box and all wrenches of a wrench box.
 
 use super::products::product_image;
-use super::residual::residual_bounds;
+use super::residual::{residual_bounds, Lanes};
 use super::{dot_bound, dot_gamma, Correction, MeanValue, Policy};
 use crate::interval::{gamma, sum_up, Outward, I};
 use crate::linalg::krawczyk_error;
@@ -81,11 +81,15 @@ fn enclosure(
     let mut dtau = [[0.0; MAXM]; NPAR];
     let mut fidx = [0usize; NPAR];
     let mut np = 0;
-    // dtv_k = -mid(D_k) tau~ (in floats) and dtau_k = P dtv_k.
+    // dtv_k = -mid(D_k) tau~ (in floats) and dtau_k = P dtv_k. With tolerances D_k is taken at
+    // the nominal geometry for these terms: the geometry's share of D_k tau~ dx_k is a product of
+    // a pose move and an offset, bounded with the others (`GeoPolicy::mixed`, `cross_image`).
+    let gp = cor.geo.as_deref().filter(|_| mv.geo.active);
+    let dlin = if gp.is_some() { &mv.geo.dnom } else { &mv.df };
     let mut dtv = [[0.0; MAXN]; MAXN];
     for k in 0..kx {
         for r in 0..n {
-            dtv[k][r] = -(0..m).map(|j| mv.df[k].mid[r][j] * tau[j]).sum::<f64>();
+            dtv[k][r] = -(0..m).map(|j| dlin[k].mid[r][j] * tau[j]).sum::<f64>();
         }
         pol.apply(m, n, &dtv[k], &mut dtau[np]);
         rad[np] = mv.r[k];
@@ -117,7 +121,6 @@ fn enclosure(
     // float f_c - mid(A0) tau~ (see `MidRad`). With tolerances [A0] is the nominal centre matrix
     // and the geometry's terms (`GeoPolicy::residual_bound`) are added.
     let g = dot_gamma(m);
-    let gp = cor.geo.as_deref().filter(|_| mv.geo.active);
     let a0 = if gp.is_some() { &mv.geo.a0nomf } else { &mv.a0f };
     let mut z = [I::ZERO; MAXN];
     for r in 0..n {
@@ -125,13 +128,16 @@ fn enclosure(
         let d = dot_bound(0.0, (0..m).map(|j| a0.err[r][j] * tau[j].abs()).sum::<f64>(), f_c[r], g);
         z[r] = I::new((s - d).dn(), (s + d).up());
     }
-    // Single wrenches have only pose parameters (at most MAXN): a narrower kernel for them.
+    // Single wrenches have only pose parameters (at most MAXN): narrower lanes for them.
     // With tolerances the products of two parameters join z2 (below), through their image.
-    let products = gp.is_none();
-    let acc = if np <= MAXN {
-        residual_bounds::<MAXN>(mv, a0, tau, &dtau, &dtv, &rad, &fidx, np, products)
+    let (acc, prod) = if np <= MAXN {
+        let mut lanes = Lanes::<MAXN>::ZERO;
+        lanes.fill(mv, &dtau, &rad, np);
+        (residual_bounds(mv, a0, dlin, tau, &lanes, &dtv, &fidx, gp.is_none()), gp.map(|_| product_image(mv, pol, &lanes)))
     } else {
-        residual_bounds::<NPAR>(mv, a0, tau, &dtau, &dtv, &rad, &fidx, np, products)
+        let mut lanes = Lanes::<NPAR>::ZERO;
+        lanes.fill(mv, &dtau, &rad, np);
+        (residual_bounds(mv, a0, dlin, tau, &lanes, &dtv, &fidx, gp.is_none()), gp.map(|_| product_image(mv, pol, &lanes)))
     };
     for r in 0..n {
         z[r] = z[r] + I::new(-acc[r], acc[r]);
@@ -157,7 +163,7 @@ fn enclosure(
         }
         zs = gp.moved_bound(mv, tau, &d);
         let mut pz = gp.moved_image(m, tau, &d);
-        let (rows, img) = if np <= MAXN { product_image::<MAXN>(mv, pol, &dtau, &rad, np) } else { product_image::<NPAR>(mv, pol, &dtau, &rad, np) };
+        let (rows, img) = prod.expect("the products' image with tolerances");
         for r in 0..n {
             zs[r] = (zs[r] + rows[r]).up();
         }
@@ -214,17 +220,8 @@ mod tests {
         let mut seed = 5u64;
         let mut compared = 0;
         for p in [planar(0.2, -0.2, 0.001), cube8(0.3, 0.002)] {
-            let n = p.robot.n();
             for trial in 0..60 {
-                let mut lo = [0.0; 6];
-                let mut hi = [0.0; 6];
-                for k in 0..n {
-                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    let w = 0.05 * rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    lo[k] = c - w;
-                    hi[k] = c + w;
-                }
-                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let (bx, _, _) = random_box(&p, Width::Random(0.05), &mut seed);
                 let whole = box_matrices(&p.robot, &bx).star;
                 let mv = mean_value(&p.robot, &bx, &whole);
                 let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
@@ -237,16 +234,7 @@ mod tests {
                 assert_eq!(a.q.to_bits(), b.q.to_bits());
                 assert_eq!(bits(a.cmag.as_flattened()), bits(b.cmag.as_flattened()));
                 assert_eq!(bits(a.gs.as_flattened()), bits(b.gs.as_flattened()));
-                let mut fc = [0.0; MAXN];
-                let mut fr = [0.0; MAXN];
-                if trial % 2 == 1 {
-                    p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut fc);
-                } else {
-                    for i in 0..n {
-                        fc[i] = 0.5 * (p.req.f_min[i] + p.req.f_max[i]);
-                        fr[i] = 0.5 * (p.req.f_max[i] - p.req.f_min[i]);
-                    }
-                }
+                let (fc, fr) = wrench_of_trial(&p, trial, &mut seed);
                 let tau0 = pol.centred(&mv, &tb, &fc, 0.5);
                 let (x, y) = (enclose(&mv, &a, &pol, &fc, &fr, &tau0, None), enclosure(&mv, &a, &pol, &fc, &fr, &tau0, None));
                 assert_eq!(x.is_some(), y.is_some());
@@ -283,31 +271,14 @@ mod tests {
             let n = p.robot.n();
             let m = p.robot.m();
             for trial in 0..150 {
-                let mut lo = [0.0; 6];
-                let mut hi = [0.0; 6];
-                for k in 0..n {
-                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    let w = 0.1 * rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    lo[k] = c - w;
-                    hi[k] = c + w;
-                }
-                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let (bx, lo, hi) = random_box(&p, Width::Random(0.1), &mut seed);
                 let whole = box_matrices(&p.robot, &bx).star;
                 let mv = mean_value(&p.robot, &bx, &whole);
                 let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
                 let Some(pol) = policy(&mv, &tb) else { continue };
                 let Some(cor) = correction(&mv, &pol) else { continue };
                 // Odd trials: one wrench vertex; even ones: the whole wrench box.
-                let mut fc = [0.0; MAXN];
-                let mut fr = [0.0; MAXN];
-                if trial % 2 == 1 {
-                    p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut fc);
-                } else {
-                    for i in 0..n {
-                        fc[i] = 0.5 * (p.req.f_min[i] + p.req.f_max[i]);
-                        fr[i] = 0.5 * (p.req.f_max[i] - p.req.f_min[i]);
-                    }
-                }
+                let (fc, fr) = wrench_of_trial(&p, trial, &mut seed);
                 let tau0 = pol.centred(&mv, &tb, &fc, 0.5);
                 let Some(enc) = enclose(&mv, &cor, &pol, &fc, &fr, &tau0, None) else { continue };
                 for sample in 0..12 {
@@ -354,15 +325,7 @@ mod tests {
             let n = p.robot.n();
             let m = p.robot.m();
             for _ in 0..80 {
-                let mut lo = [0.0; 6];
-                let mut hi = [0.0; 6];
-                for k in 0..n {
-                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    let w = 0.1 * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    lo[k] = c - w;
-                    hi[k] = c + w;
-                }
-                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let (bx, lo, hi) = random_box(&p, Width::Fraction(0.1), &mut seed);
                 let whole = box_matrices(&p.robot, &bx).star;
                 let mv = mean_value(&p.robot, &bx, &whole);
                 let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
@@ -402,14 +365,7 @@ mod tests {
             let n = p.robot.n();
             let m = p.robot.m();
             for _ in 0..40 {
-                let mut lo = [0.0; 6];
-                let mut hi = [0.0; 6];
-                for k in 0..n {
-                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    lo[k] = c - 1e-4;
-                    hi[k] = c + 1e-4;
-                }
-                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let (bx, lo, hi) = random_box(&p, Width::Absolute(1e-4), &mut seed);
                 let whole = box_matrices(&p.robot, &bx).star;
                 let mv = mean_value(&p.robot, &bx, &whole);
                 let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
@@ -464,30 +420,13 @@ mod tests {
             let n = p.robot.n();
             let m = p.robot.m();
             for trial in 0..120 {
-                let mut lo = [0.0; 6];
-                let mut hi = [0.0; 6];
-                for k in 0..n {
-                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    let w = 0.02 * rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    lo[k] = c - w;
-                    hi[k] = c + w;
-                }
-                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let (bx, lo, hi) = random_box(&p, Width::Random(0.02), &mut seed);
                 let whole = box_matrices(&p.robot, &bx).star;
                 let mv = mean_value(&p.robot, &bx, &whole);
                 let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
                 let Some(pol) = policy(&mv, &tb) else { continue };
                 let Some(cor) = correction(&mv, &pol) else { continue };
-                let mut fc = [0.0; MAXN];
-                let mut fr = [0.0; MAXN];
-                if trial % 2 == 1 {
-                    p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut fc);
-                } else {
-                    for i in 0..n {
-                        fc[i] = 0.5 * (p.req.f_min[i] + p.req.f_max[i]);
-                        fr[i] = 0.5 * (p.req.f_max[i] - p.req.f_min[i]);
-                    }
-                }
+                let (fc, fr) = wrench_of_trial(&p, trial, &mut seed);
                 let tau0 = pol.centred(&mv, &tb, &fc, 0.5);
                 let Some(enc) = enclose(&mv, &cor, &pol, &fc, &fr, &tau0, None) else { continue };
                 for sample in 0..16 {

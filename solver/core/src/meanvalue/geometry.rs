@@ -46,6 +46,14 @@ pub struct Geometry {
     pub a0nomf: MidRad,
     /// Bounds of |A0_i(delta) - A0_nom,i| over the tolerances, row by row: spread[r][i].
     pub spread: [[f64; MAXM]; MAXN],
+    /// [D_k] over the pose box at the nominal geometry (`MeanValue::df` is over the tolerances
+    /// too), for the residual's pose terms D_k tau~ dx_k; what the geometry adds to them is the
+    /// mixed derivative below, a product of a pose move and an offset.
+    pub dnom: [MidRad; MAXN],
+    /// The mixed derivatives E_(k,(i,s)) = d D_k,i / d delta_(i,s) over the pose box and the
+    /// tolerances (`form`), as midpoints and error radii (`MidRad`'s), by [k][i][row][slot].
+    pub emid: [[[[f64; GEO_PARAMS]; MAXN]; MAXM]; MAXN],
+    pub eerr: [[[[f64; GEO_PARAMS]; MAXN]; MAXM]; MAXN],
 }
 
 impl Geometry {
@@ -61,6 +69,23 @@ impl Geometry {
             q: [[I::ZERO; MAXN]; MAXM],
             a0nomf: MidRad::ZERO,
             spread: [[0.0; MAXM]; MAXN],
+            dnom: [MidRad::ZERO; MAXN],
+            emid: [[[[0.0; GEO_PARAMS]; MAXN]; MAXM]; MAXN],
+            eerr: [[[[0.0; GEO_PARAMS]; MAXN]; MAXM]; MAXN],
+        }
+    }
+
+    /// Store E_(k,(i,s)) for every slot (columns e[s], zero past the robot's slots).
+    pub(super) fn set_mixed(&mut self, k: usize, i: usize, n: usize, m: usize, e: &[[I; MAXN]; GEO_PARAMS]) {
+        let g = dot_gamma(m);
+        for r in 0..n {
+            for s in 0..GEO_PARAMS {
+                let x = e[s][r];
+                // Most entries are exact zeros (a position's anchor terms, the lengths' rows of
+                // the anchor terms): no error, and no rounding to pay for.
+                (self.emid[k][i][r][s], self.eerr[k][i][r][s]) =
+                    if x.lo == 0.0 && x.hi == 0.0 { (0.0, 0.0) } else { (x.mid(), (x.rad() + g * x.mid().abs()).up()) };
+            }
         }
     }
 
@@ -160,20 +185,28 @@ impl Geometry {
 /// - `lin_res[r][i]` = sum_s t_s rho_(i,s),r, rho_g,r >= |J_g,r - A0_nom,r . u_g| for every J_g in
 ///   its enclosure and A0_nom in its enclosure: |J_g,r - jmid| <= jerr, and |jmid - A_r . u_g|
 ///   <= `dot_bound` (m + 1 terms, `MidRad`'s error model);
-/// - `cross[r][i]` = sum_k r_k sum_s t_s |D_k u_(i,s)|_r, the pose-geometry products: for every D_k
-///   in [D_k], |D_k,r . u_g| <= `dot_bound`(-mid_r . u_g, err_r . |u_g|, 0) (`MidRad`). One bound
-///   per (k, g) may take a different D_k from its enclosure for each g: a larger sum, still a
-///   bound. Kept per (k, g) rather than as |sum_k D_k dx_k| times |sum_g ...|: the sign
-///   cancellations inside D_k u_g halved this term on cube8.
+/// - `cross[r][i]` = sum_k r_k sum_s t_s |D_k u_(i,s)|_r, the pose-geometry products of the
+///   operator C: for every D_k in [D_k], |D_k,r . u_g| <= `dot_bound`(-mid_r . u_g, err_r . |u_g|,
+///   0) (`MidRad`). One bound per (k, g) may take a different D_k from its enclosure for each g:
+///   a larger sum, still a bound. Kept per (k, g) rather than as |sum_k D_k dx_k| times
+///   |sum_g ...|: the sign cancellations inside D_k u_g halved this term on cube8.
+/// - `mixed[r][i]` = sum_k r_k sum_s t_s |D_k u_(i,s) - E_(k,(i,s))|_r, the residual's
+///   pose-geometry products: the residual takes D_k tau~ dx_k at the nominal geometry
+///   (`Geometry::dnom`), and what the offsets add to it, sum_g dx_k delta_g E_(k,g) tau~_i with
+///   E the mixed derivative (`Geometry::emid`), has the same factors dx_k delta_g tau~_i as
+///   Dx dtau_g delta_g: one bound for both keeps their cancellation (cube8 s = 0.3 with +-1 mm:
+///   63,581 -> 58,669 boxes, against [D_k] over the tolerances in the linear terms). E's error
+///   (`MidRad`'s, its midpoint's rounding included) joins err . |u_g|.
 /// - `v[j][i]` >= |(P Gamma_i(delta))_j| for every delta within tolerance, Gamma_i = J_i delta_i + Q_i
 ///   the move of column i of the centre matrix: sum_s t_s |P_j . J_(i,s)| + |P_j| |Q_i|, with
 ///   |P_j . J_g| <= `dot_bound`(u_g,j, |P_j| . jerr_g, 0) (`MidRad`'s error model for the float
 ///   u_g). The tensions' image of the residual's term -Gamma Delta (`moved_image`, `image_bound`) keeps
 ///   the sign cancellations inside P J_g, as u does.
-/// - `cross_image[j][i]` = sum_k r_k sum_s t_s |P_j . D_k u_(i,s)| over every D_k in [D_k]: the same
-///   for the pose-geometry products, whose residual term `cross` bounds row by row. With y the
-///   float mid(D_k) u_g (error below err(D_k) . |u_g|, `MidRad`), |P_j . D_k u_g| <= |fl(P_j . y)|
-///   + |P_j| . (g |y| + err . |u_g|) up to the factor of `dot_bound`.
+/// - `cross_image[j][i]` = sum_k r_k sum_s t_s |P_j . (D_k u_(i,s) - E_(k,(i,s)))| over every D_k
+///   in [D_k] and E in its enclosure: the same for the residual's pose-geometry products, which
+///   `mixed` bounds row by row. With y the float mid(D_k) u_g - mid(E) (error below
+///   err(D_k) . |u_g| + err(E), `MidRad`), |P_j . y_exact| <= |fl(P_j . y)| + |P_j| . (g |y| +
+///   err(D_k) . |u_g| + err(E)) up to the factor of `dot_bound`.
 pub struct GeoPolicy {
     pub u: [[f64; MAXM]; MAXM],
     pub v: [[f64; MAXM]; MAXM],
@@ -181,6 +214,7 @@ pub struct GeoPolicy {
     pub gg: [[f64; MAXN]; MAXM],
     pub lin_res: [[f64; MAXM]; MAXN],
     pub cross: [[f64; MAXM]; MAXN],
+    pub mixed: [[f64; MAXM]; MAXN],
 }
 
 impl GeoPolicy {
@@ -201,6 +235,7 @@ impl GeoPolicy {
             gg: [[0.0; MAXN]; MAXM],
             lin_res: [[0.0; MAXM]; MAXN],
             cross: [[0.0; MAXM]; MAXN],
+            mixed: [[0.0; MAXM]; MAXN],
         };
         let mut pt = [[0.0f64; MAXM]; MAXN];
         for j in 0..m {
@@ -270,8 +305,10 @@ impl GeoPolicy {
                 out.lin_res[r][i] = inflate(x, slots);
             }
             // The pose-geometry products: y = mid(D_k) u_g row by row, with its error bound, for
-            // `cross` (by rows) and `cross_image` (through P).
+            // `cross` (by rows); and y - mid(E_(k,g)) with E's error too, for `mixed` (by rows)
+            // and `cross_image` (through P).
             let mut crossed = [0.0f64; MAXN];
+            let mut mixed = [0.0f64; MAXN];
             let mut imaged = [0.0f64; MAXM];
             for k in 0..mv.k {
                 let d = &mv.df[k];
@@ -286,6 +323,14 @@ impl GeoPolicy {
                     }
                     for slot in 0..slots {
                         crossed[r] += dot_bound(y[r][slot], ey[r][slot], 0.0, g) * rts[k][slot];
+                    }
+                    let (em, ee) = (&geo.emid[k][i][r], &geo.eerr[k][i][r]);
+                    for slot in 0..S {
+                        y[r][slot] -= em[slot];
+                        ey[r][slot] += ee[slot];
+                    }
+                    for slot in 0..slots {
+                        mixed[r] += dot_bound(y[r][slot], ey[r][slot], 0.0, g) * rts[k][slot];
                     }
                 }
                 for j in 0..m {
@@ -304,6 +349,7 @@ impl GeoPolicy {
             }
             for r in 0..n {
                 out.cross[r][i] = inflate(crossed[r], slots * mv.k);
+                out.mixed[r][i] = inflate(mixed[r], slots * mv.k);
             }
             for j in 0..m {
                 out.cross_image[j][i] = inflate(imaged[j], slots * mv.k);
@@ -380,10 +426,11 @@ impl GeoPolicy {
         out
     }
 
-    /// Bound of |z2|, row by row, z2 = -Gamma(delta) Delta - Dx sum_g dtau_g delta_g the products
-    /// of moves, for |Delta_i| <= d_i = lin_i + lin_geo_i: spread d (|Gamma_ri| <= spread[r][i])
-    /// and, with dtau_g = -u_g tau~_i, Dx sum_g dtau_g delta_g = sum_k sum_g dx_k delta_g tau~_i
-    /// D_k u_g [cross |tau~|].
+    /// Bound of |z2|, row by row, z2 = -Gamma(delta) Delta - Dx sum_g dtau_g delta_g - F tau~ the
+    /// products of moves (F = sum_k sum_g dx_k delta_g E_(k,g): the offsets' share of the pose
+    /// terms, see `mixed`), for |Delta_i| <= d_i = lin_i + lin_geo_i: spread d (|Gamma_ri| <=
+    /// spread[r][i]) and, with dtau_g = -u_g tau~_i, Dx sum_g dtau_g delta_g + F tau~ =
+    /// -sum_k sum_g dx_k delta_g tau~_i (D_k u_g - E_(k,g)) [mixed |tau~|].
     pub fn moved_bound(&self, mv: &MeanValue, tau: &[f64; MAXM], d: &[f64; MAXM]) -> [f64; MAXN] {
         let geo = &mv.geo;
         let (n, m) = (mv.a0.n, mv.a0.m);
@@ -392,7 +439,7 @@ impl GeoPolicy {
             let mut x = 0.0f64;
             for i in 0..m {
                 x = (x + (geo.spread[r][i] * d[i]).up()).up();
-                x = (x + (self.cross[r][i] * tau[i].abs()).up()).up();
+                x = (x + (self.mixed[r][i] * tau[i].abs()).up()).up();
             }
             out[r] = x;
         }
@@ -467,7 +514,7 @@ impl GeoPolicy {
 mod tests {
     use super::*;
     use crate::examples::{cube8, planar};
-    use crate::meanvalue::testkit::{geometry_response, rnd};
+    use crate::meanvalue::testkit::{geometry_response, random_box, rnd, Width};
     use crate::meanvalue::{mean_value, policy};
     use crate::tensions::TensionBox;
     use crate::wrench::box_matrices;
@@ -476,9 +523,13 @@ mod tests {
     /// (corners of both): with tensions on one cable only, so that no sign cancellation across
     /// cables can hide a missing term,
     /// - Q tau~ within residual_bound(tau~), which is all lin_res and |q|;
-    /// - the pose-geometry product Dx Delta_g (exact: (W*(x, delta) - W*(x_c, delta)) Delta_g)
-    ///   within moved_bound(tau~, 0) (`cross`), and its image P Dx Delta_g within
-    ///   moved_image(tau~, 0) (`cross_image`; nonzero in most samples, so a dropped term fails);
+    /// - the pose-geometry products, Dx Delta_g and the geometry's share of D_k tau~ dx_k (exact:
+    ///   (W*(x, delta) - W*(x_c, delta)) Delta_g + F tau~ with F the mixed second difference
+    ///   W*(x, delta) - W*(x_c, delta) - W*(x, 0) + W*(x_c, 0)) within moved_bound(tau~, 0)
+    ///   (`mixed`), and their image through P within moved_image(tau~, 0) (`cross_image`;
+    ///   nonzero in most samples, so a dropped term fails); F alone goes beyond `cross` (so
+    ///   the mixed derivatives E are needed) and Dx Delta_g alone beyond the bound of F alone
+    ///   (so D_k u_g is needed too);
     /// - Gamma(delta) Delta for the worst Delta with |Delta_i| <= lin_i + lin_geo_i (exact:
     ///   sum_i |Gamma_ri| (lin_i + lin_geo_i)) within moved_bound(0, lin + lin_geo).
     ///
@@ -489,21 +540,14 @@ mod tests {
         let mut seed = 3u64;
         let mut checked = 0;
         let mut imaged = 0;
+        let (mut needs_e, mut needs_cross) = (0, 0);
         for p in [cube8(0.3, 0.001), cube8(0.2, 0.003), planar(0.2, -0.1, 0.002), cube8(0.3, 0.01)] {
             let n = p.robot.n();
             let m = p.robot.m();
             let np = p.robot.kind.npos();
             for trial in 0..40 {
-                let mut lo = [0.0; 6];
-                let mut hi = [0.0; 6];
                 // Even trials: a pose box (cross terms); odd ones: a point (Q alone, cross = 0).
-                let w = if trial % 2 == 0 { 0.005 } else { 0.0 };
-                for k in 0..n {
-                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    lo[k] = c - w;
-                    hi[k] = c + w;
-                }
-                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let (bx, lo, hi) = random_box(&p, Width::Absolute(if trial % 2 == 0 { 0.005 } else { 0.0 }), &mut seed);
                 let whole = box_matrices(&p.robot, &bx).star;
                 let mv = mean_value(&p.robot, &bx, &whole);
                 let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
@@ -562,6 +606,9 @@ mod tests {
                     }
                     let wc = box_matrices(&g, &centre).star;
                     let wx = box_matrices(&g, &PoseBox::point(&x[..n])).star;
+                    let nominal = p.robot.exact();
+                    let wc0 = box_matrices(&nominal, &centre).star;
+                    let wx0 = box_matrices(&nominal, &PoseBox::point(&x[..n])).star;
                     // Delta_g = -sum_g u_g tau~_i delta_g (only cable `cable` carries tension).
                     let mut dg = [0.0; MAXM];
                     for slot in 0..mv.geo.slots {
@@ -570,23 +617,32 @@ mod tests {
                             dg[j] -= u * tau[cable] * delta[cable][slot];
                         }
                     }
+                    // F tau~ (on the one cable) and Dx Delta_g, row by row.
+                    let mut mixed_rows = [0.0; MAXN];
                     let mut crossed_rows = [0.0; MAXN];
                     for r in 0..n {
+                        let f = (wx.w[r][cable].mid() - wc.w[r][cable].mid()) - (wx0.w[r][cable].mid() - wc0.w[r][cable].mid());
+                        mixed_rows[r] = f * tau[cable];
                         crossed_rows[r] = (0..m).map(|j| (wx.w[r][j].mid() - wc.w[r][j].mid()) * dg[j]).sum();
                     }
                     for j in 0..m {
-                        let image: f64 = (0..n).map(|r| pol.p[j][r] * crossed_rows[r]).sum();
+                        let image: f64 = (0..n).map(|r| pol.p[j][r] * (mixed_rows[r] + crossed_rows[r])).sum();
                         let tol = 1e-12 * tau[cable] * (0..n).map(|r| pol.p[j][r].abs()).sum::<f64>();
-                        assert!(image.abs() <= crossed_image[j] + tol, "tension {j}: P Dx Delta_g = {image} beyond {}", crossed_image[j]);
+                        assert!(image.abs() <= crossed_image[j] + tol, "tension {j}: P (F tau + Dx Delta_g) = {image} beyond {}", crossed_image[j]);
                         imaged += (image.abs() > 10.0 * tol) as usize;
                     }
                     for r in 0..n {
                         let jd: f64 = (0..mv.geo.slots).map(|s| mv.geo.jac[cable][s][r].mid() * delta[cable][s]).sum();
                         let q = wc.w[r][cable].mid() - mv.geo.a0nom.w[r][cable].mid() - jd;
-                        let crossed: f64 = (0..m).map(|j| (wx.w[r][j].mid() - wc.w[r][j].mid()) * dg[j]).sum();
+                        let crossed = mixed_rows[r] + crossed_rows[r];
                         let tol = 1e-12 * (1.0 + wc.w[r][cable].mid().abs()) * tau[cable];
                         assert!((q * tau[cable]).abs() <= base[r] + tol, "row {r}: Q tau = {} beyond {}", q * tau[cable], base[r]);
-                        assert!(crossed.abs() <= crossed_bound[r] + tol, "row {r}: Dx Delta_g = {crossed} beyond {}", crossed_bound[r]);
+                        assert!(crossed.abs() <= crossed_bound[r] + tol, "row {r}: F tau + Dx Delta_g = {crossed} beyond {}", crossed_bound[r]);
+                        // The two parts, against bounds without the other's terms.
+                        let cross_only = gp.cross[r][cable] * tau[cable];
+                        let mixed_only = mixed_alone(&mv, cable, r) * tau[cable];
+                        needs_e += (mixed_rows[r].abs() > cross_only + tol) as usize;
+                        needs_cross += (crossed_rows[r].abs() > mixed_only + tol) as usize;
                         let spread: f64 = (0..m).map(|i| (wc.w[r][i].mid() - mv.geo.a0nom.w[r][i].mid()).abs() * (lin[i] + lin_geo[i])).sum();
                         assert!(spread <= zs[r] + tol, "row {r}: |Gamma| (lin + lin_geo) = {spread} beyond {}", zs[r]);
                     }
@@ -596,6 +652,12 @@ mod tests {
         }
         assert!(checked > 1000, "only {checked} samples");
         assert!(imaged > 2 * checked, "the pose-geometry image was visible in only {imaged} of {} tensions", 8 * checked);
+        assert!(needs_e > 0 && needs_cross > 0, "a part of `mixed` was never needed: E {needs_e}, D u {needs_cross}");
+    }
+
+    /// sum_k r_k sum_s t_s |E_(k,(i,s)),r| (rounding aside): `mixed` without the D_k u_g terms.
+    fn mixed_alone(mv: &MeanValue, i: usize, r: usize) -> f64 {
+        (0..mv.k).map(|k| (0..mv.geo.slots).map(|s| mv.r[k] * mv.geo.t[i][s] * (mv.geo.emid[k][i][r][s].abs() + mv.geo.eerr[k][i][r][s])).sum::<f64>()).sum()
     }
 
     /// The terms of `correction_bound` against their exact values: at a point box (no pose terms)
@@ -750,6 +812,7 @@ mod tests {
                 gg: [[0.0; MAXN]; MAXM],
                 lin_res: [[0.0; MAXM]; MAXN],
                 cross: [[0.0; MAXM]; MAXN],
+                mixed: [[0.0; MAXM]; MAXN],
             };
             for j in 0..m {
                 for c in 0..n {
@@ -848,14 +911,7 @@ mod tests {
             let m = p.robot.m();
             let np = p.robot.kind.npos();
             for _ in 0..30 {
-                let mut lo = [0.0; 6];
-                let mut hi = [0.0; 6];
-                for k in 0..n {
-                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    lo[k] = c - 0.01;
-                    hi[k] = c + 0.01;
-                }
-                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let (bx, _, _) = random_box(&p, Width::Absolute(0.01), &mut seed);
                 let whole = box_matrices(&p.robot, &bx).star;
                 let mv = mean_value(&p.robot, &bx, &whole);
                 let geo = &mv.geo;

@@ -1,9 +1,9 @@
 //! With tolerances: the residual's products of a pose move and a parameter, bounded in the rows
 //! and through the policy in the tensions.
 
-use super::enclosure::NPAR;
-use super::{dot_bound, dot_gamma, MeanValue, Policy};
-use crate::interval::{gamma, sum_up};
+use super::residual::Lanes;
+use super::{dot_bound, MeanValue, Policy};
+use crate::interval::sum_up;
 use crate::robot::{MAXM, MAXN};
 
 /// The products of pose coordinate k and parameter q in the residual, -sum_k sum_q dx_k p_q D_k
@@ -13,28 +13,12 @@ use crate::robot::{MAXM, MAXN};
 /// up to `dot_bound`'s factor; the sums over k and q of nonnegative terms are inflated once, as
 /// in `residual_bounds`. (cube8 s = 0.3 with +-1 mm: the image is about half of |P| times the rows.)
 #[inline(always)]
-pub(super) fn product_image<const W: usize>(
-    mv: &MeanValue,
-    pol: &Policy,
-    dtau: &[[f64; MAXM]; NPAR],
-    rad: &[f64; NPAR],
-    np: usize,
-) -> ([f64; MAXN], [f64; MAXM]) {
+pub(super) fn product_image<const W: usize>(mv: &MeanValue, pol: &Policy, lanes: &Lanes<W>) -> ([f64; MAXN], [f64; MAXM]) {
     let n = mv.a0.n;
     let m = mv.a0.m;
     let kx = mv.k;
-    let g = dot_gamma(m);
-    let h = gamma(m + np + kx + 8);
-    let mut dt = [[0.0f64; W]; MAXM];
-    let mut adt = [[0.0f64; W]; MAXM];
-    for q in 0..np {
-        for j in 0..m {
-            dt[j][q] = dtau[q][j];
-            adt[j][q] = dtau[q][j].abs();
-        }
-    }
-    let mut radv = [0.0f64; W];
-    radv[..np].copy_from_slice(&rad[..np]);
+    let Lanes { dt, adt, radv, np, g, h } = lanes;
+    let (np, g, h) = (*np, *g, *h);
     let mut rows = [0.0f64; MAXN];
     let mut image = [0.0f64; MAXM];
     for k in 0..kx {
@@ -53,7 +37,7 @@ pub(super) fn product_image<const W: usize>(
             for q in 0..np {
                 t += (s[r][q].abs() + a[r][q]) * radv[q];
             }
-            rows[r] += rad[k] * t;
+            rows[r] += radv[k] * t;
         }
         for j in 0..m {
             let mut py = [0.0f64; W];
@@ -69,7 +53,7 @@ pub(super) fn product_image<const W: usize>(
             for q in 0..np {
                 t += dot_bound(py[q], pa[q], 0.0, g) * radv[q];
             }
-            image[j] += rad[k] * t;
+            image[j] += radv[k] * t;
         }
     }
     for x in rows.iter_mut().take(n) {
@@ -84,6 +68,7 @@ pub(super) fn product_image<const W: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::meanvalue::enclosure::NPAR;
     use crate::meanvalue::testkit::*;
 
     /// `product_image` against the exact products it bounds: at sampled poses x (corners first)
@@ -100,37 +85,22 @@ mod tests {
             let n = p.robot.n();
             let m = p.robot.m();
             for trial in 0..60 {
-                let mut lo = [0.0; 6];
-                let mut hi = [0.0; 6];
-                for k in 0..n {
-                    let c = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    let w = 0.05 * (p.workspace.hi[k] - p.workspace.lo[k]);
-                    lo[k] = c - w;
-                    hi[k] = c + w;
-                }
-                let bx = PoseBox::new(&lo[..n], &hi[..n]);
+                let (bx, lo, hi) = random_box(&p, Width::Fraction(0.05), &mut seed);
                 let whole = box_matrices(&p.robot, &bx).star;
                 let mv = mean_value(&p.robot, &bx, &whole);
                 let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
                 let Some(pol) = policy(&mv, &tb) else { continue };
                 let Some(cor) = correction(&mv, &pol) else { continue };
-                let mut fc = [0.0; MAXN];
-                let mut fr = [0.0; MAXN];
-                if trial % 2 == 1 {
-                    p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut fc);
-                } else {
-                    for i in 0..n {
-                        fc[i] = 0.5 * (p.req.f_min[i] + p.req.f_max[i]);
-                        fr[i] = 0.5 * (p.req.f_max[i] - p.req.f_min[i]);
-                    }
-                }
+                let (fc, fr) = wrench_of_trial(&p, trial, &mut seed);
                 let tau0 = pol.centred(&mv, &tb, &fc, 0.5);
                 let Some(enc) = enclose(&mv, &cor, &pol, &fc, &fr, &tau0, None) else { continue };
                 let mut rad = [0.0; NPAR];
                 for q in 0..enc.np {
                     rad[q] = if q < mv.k { mv.r[q] } else { fr[enc.fidx[q]] };
                 }
-                let (rows, image) = product_image::<NPAR>(&mv, &pol, &enc.dtau, &rad, enc.np);
+                let mut lanes = Lanes::<NPAR>::ZERO;
+                lanes.fill(&mv, &enc.dtau, &rad, enc.np);
+                let (rows, image) = product_image(&mv, &pol, &lanes);
                 let xc = bx.mid();
                 let coords: Vec<usize> = (0..n).filter(|&k| bx.width(k) > 0.0).collect();
                 for sample in 0..12 {

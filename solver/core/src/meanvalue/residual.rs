@@ -5,41 +5,62 @@ use super::{dot_gamma, MeanValue, MidRad};
 use crate::interval::{gamma, sum_up};
 use crate::robot::{MAXM, MAXN};
 
-/// Bounds, row by row, of the residual's linear and product terms (see `enclose`), with W >= np
-/// lanes per parameter loop.
+/// The certificate's parameters (the policy's pose and wrench terms dtau_q with radii r_q),
+/// parameter-major in W >= np lanes, for vectorisation: built once per enclosure, for
+/// `residual_bounds` and `product_image` alike.
+pub(super) struct Lanes<const W: usize> {
+    pub dt: [[f64; W]; MAXM],
+    pub adt: [[f64; W]; MAXM],
+    pub radv: [f64; W],
+    pub np: usize,
+    /// `dot_gamma(m)`, and the `sum_up` factor h of the sums of nonnegative products: h covers
+    /// the rounding of every product and sum on the way (depth below m + np + kx + 8).
+    pub g: f64,
+    pub h: f64,
+}
+
+impl<const W: usize> Lanes<W> {
+    pub const ZERO: Lanes<W> = Lanes { dt: [[0.0; W]; MAXM], adt: [[0.0; W]; MAXM], radv: [0.0; W], np: 0, g: 0.0, h: 0.0 };
+
+    /// Filled in place (the lanes are 1.6 KB: returned by value they were copied on every call).
+    #[inline(always)]
+    pub fn fill(&mut self, mv: &MeanValue, dtau: &[[f64; MAXM]; NPAR], rad: &[f64; NPAR], np: usize) {
+        let m = mv.a0.m;
+        (self.np, self.g, self.h) = (np, dot_gamma(m), gamma(m + np + mv.k + 8));
+        for q in 0..np {
+            for j in 0..m {
+                self.dt[j][q] = dtau[q][j];
+                self.adt[j][q] = dtau[q][j].abs();
+            }
+        }
+        self.radv[..np].copy_from_slice(&rad[..np]);
+    }
+}
+
+/// Bounds, row by row, of the residual's linear and product terms (see `enclose`).
 ///
-/// The bounds are nonnegative: summed in floats and inflated once (`sum_up`, g = h), h covering the
-/// rounding of every product and sum on the way (depth below m + np + kx + 8). The dot products
-/// inside them carry their own error term (`MidRad`): g |c0| for the constant, err . |x| for the
-/// rest. Parameter-major copies of fixed width, for vectorisation.
+/// The bounds are nonnegative: summed in floats and inflated once (`sum_up` with `Lanes::h`).
+/// The dot products inside them carry their own error term (`MidRad`): g |c0| for the constant,
+/// err . |x| for the rest. The pose's linear terms are those of `lin` (D_k as the policy's dtv
+/// took them: at the nominal geometry with tolerances, see `enclose`), the products'
+/// those of the whole [D_k].
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn residual_bounds<const W: usize>(
     mv: &MeanValue,
     a0: &MidRad,
+    lin: &[MidRad; MAXN],
     tau: &[f64; MAXM],
-    dtau: &[[f64; MAXM]; NPAR],
+    lanes: &Lanes<W>,
     dtv: &[[f64; MAXN]; MAXN],
-    rad: &[f64; NPAR],
     fidx: &[usize; NPAR],
-    np: usize,
     products: bool,
 ) -> [f64; MAXN] {
     let n = mv.a0.n;
     let m = mv.a0.m;
     let kx = mv.k;
-    let g = dot_gamma(m);
-    let h = gamma(m + np + kx + 8);
-    let mut dt = [[0.0f64; W]; MAXM];
-    let mut adt = [[0.0f64; W]; MAXM];
-    for q in 0..np {
-        for j in 0..m {
-            dt[j][q] = dtau[q][j];
-            adt[j][q] = dtau[q][j].abs();
-        }
-    }
-    let mut radv = [0.0f64; W];
-    radv[..np].copy_from_slice(&rad[..np]);
+    let Lanes { dt, adt, radv, np, g, h } = lanes;
+    let (np, g, h) = (*np, *g, *h);
     let mut acc = [0.0f64; MAXN];
     for r in 0..n {
         // Linear terms, all parameters at once: |e_r [wrench q] - D_q tau~ [pose q] - A0 dtau_q|
@@ -56,7 +77,7 @@ pub(super) fn residual_bounds<const W: usize>(
         for q in 0..kx {
             s[q] += dtv[q][r];
             for j in 0..m {
-                a[q] += mv.df[q].err[r][j] * tau[j].abs();
+                a[q] += lin[q].err[r][j] * tau[j].abs();
             }
         }
         for q in kx..np {
@@ -87,7 +108,7 @@ pub(super) fn residual_bounds<const W: usize>(
             for q in 0..np {
                 t += (s[q].abs() + a[q]) * radv[q];
             }
-            sum += rad[k] * t;
+            sum += radv[k] * t;
         }
         acc[r] = sum_up(sum, h);
     }

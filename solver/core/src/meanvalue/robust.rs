@@ -31,10 +31,12 @@ pub fn robust_tensions(
     let (n, m) = (mv.a0.n, mv.a0.m);
     // s_j = sum_k r_k |P (mid D_k) t1|_j: the pose's first-order spread (`enclose`'s lin).
     let mut s = [0.0f64; MAXM];
+    // (D_k as `enclose` takes it for these terms: at the nominal geometry.)
+    let dlin = &mv.geo.dnom;
     for k in 0..mv.k {
         let mut dtv = [0.0f64; MAXN];
         for (r, x) in dtv.iter_mut().enumerate().take(n) {
-            *x = -(0..m).map(|j| mv.df[k].mid[r][j] * t1[j]).sum::<f64>();
+            *x = -(0..m).map(|j| dlin[k].mid[r][j] * t1[j]).sum::<f64>();
         }
         for j in 0..m {
             s[j] += mv.r[k] * (0..n).map(|c| pol.p[j][c] * dtv[c]).sum::<f64>().abs();

@@ -4,7 +4,7 @@
 pub(super) use super::correction::correction_of;
 pub(super) use super::*;
 pub(super) use crate::examples::{cube8, planar};
-pub(super) use crate::robot::{PoseBox, Robot, MAXM, MAXN};
+pub(super) use crate::robot::{PoseBox, Problem, Robot, MAXM, MAXN};
 pub(super) use crate::tensions::TensionBox;
 pub(super) use crate::wrench::box_matrices;
 
@@ -15,6 +15,49 @@ pub(super) fn rnd(seed: &mut u64) -> f64 {
     *seed ^= *seed >> 7;
     *seed ^= *seed << 17;
     (*seed >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// How wide `random_box` makes a box in each coordinate, about a uniformly drawn centre: a
+/// half-width of a random fraction up to `Random(f)` of the workspace's range, the fraction
+/// `Fraction(f)` of it, or `Absolute(w)`.
+pub(super) enum Width {
+    Random(f64),
+    Fraction(f64),
+    Absolute(f64),
+}
+
+/// A pose box of the workspace (its bounds also as arrays, for sampling in it).
+pub(super) fn random_box(p: &Problem, width: Width, seed: &mut u64) -> (PoseBox, [f64; 6], [f64; 6]) {
+    let n = p.robot.n();
+    let (mut lo, mut hi) = ([0.0; 6], [0.0; 6]);
+    for k in 0..n {
+        let range = p.workspace.hi[k] - p.workspace.lo[k];
+        let c = p.workspace.lo[k] + rnd(seed) * range;
+        let w = match width {
+            Width::Random(f) => f * rnd(seed) * range,
+            Width::Fraction(f) => f * range,
+            Width::Absolute(w) => w,
+        };
+        lo[k] = c - w;
+        hi[k] = c + w;
+    }
+    (PoseBox::new(&lo[..n], &hi[..n]), lo, hi)
+}
+
+/// The wrenches of a certificate, by trial: odd trials one vertex drawn at random (radius 0),
+/// even ones the whole wrench box (centre and radius).
+pub(super) fn wrench_of_trial(p: &Problem, trial: usize, seed: &mut u64) -> ([f64; MAXN], [f64; MAXN]) {
+    let mut fc = [0.0; MAXN];
+    let mut fr = [0.0; MAXN];
+    if trial % 2 == 1 {
+        p.req.wrench_vertex((rnd(seed) * p.req.vertex_count() as f64) as usize, &mut fc);
+    } else {
+        for i in 0..p.robot.n() {
+            fc[i] = 0.5 * (p.req.f_min[i] + p.req.f_max[i]);
+            fr[i] = 0.5 * (p.req.f_max[i] - p.req.f_min[i]);
+        }
+    }
+    (fc, fr)
 }
 
 /// A geometry within the robot's tolerances (as a robot without them), with its offsets by
