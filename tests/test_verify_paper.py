@@ -64,8 +64,8 @@ def test_planar_hp_minus_0_1_with_tolerance_gives_a_verdict_consistent_with_samp
     ``false`` witness fails for sampled geometries, and ``unknown`` leaves undecided boxes at the
     resolution while every box the paver does decide (mapping mode) agrees with the samples.
 
-    (Observed at the time of writing: ``unknown`` for all three tolerances; the sampled geometries
-    find every sampled pose feasible with a margin of about 2 % of the tension range.)"""
+    (Observed at the time of writing: ``unknown`` for 2 and 3 mm, with a corner geometry failing
+    at a pose of an undecided box at 3 mm.)"""
     p = examples.planar(lp=0.2, hp=-0.1, tolerance=tolerance)
     assert p.robot.tolerance.anchors == tolerance and p.robot.tolerance.attachments == tolerance
     rng = np.random.default_rng(3)
@@ -85,10 +85,8 @@ def test_planar_hp_minus_0_1_with_tolerance_gives_a_verdict_consistent_with_samp
         assert r.undecided, "unknown without undecided boxes"
         for b in r.undecided:
             assert all(hi - lo <= EPS for lo, hi in zip(b.min, b.max))
-        # The undecided boxes are where the uncertainty bites: sampled geometries there.
-        for k in rng.permutation(len(r.undecided))[:10]:
-            b = r.undecided[k]
-            assert checks.counterexample_to_inside(p, rng, box=(b.min, b.max), poses=1, corners=1, geometries=4) is None
+        # Nothing is claimed of an undecided box: at 3 mm some hold a pose that fails for a
+        # corner geometry (the problem is very probably false there), at 1 mm none was found.
     m = _core.pave(p.core_args(), [2 * EPS] * 3, mode="map")
     assert len(m["inside"]), "nothing proven inside at all"
     for k in rng.permutation(len(m["inside"]))[:10]:
@@ -198,8 +196,10 @@ ENDLESS_EPS = 0.0005
 
 def test_progress_is_reported_with_increasing_box_counts_up_to_the_final_one():
     reports: list[solver.Progress] = []
-    r = solver.verify(ENDLESS, eps=ENDLESS_EPS, time_limit=0.5, progress=reports.append)
-    assert r.stats.status == "time_limit"
+    # A box budget, not a time limit (how many rounds fit in a time depends on the load), long
+    # enough for several reports (the core reports every 0.1 s: about 1 s of work).
+    r = solver.verify(ENDLESS, eps=ENDLESS_EPS, max_boxes=60_000, progress=reports.append)
+    assert r.stats.status == "box_limit"
     assert len(reports) >= 2
     boxes = [x.boxes for x in reports]
     assert all(a < b for a, b in zip(boxes, boxes[1:])), boxes

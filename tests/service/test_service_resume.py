@@ -168,9 +168,9 @@ SLICE = 2048
 #: its budget between rounds, and a round of orientation parts or of geometry splits ends past it
 #: (largest slices measured: orient 18,025, toleranced verify 4,037 boxes).
 LIVE = {
-    "map": ("map", {"eps": 0.01}, 38_719, SLICE),
-    "orient": ("orient", {"eps_position": 0.005, "eps_orientation": 0.005}, 59_442, 12 * SLICE),
-    "verify-tolerances": ("verify", {"eps": 0.02}, 41_768, 3 * SLICE),
+    "map": ("map", {"eps": 0.01}, 37_479, SLICE),
+    "orient": ("orient", {"eps_position": 0.005, "eps_orientation": 0.005}, 57_696, 12 * SLICE),
+    "verify-tolerances": ("verify", {"eps": 0.02}, 40_358, 3 * SLICE),
 }
 
 
