@@ -1,6 +1,8 @@
 //! Run one verification for profiling (one thread unless THREADS is set; BATCH sets the batch
 //! size, MAX_BOXES a box budget), e.g. under `valgrind --tool=callgrind`:
 //!     cargo build --release --example profile && valgrind --tool=callgrind target/release/examples/profile cube8 0.2 0.05 [rohn|no-rohn] [largest|round-robin]
+//! The cube8 frame's total-orientation map: `profile cube8frame 0 EPS` (cube8octant, cube8inner:
+//! octants of it), with MAX_BOXES for a shorter run.
 //! (TOL sets the tolerance of anchors and attachments, e.g. TOL=0.001; GEOMETRY_SPLITS the
 //! budget of geometry splits per pose box.)
 //! The maps of the paper's Fig. 7 and Fig. 8 (planar lp 0.2, hp -0.2): `profile fig7 0 EPS`,
@@ -27,7 +29,8 @@ fn main() {
     } else {
         planar(0.2, if which.starts_with("fig") { -0.2 } else { s }, tol)
     };
-    // "cube8frame": the total-orientation map over the whole frame (s: seconds allowed);
+    // "cube8frame": the total-orientation map over the whole frame (the second argument is
+    // unused there: MAX_BOXES sets a budget, so that counts are the same on every run);
     // "cube8octant": over its octant x, y, z >= 0 (about a twentieth of the work, for
     // comparisons); "cube8inner": over the octant x, y, z <= 0, which holds more of the inside
     // region (540 inside boxes against 142; a fifth of the work).
@@ -55,9 +58,6 @@ fn main() {
         p.workspace = wfw_core::robot::PoseBox::new(&[-0.2, -0.2, -t], &[0.2, 0.2, t]);
     }
     let mut cfg = Config::new([eps; 6], mode);
-    if which.starts_with("cube8") && which != "cube8" {
-        cfg.time_limit = Some(s);
-    }
     cfg.threads = std::env::var("THREADS").ok().and_then(|v| v.parse().ok()).unwrap_or(1);
     cfg.max_boxes = std::env::var("MAX_BOXES").ok().and_then(|v| v.parse().ok());
     if let Some(b) = std::env::var("BATCH").ok().and_then(|v| v.parse().ok()) {
