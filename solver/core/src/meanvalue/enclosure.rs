@@ -222,10 +222,7 @@ mod tests {
         for p in [planar(0.2, -0.2, 0.001), cube8(0.3, 0.002)] {
             for trial in 0..60 {
                 let (bx, _, _) = random_box(&p, Width::Random(0.05), &mut seed);
-                let whole = box_matrices(&p.robot, &bx).star;
-                let mv = mean_value(&p.robot, &bx, &whole);
-                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
-                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some((_, mv, tb, pol)) = policy_on(&p, &bx) else { continue };
                 let (Some(a), Some(b)) = (correction(&mv, &pol), correction_of(&mv, &pol)) else {
                     assert_eq!(correction(&mv, &pol).is_some(), correction_of(&mv, &pol).is_some());
                     continue;
@@ -272,10 +269,7 @@ mod tests {
             let m = p.robot.m();
             for trial in 0..150 {
                 let (bx, lo, hi) = random_box(&p, Width::Random(0.1), &mut seed);
-                let whole = box_matrices(&p.robot, &bx).star;
-                let mv = mean_value(&p.robot, &bx, &whole);
-                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
-                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some((_, mv, tb, pol)) = policy_on(&p, &bx) else { continue };
                 let Some(cor) = correction(&mv, &pol) else { continue };
                 // Odd trials: one wrench vertex; even ones: the whole wrench box.
                 let (fc, fr) = wrench_of_trial(&p, trial, &mut seed);
@@ -284,16 +278,7 @@ mod tests {
                 for sample in 0..12 {
                     // Corners first, then interior points; wrenches likewise.
                     let corner = sample < 6;
-                    let mut x = [0.0; 6];
-                    let mut f = fc;
-                    for k in 0..n {
-                        let t = if corner { (rnd(&mut seed) < 0.5) as u8 as f64 } else { rnd(&mut seed) };
-                        x[k] = lo[k] + t * (hi[k] - lo[k]);
-                        if fr[k] > 0.0 {
-                            let t = if corner { (rnd(&mut seed) < 0.5) as u8 as f64 } else { rnd(&mut seed) };
-                            f[k] = fc[k] - fr[k] + 2.0 * t * fr[k];
-                        }
-                    }
+                    let (x, f) = pose_and_wrench(n, &lo, &hi, &fc, &fr, corner, &mut seed);
                     let geometry = sampled_geometry(&p.robot, corner, &mut seed);
                     let (e, tensions, _) = exact_tensions(&mv, &pol, &enc, &bx, &tau0, &geometry, &x, &f, &fc);
                     for c in 0..n {
@@ -326,10 +311,7 @@ mod tests {
             let m = p.robot.m();
             for _ in 0..80 {
                 let (bx, lo, hi) = random_box(&p, Width::Fraction(0.1), &mut seed);
-                let whole = box_matrices(&p.robot, &bx).star;
-                let mv = mean_value(&p.robot, &bx, &whole);
-                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
-                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some((_, mv, tb, pol)) = policy_on(&p, &bx) else { continue };
                 let Some(cor) = correction(&mv, &pol) else { continue };
                 let mut f = [0.0; MAXN];
                 p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut f);
@@ -366,10 +348,7 @@ mod tests {
             let m = p.robot.m();
             for _ in 0..40 {
                 let (bx, lo, hi) = random_box(&p, Width::Absolute(1e-4), &mut seed);
-                let whole = box_matrices(&p.robot, &bx).star;
-                let mv = mean_value(&p.robot, &bx, &whole);
-                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
-                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some((whole, mv, tb, pol)) = policy_on(&p, &bx) else { continue };
                 let Some(cor) = correction(&mv, &pol) else { continue };
                 let mut f = [0.0; MAXN];
                 p.req.wrench_vertex((rnd(&mut seed) * p.req.vertex_count() as f64) as usize, &mut f);
@@ -421,26 +400,14 @@ mod tests {
             let m = p.robot.m();
             for trial in 0..120 {
                 let (bx, lo, hi) = random_box(&p, Width::Random(0.02), &mut seed);
-                let whole = box_matrices(&p.robot, &bx).star;
-                let mv = mean_value(&p.robot, &bx, &whole);
-                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
-                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some((_, mv, tb, pol)) = policy_on(&p, &bx) else { continue };
                 let Some(cor) = correction(&mv, &pol) else { continue };
                 let (fc, fr) = wrench_of_trial(&p, trial, &mut seed);
                 let tau0 = pol.centred(&mv, &tb, &fc, 0.5);
                 let Some(enc) = enclose(&mv, &cor, &pol, &fc, &fr, &tau0, None) else { continue };
                 for sample in 0..16 {
                     let corner = sample < 10;
-                    let mut x = [0.0; 6];
-                    let mut f = fc;
-                    for k in 0..n {
-                        let t = if corner { (rnd(&mut seed) < 0.5) as u8 as f64 } else { rnd(&mut seed) };
-                        x[k] = lo[k] + t * (hi[k] - lo[k]);
-                        if fr[k] > 0.0 {
-                            let t = if corner { (rnd(&mut seed) < 0.5) as u8 as f64 } else { rnd(&mut seed) };
-                            f[k] = fc[k] - fr[k] + 2.0 * t * fr[k];
-                        }
-                    }
+                    let (x, f) = pose_and_wrench(n, &lo, &hi, &fc, &fr, corner, &mut seed);
                     let geometry = sampled_geometry(&p.robot, corner, &mut seed);
                     let (e, tensions, z) = exact_tensions(&mv, &pol, &enc, &bx, &tau0, &geometry, &x, &f, &fc);
                     for c in 0..n {

@@ -514,7 +514,7 @@ impl GeoPolicy {
 mod tests {
     use super::*;
     use crate::examples::{cube8, planar};
-    use crate::meanvalue::testkit::{geometry_response, random_box, rnd, Width};
+    use crate::meanvalue::testkit::{geometry_response, policy_on, random_box, rnd, Width};
     use crate::meanvalue::{mean_value, policy};
     use crate::tensions::TensionBox;
     use crate::wrench::box_matrices;
@@ -548,10 +548,7 @@ mod tests {
             for trial in 0..40 {
                 // Even trials: a pose box (cross terms); odd ones: a point (Q alone, cross = 0).
                 let (bx, lo, hi) = random_box(&p, Width::Absolute(if trial % 2 == 0 { 0.005 } else { 0.0 }), &mut seed);
-                let whole = box_matrices(&p.robot, &bx).star;
-                let mv = mean_value(&p.robot, &bx, &whole);
-                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
-                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some((_, mv, _, pol)) = policy_on(&p, &bx) else { continue };
                 let gp = GeoPolicy::new(&mv, &pol);
                 let centre = PoseBox::point(&bx.mid()[..n]);
                 let cable = trial % m;
@@ -678,10 +675,7 @@ mod tests {
                     x[k] = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
                 }
                 let bx = PoseBox::point(&x[..n]);
-                let whole = box_matrices(&p.robot, &bx).star;
-                let mv = mean_value(&p.robot, &bx, &whole);
-                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
-                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some((_, mv, _, pol)) = policy_on(&p, &bx) else { continue };
                 let gp = GeoPolicy::new(&mv, &pol);
                 let zero = [[0.0; MAXN]; MAXM];
                 let base = gp.correction_bound(&mv, &pol, &zero);
@@ -751,10 +745,7 @@ mod tests {
                     x[k] = p.workspace.lo[k] + rnd(&mut seed) * (p.workspace.hi[k] - p.workspace.lo[k]);
                 }
                 let bx = PoseBox::point(&x[..n]);
-                let whole = box_matrices(&p.robot, &bx).star;
-                let mv = mean_value(&p.robot, &bx, &whole);
-                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
-                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some((_, mv, _, pol)) = policy_on(&p, &bx) else { continue };
                 let gp = GeoPolicy::new(&mv, &pol);
                 for i in 0..m {
                     for j in 0..m {

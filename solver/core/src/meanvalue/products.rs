@@ -86,10 +86,7 @@ mod tests {
             let m = p.robot.m();
             for trial in 0..60 {
                 let (bx, lo, hi) = random_box(&p, Width::Fraction(0.05), &mut seed);
-                let whole = box_matrices(&p.robot, &bx).star;
-                let mv = mean_value(&p.robot, &bx, &whole);
-                let Some(tb) = TensionBox::star_inside(&p.req, &whole) else { continue };
-                let Some(pol) = policy(&mv, &tb) else { continue };
+                let Some((_, mv, tb, pol)) = policy_on(&p, &bx) else { continue };
                 let Some(cor) = correction(&mv, &pol) else { continue };
                 let (fc, fr) = wrench_of_trial(&p, trial, &mut seed);
                 let tau0 = pol.centred(&mv, &tb, &fc, 0.5);

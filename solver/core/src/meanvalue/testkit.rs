@@ -44,6 +44,40 @@ pub(super) fn random_box(p: &Problem, width: Width, seed: &mut u64) -> (PoseBox,
     (PoseBox::new(&lo[..n], &hi[..n]), lo, hi)
 }
 
+/// What the paver builds on a box before a certificate: [W*] over it, the mean-value form, the
+/// tension box and the policy (None where one of them fails; no random number is drawn).
+pub(super) fn policy_on(p: &Problem, bx: &PoseBox) -> Option<(crate::wrench::IMat, PooledMeanValue, TensionBox, Policy)> {
+    let whole = box_matrices(&p.robot, bx).star;
+    let mv = mean_value(&p.robot, bx, &whole);
+    let tb = TensionBox::star_inside(&p.req, &whole)?;
+    let pol = policy(&mv, &tb)?;
+    Some((whole, mv, tb, pol))
+}
+
+/// A pose of [lo, hi] and a wrench of fc +- fr (radius 0: that coordinate stays fc): a corner of
+/// each when `corner`, else uniform; drawn coordinate by coordinate, the pose's then the wrench's.
+pub(super) fn pose_and_wrench(
+    n: usize,
+    lo: &[f64; 6],
+    hi: &[f64; 6],
+    fc: &[f64; MAXN],
+    fr: &[f64; MAXN],
+    corner: bool,
+    seed: &mut u64,
+) -> ([f64; 6], [f64; MAXN]) {
+    let mut x = [0.0; 6];
+    let mut f = *fc;
+    for k in 0..n {
+        let t = if corner { (rnd(seed) < 0.5) as u8 as f64 } else { rnd(seed) };
+        x[k] = lo[k] + t * (hi[k] - lo[k]);
+        if fr[k] > 0.0 {
+            let t = if corner { (rnd(seed) < 0.5) as u8 as f64 } else { rnd(seed) };
+            f[k] = fc[k] - fr[k] + 2.0 * t * fr[k];
+        }
+    }
+    (x, f)
+}
+
 /// The wrenches of a certificate, by trial: odd trials one vertex drawn at random (radius 0),
 /// even ones the whole wrench box (centre and radius).
 pub(super) fn wrench_of_trial(p: &Problem, trial: usize, seed: &mut u64) -> ([f64; MAXN], [f64; MAXN]) {
