@@ -205,6 +205,9 @@ def undecidable() -> Problem:
 
 @pytest.mark.parametrize("run", ["verify", "map"])
 def test_time_limit_bounds_the_whole_call_with_its_result_and_document(undecidable, run):
+    # A wall clock on a shared machine: the slack allows for a stalled process (CI once took 0.6 s
+    # more than the limit), and still catches result building left out of the budget, which took
+    # seconds for results of this size. The stopping rule itself is tested on a fake clock below.
     limit = 1.5
     started = time.perf_counter()
     if run == "verify":
@@ -215,9 +218,39 @@ def test_time_limit_bounds_the_whole_call_with_its_result_and_document(undecidab
         held = r.n_boxes
     document = r.model_dump_json()
     elapsed = time.perf_counter() - started
-    assert r.stats.status == "time_limit" and held > 5_000, (r.stats, held)  # ~100,000 on a quiet machine
-    assert len(document) > 200_000
-    assert elapsed <= limit + max(0.1 * limit, 0.5), elapsed
+    assert r.stats.status == "time_limit" and held > 2_000, (r.stats, held)  # 5,000 to 40,000 quiet
+    assert len(document) > 50_000
+    assert elapsed <= limit + 1.5, elapsed
+
+
+def test_the_budget_stops_the_search_early_enough_to_build_the_result_it_will_hold(monkeypatch):
+    """On a fake clock: rounds of 0.1 s, a 2 s budget. The more boxes the result will hold, the
+    earlier the search stops, by the time they take to build; the caller's hook sees every report
+    but the stopping one, and the final report (nothing pending) always."""
+    from solver import api
+
+    def stop_time(held: int) -> tuple[float, list]:
+        clock = [0.0]
+        monkeypatch.setattr(api.time, "perf_counter", lambda: clock[0])
+        budget = api.Budget(2.0)
+        seen = []
+        hook = budget.hook(lambda d: seen.append(d) or False, lambda d: held)
+        while True:
+            clock[0] += 0.1
+            if hook({"pending": 1}):
+                break
+        assert budget.stopped and budget.status("cancelled") == "time_limit"
+        hook({"pending": 0})
+        assert seen[-1] == {"pending": 0} and len(seen) == round(clock[0] / 0.1)
+        return clock[0], seen
+
+    few, _ = stop_time(0)
+    many, _ = stop_time(100_000)  # 0.4 s of result building reserved
+    deadline = 2.0 - api.Budget.FIXED
+    # The core stops at the report that asks it to; one more round would have been too late.
+    assert few <= deadline and few + 0.1 >= deadline - 1e-9
+    assert many + 100_000 * api.Budget.PER_BOX <= deadline and few - many >= 0.4 - 0.1 - 1e-9
+    assert api.Budget(None).hook(None, lambda d: 0) is None and api.Budget(None).core_limit() is None
 
 
 # --- campaigns never report a stale answer ----------------------------------------------------------
