@@ -8,9 +8,11 @@ Cases: ``planar-4`` (the paper's Section VIII-A requirements, anchors free withi
 smallest footprint), ``point-mass-4``, ``planar-6`` (the same with six cables), ``spatial-8`` (8
 cables, anchors within +-0.3 m of a 1 m cube's vertices, a box of positions of edge 0.1 m, smallest
 frame volume), ``spatial-8-wide`` (positions of edge 0.2 m) and ``spatial-8-rot`` (phi, theta, psi
-within +-0.1 rad too). Targets on a 2-core machine: gap <= 2 % everywhere; planar-4 and point-mass-4
-under 10 s, spatial-8 under 30 s, spatial-8-rot under 60 s. Each case runs ``--repeat`` times in one
-process (the first run also pays for importing casadi); the table gives each run, then medians.
+within +-0.1 rad too; proofs down to 0.00625 rad, up to 3 million boxes per verifier call, the gap
+closed to 2 % only, and a time limit of an hour, so that a run under load does not end on the
+clock). Targets on a 2-core machine: gap <= 2 % everywhere; planar-4 and point-mass-4 under 10 s,
+spatial-8 under 30 s, spatial-8-rot under 60 s. Each case runs ``--repeat`` times in one process
+(the first run also pays for importing casadi); the table gives each run, then medians.
 """
 
 from __future__ import annotations
@@ -40,7 +42,9 @@ def _spatial(positions: float | None = None, angles: float | None = None) -> dic
         ws["min"][:3], ws["max"][:3] = [-positions] * 3, [positions] * 3
     if angles is not None:
         ws["min"][3:], ws["max"][3:] = [-angles] * 3, [angles] * 3
-        d["options"]["min_eps_orientation"] = 0.0125
+        # Margin 0.01 is proven at 0.003125 m, 0.00625 rad in 1.6 million boxes (1.24 million of
+        # them at 0.0125 m and rad): finer angles than 0.0125 rad, a budget above 500,000 boxes.
+        d["options"].update(min_eps_orientation=0.00625, verify_max_boxes=3_000_000, gap=0.02, time_limit=3600)
     return d
 
 

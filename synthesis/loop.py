@@ -9,9 +9,9 @@ the tolerance box of the spec:
 - ``unknown``: the centres of undecided boxes are point-tested and those where the tension margin
   is below MARGIN_TEST times the NLP's join the samples (with the probe grid's);
   if none fails, the same design is verified again from its undecided boxes at a finer resolution
-  (``refine_steps`` halvings, more while verifying costs less than solving the NLP, down to the
-  finest resolution), and then the margin delta is raised. Refining stops early when a geometry
-  within tolerance fails at an undecided box, or when the undecided volume does not shrink.
+  (at most ``refine_steps`` halvings, down to the finest resolution), and then the margin delta
+  is raised. Refining stops early when a geometry within tolerance fails at an undecided box, or
+  when the undecided volume does not shrink.
 
 Each proposal is verified coarse first (a proof at any resolution is a proof).
 
@@ -475,11 +475,10 @@ class _Run:
             if relaxed is not None and _gap(best[0], relaxed) <= self.opt.gap:
                 return "gap"
             if certified - failed <= self.opt.delta_resolution:
-                # A margin fails for want of samples as often as for want of room: once samples
-                # were added since it failed, it is tried again (and the margins below it).
-                if failed <= self.opt.min_delta or _signature(self.samples) == failed_with:
+                retry = _stale(failed, failed_with, self.samples, self.opt.min_delta)
+                if retry is None:
                     return "margins met"
-                failed, failed_with = max(self.opt.min_delta, 0.5 * failed), _signature(self.samples)
+                failed, failed_with = retry
             if retries == 0:
                 self.delta = 0.5 * (failed + certified)
                 self.from_relaxation()
@@ -491,6 +490,10 @@ class _Run:
             if result is not None and result.verdict == "true":
                 certified, retries = self.delta, 0
                 record.action = f"certified at margin {self.delta:g}"
+                # A failure met with fewer samples is retried now rather than approached by
+                # bisection (planar-6: 0.015, 0.0125, ... 0.0100781 certified over the samples
+                # that 0.01 lacked when it failed).
+                failed, failed_with = _stale(failed, failed_with, self.samples, self.opt.min_delta) or (failed, failed_with)
                 twin = self.twin_of(self.start_best[1])
                 if twin is not None:
                     return f"joined start {twin}"
@@ -802,6 +805,16 @@ class _Run:
 def _signature(samples: list[S.Sample]) -> int:
     """Grows whenever a sample, a vertex or a clearance check is added (none is ever removed)."""
     return sum(1 + len(s.vertices) + len(s.checks) for s in samples)
+
+
+def _stale(failed: float, failed_with: int, samples: list[S.Sample], min_delta: float) -> tuple[float, int] | None:
+    """The failed margin of a bisection, halved, with the samples' signature, when samples were
+    added since it failed (a margin fails for want of samples as often as for want of room:
+    planar-6 fails at 0.01 first and certifies at 0.005 later); None when it is still current
+    or already the smallest margin."""
+    if failed <= min_delta or _signature(samples) == failed_with:
+        return None
+    return max(min_delta, 0.5 * failed), _signature(samples)
 
 
 def _or_inf(value: float | None) -> float:

@@ -12,7 +12,7 @@ import pytest
 import solver
 from synthesis import Spec
 from synthesis import samples as S
-from synthesis.loop import MARGIN_TEST, RELAXATION_BOXES, RELAXATION_PROBE, _Run
+from synthesis.loop import MARGIN_TEST, RELAXATION_BOXES, RELAXATION_PROBE, _Run, _signature, _stale
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "synthesis"
 
@@ -110,3 +110,14 @@ def test_a_relaxed_design_failing_only_between_coarse_boxes_gets_samples_from_a_
     for s in added:
         assert not solver.point_check(problem, s.pose.tolist()).feasible, s.pose  # fails outright
         assert all(np.max(np.abs(s.pose - p)) > 1e-9 for p in before)
+
+
+def test_a_margin_that_failed_before_samples_were_added_is_tried_again_and_one_that_did_not_is_kept(run):
+    samples = list(run.samples)
+    signature = _signature(samples)
+    assert _stale(0.01, signature, samples, 0.0) is None  # no sample since: still a failure
+    samples.append(S.Sample(np.zeros(3), [0], "witness"))
+    # planar-6 (seed 0) certified 0.015, 0.0125, ... 0.0100781 over the samples that margin 0.01
+    # lacked when it failed, one bisection step each: the failure is halved at once instead.
+    assert _stale(0.01, signature, samples, 0.0) == (0.005, _signature(samples))
+    assert _stale(0.0, signature, samples, 0.0) is None  # the smallest margin: nothing below it

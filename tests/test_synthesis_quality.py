@@ -132,10 +132,11 @@ def test_six_cables_reach_a_certified_design_that_re_verifies():
     # basin (designs near its relaxed 0.339 certify at about 0.36).
     assert "relaxed" in [s.start for s in r.starts] and r.objective < 0.40, r.objective
     # Before: certified 0.352 (margin 0.0039), 6.1 % above a relaxed design that failed only
-    # between the coarse boxes, and the finest resolution 0.0003125 left margin 0.0025 unproven.
-    # Now the relaxed designs' failures are looked for finer, and 0.00015625 proves margin 0.00125
-    # (seed 0: certified 0.3428, gap 2.9 %).
-    assert r.objective < 0.345 and r.gap < 0.04, (r.objective, r.relaxation)
+    # between the coarse boxes, and the finest resolution 0.0003125 left margin 0.0025 unproven;
+    # then the finest 0.00015625 proved margin 0.00125 but not 0.000625 (certified 0.3428, gap
+    # 2.9 %). Now the finest resolution is 0.04 / 2^14: margin 0.000625 is proven (the relaxed
+    # designs' failures are found finer too, which raises the relaxation).
+    assert r.objective < 0.342 and r.gap <= 0.02, (r.objective, r.relaxation)
     design = Problem.from_dict(r.problem)
     assert solver.verify(design, eps_position=r.eps_position, eps_orientation=r.eps_orientation).verdict == "true"
 

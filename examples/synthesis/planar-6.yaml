@@ -21,5 +21,7 @@ options:
   max_iterations: 20
   eps_position: 0.04
   eps_orientation: 0.04
-  min_eps_position: 0.00015625
-  min_eps_orientation: 0.00015625
+  min_eps_position: 2.44140625e-06     # 0.04 / 2^14: in 3-D the undecided layer stays thin, so
+  min_eps_orientation: 2.44140625e-06  # fine proofs are cheap (margin 0.000625: 22,000 boxes)
+  refine_steps: 14
+  delta_resolution: 0.0001
