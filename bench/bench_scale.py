@@ -17,7 +17,10 @@ other processes, from /proc). Then, from the per-shard costs the last Ray run re
 CPU seconds of each task, and the split tree), the makespan the splitting policy would give on W workers:
 a list scheduler taking shards in path order as the driver does, a shard ready once its parent is
 back, each plus ``--overhead`` seconds (default 5 ms: Ray's dispatch and the arrays' transfer);
-against the ideal (seed + total shard work / W), and the efficiency ideal / makespan.
+against the ideal (seed + total shard work / W), and the efficiency ideal / makespan; then the same
+with the driver's cost per task (``--driver``, default its CPU seconds per task in the last Ray
+run, beyond the seed), spent one task at a time: one driver dispatches every task, so past some
+tens of workers it, not the workers, sets the pace.
 
 Targets (issue 16): Ray with 2 workers within 15 % of the local engine; simulated efficiency
 >= 80 % at 64 workers at eps 0.05 and 0.02.
@@ -87,17 +90,19 @@ def ray_cpu() -> dict[str, float]:
     return out
 
 
-def simulate(log: distributed.RunLog, workers: int, overhead: float = 0.0, by_boxes: bool = False) -> dict:
+def simulate(log: distributed.RunLog, workers: int, overhead: float = 0.0, by_boxes: bool = False,
+             driver: float = 0.0) -> dict:
     """Makespan of the recorded split tree on ``workers`` workers: shards in path order, each
     ready when its parent shard is back (the first ones when the seed is done), each costing its
     recorded CPU seconds (its work, not the waits of a loaded machine) plus ``overhead`` (Ray's
     dispatch and the arrays' transfer). ``by_boxes``: each shard costs its box tests at the run's
     mean CPU seconds per test instead, the same on every run of the same tree (a loaded machine
-    moves a shard's CPU seconds by 10 % and more), blind to how a test's cost varies."""
+    moves a shard's CPU seconds by 10 % and more), blind to how a test's cost varies. ``driver``:
+    the driver's seconds per task (its submit, the result's receipt and split), spent one task at a
+    time: a task starts no sooner than the driver is done with the ones before it."""
     if by_boxes:
         per_box = sum(s.cpu_seconds for s in log.shards) / max(1, sum(s.boxes for s in log.shards))
-        log = distributed.RunLog(log.seed_boxes, log.seed_seconds,
-                                 [dataclasses.replace(s, cpu_seconds=s.boxes * per_box) for s in log.shards])
+        log = dataclasses.replace(log, shards=[dataclasses.replace(s, cpu_seconds=s.boxes * per_box) for s in log.shards])
     shards = sorted(log.shards, key=lambda s: s.path)
     by_path = {s.path: s for s in shards}
     children: dict[tuple, list] = {}
@@ -107,10 +112,12 @@ def simulate(log: distributed.RunLog, workers: int, overhead: float = 0.0, by_bo
     heapq.heapify(ready)
     running: list[tuple[float, tuple]] = []
     t, idle = log.seed_seconds, workers
+    free = t  # when the driver is next free
     while True:
         while idle and ready:
             _, s = heapq.heappop(ready)
-            heapq.heappush(running, (t + s.cpu_seconds + overhead, s.path))
+            free = max(free, t) + driver
+            heapq.heappush(running, (free + s.cpu_seconds + overhead, s.path))
             idle -= 1
         if not running:
             break
@@ -135,7 +142,7 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
             ray.shutdown()
         ray.init(num_cpus=w, include_dashboard=False, logging_level="warning", log_to_driver=False)
         solver.total_orientation(problem, eps=0.1, engine="ray")  # not timed: the workers start
-        times, cpus = [], []
+        times, cpus, per_task = [], [], []
         for _ in range(a.runs):
             t0, c0 = time.perf_counter(), time.process_time()
             local = solver.total_orientation(problem, eps=eps)
@@ -150,7 +157,8 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
             shards = sum(s.cpu_seconds for s in distributed.LAST_RUN.shards)
             daemons = sum(v for k, v in used.items() if k != "workers")
             cpus.append((driver, shards, used.get("workers", 0.0), daemons))
-        log = distributed.LAST_RUN
+            log = distributed.LAST_RUN
+            per_task.append((driver - log.seed_cpu_seconds) / max(1, len(log.shards)))
         boxes = log.seed_boxes + sum(s.boxes for s in log.shards)
         ray_rows[w] = {
             "workers": w,
@@ -159,13 +167,19 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
             "shards": len(log.shards),
             "largest_share": max((s.boxes for s in log.shards), default=0) / max(boxes, 1),
             "same_boxes": same_boxes(local, far),
+            "driver_per_task": statistics.median(per_task),
             "log": log,
         }
     ray.shutdown()
     t_local = statistics.median(local_times)
     last = ray_rows[a.workers[-1]]["log"]
-    sims = [simulate(last, w, a.overhead) | {"by_boxes": simulate(last, w, a.overhead, by_boxes=True)["efficiency"]}
-            for w in a.simulate]
+    driver = a.driver if a.driver is not None else ray_rows[a.workers[-1]]["driver_per_task"]
+    sims = [simulate(last, w, a.overhead) | {
+        "by_boxes": simulate(last, w, a.overhead, by_boxes=True)["efficiency"],
+        "with_driver": simulate(last, w, a.overhead, driver=driver)["efficiency"],
+        "with_driver_by_boxes": simulate(last, w, a.overhead, by_boxes=True, driver=driver)["efficiency"],
+        "driver": driver,
+    } for w in a.simulate]
     v = local.volumes
     return {
         "eps": eps,
@@ -185,6 +199,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", default="1,2")
     p.add_argument("--simulate", default="8,64,512")
     p.add_argument("--overhead", type=float, default=0.005, help="seconds added to each simulated task")
+    p.add_argument("--driver", type=float, help="the driver's seconds per simulated task (default: as measured "
+                   "in the last Ray run: its CPU seconds beyond the seed per task)")
     p.add_argument("--json", metavar="FILE")
     a = p.parse_args(argv)
     a.workers = [int(w) for w in a.workers.split(",")]
@@ -201,12 +217,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {r['eps']:g} | ray x{q['workers']} | {q['seconds']:.2f} | {q['vs_local']:+.1%} "
                   f"| {c['driver'] + c['workers'] + c['daemons']:.2f} | {c['driver']:.2f} | {c['shards']:.2f} "
                   f"| {c['workers']:.2f} | {c['daemons']:.2f} | {q['shards']} | {q['largest_share']:.1%} | {q['same_boxes']} |")
-    print("\n| eps | simulated workers | makespan s | ideal s | efficiency | by box tests |")
-    print("|---|---|---|---|---|---|")
+    print("\n| eps | simulated workers | makespan s | ideal s | efficiency | by box tests "
+          "| with the driver's ms per task | by box tests |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         for s in r["simulated"]:
             print(f"| {r['eps']:g} | {s['workers']} | {s['makespan']:.2f} | {s['ideal']:.2f} | {s['efficiency']:.0%} "
-                  f"| {s['by_boxes']:.0%} |")
+                  f"| {s['by_boxes']:.0%} | {s['with_driver']:.0%} ({s['driver'] * 1e3:.2f} ms) "
+                  f"| {s['with_driver_by_boxes']:.0%} |")
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=2))
     return 0

@@ -17,6 +17,7 @@ The only module that imports Ray, on first use: ``pip install 'wfw[ray]'``.
 
 from __future__ import annotations
 
+import heapq
 import math
 import os
 import re
@@ -37,21 +38,22 @@ ENGINES = ("local", "ray")
 SEED_STEP = 512
 SEED_PENDING = 512
 #: The initial pending list is cut into this many shards (fewer when fewer boxes are pending).
-SEED_SHARDS = 512
+#: Every task costs the one driver milliseconds of CPU (Ray's submit and receipt, 2 to 3 ms here),
+#: one task after another: with 1,040 tasks (512 seed shards, budgets of 2,048, re-splits into 8)
+#: the driver, not the workers, set the pace past a few workers (cube8's frame at eps 0.05,
+#: simulated with 1 ms of the driver's and 2.5 ms of the worker's per task: 81 % at 8 workers, 31 %
+#: at 64); this policy makes 328 tasks (93 %, 63 %), and fewer seed shards or pieces balance worse
+#: at 64 workers (docs/distributed.md, "Scale-up").
+SEED_SHARDS = 128
 #: Box tests per task (a total-orientation map counts the orientation parts it tests; see
-#: :func:`run_shard` for how the budget is kept). cube8's frame map at eps 0.05 tests a part in
-#: about 13 us of CPU: 1024 tests made tasks of ~13 ms, too short against Ray's few ms per task
-#: (simulated efficiency at 8 workers 73 %); many shards keep many workers busy (bench/bench_scale.py).
-TASK_BOXES = 2048
+#: :func:`run_shard` for how the budget is kept): cube8's frame map at eps 0.05 tests a part in
+#: about 13 us of CPU, so a full task does about 50 ms of work against Ray's ~6 ms of CPU per task.
+TASK_BOXES = 4096
 #: Position boxes per round of the core in a total-orientation shard (see :func:`run_shard`).
-#: Rounds of 4 stop nearer the budget but simulated worse at 64 workers (docs/distributed.md,
-#: "Scale-up").
+#: Rounds of 4 or 8 stop nearer the budget but simulated no better (docs/distributed.md, "Scale-up").
 ORIENT_ROUND = 16
 #: A shard handed back with pending boxes is split into this many new shards.
-#: Fewer, larger tasks cost less over Ray (about 5.5 ms of CPU per task) but every policy measured
-#: with fewer (fewer seed shards, fewer pieces, larger budgets) simulated worse at 64 workers: the
-#: heavy shards' chains of re-splits grow longer (docs/distributed.md, "Scale-up").
-RESPLIT = 8
+RESPLIT = 4
 #: Task retries when a worker process or node dies (Ray resubmits the same shard).
 RETRIES = 5
 #: Seconds between the driver's checks of cancel and progress while tasks run.
@@ -193,6 +195,7 @@ class RunLog:
     seed_boxes: int = 0
     seed_seconds: float = 0.0
     shards: list[ShardRecord] = field(default_factory=list)
+    seed_cpu_seconds: float = 0.0  # the driver's, over all its threads
 
 
 LAST_RUN = RunLog()
@@ -217,7 +220,7 @@ def ray_pave(
 ) -> dict:
     """``_core.pave`` spread over Ray: the same arguments and the same result dict."""
     global LAST_RUN
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     deadline = None if time_limit is None else t0 + time_limit
     run = _Run(problem, eps, mode, t0, max_boxes)
     LAST_RUN = run.log
@@ -241,6 +244,7 @@ def ray_pave(
         if state_size(state) >= SEED_PENDING:
             break
     run.log.seed_boxes, run.log.seed_seconds = run.boxes(), time.perf_counter() - t0
+    run.log.seed_cpu_seconds = time.process_time() - cpu0
     ray = connect(address)
     return run.distribute(ray, state, deadline, progress, options)
 
@@ -262,7 +266,7 @@ class _Run:
 
     def distribute(self, ray, state: dict, deadline: float | None, progress, options: dict) -> dict:
         task = _shard_task()
-        queue = [((1, i), s) for i, s in enumerate(split_state(state, SEED_SHARDS))]
+        queue = [((1, i), s) for i, s in enumerate(split_state(state, SEED_SHARDS))]  # a heap by path
         running: dict[Any, tuple[tuple[int, ...], dict, int]] = {}
         attempts: dict[tuple[int, ...], int] = {}
         stopped: list[tuple[tuple[int, ...], dict]] = []  # shards stopped by the time limit or cancel
@@ -282,15 +286,14 @@ class _Run:
             while queue or running:
                 # In path order, a few tasks per CPU in flight: a witness found early in path
                 # order spares the shards after it.
-                queue.sort(key=lambda e: e[0], reverse=True)
                 while queue and stop is None and len(running) < slots:
-                    path, s = queue.pop()
+                    path, s = heapq.heappop(queue)
                     if witness_path is not None and path > witness_path:
                         continue
                     n = TASK_BOXES if budget is None else min(TASK_BOXES, budget)
                     if n <= 0:
                         stop = "box_limit"
-                        queue.append((path, s))
+                        heapq.heappush(queue, (path, s))
                         break
                     if budget is not None:
                         budget -= n
@@ -334,7 +337,8 @@ class _Run:
                             stopped.append((path + (0,), pending))
                             stop = stop or r["status"]
                         else:
-                            queue += [(path + (i,), c) for i, c in enumerate(split_state(pending, RESPLIT))]
+                            for i, c in enumerate(split_state(pending, RESPLIT)):
+                                heapq.heappush(queue, (path + (i,), c))
                 secs = time.perf_counter() - self.t0
                 if deadline is not None and time.perf_counter() >= deadline:
                     stop = stop or "time_limit"

@@ -265,6 +265,21 @@ def test_a_pending_state_that_does_not_fit_is_refused():
         _core.pave(args, ev, mode="map", pending={**state, "offsets": state["offsets"][:-1]})
 
 
+def test_the_simulated_scale_up_charges_the_driver_one_task_at_a_time():
+    # bench/bench_scale.py's model (docs/distributed.md, "Scale-up"): one driver sends every task,
+    # so 64 workers cannot start 128 tasks faster than it sends them.
+    from bench.bench_scale import simulate
+
+    log = distributed.RunLog(seed_seconds=0.5, shards=[
+        distributed.ShardRecord((1, i), 1, boxes=10, cpu_seconds=0.01) for i in range(128)])
+    free = simulate(log, 64)
+    assert free["makespan"] == pytest.approx(0.5 + 2 * 0.01)  # two rounds of 64 tasks
+    bound = simulate(log, 64, overhead=0.002, driver=0.001)
+    # The last task leaves the driver at 0.5 + 128 ms and then runs: 10 ms of work, 2 ms of overhead.
+    assert bound["makespan"] == pytest.approx(0.5 + 0.128 + 0.01 + 0.002)
+    assert bound["efficiency"] < free["efficiency"]
+
+
 # --- identical results ----------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "make, eps, verdict",
