@@ -76,6 +76,18 @@ def clearance_check(problem: Problem, pose: Sequence[float]) -> ClearanceCheckRe
     )
 
 
+#: A verification's clearance pass bisects its boxes down to the finest resolution divided by
+#: this, the same in every coordinate. A separating plane fixed over a box loses what the cables'
+#: points sweep across it: spatial-8 at +-0.1 rad, a design 10.2 mm clear of a 10 mm requirement
+#: leaves 252 boxes undecided at 0.0125 and none at 0.00078 (19,139 boxes, against the wrench
+#: pass's hundreds of thousands at 0.0125), whereas the wrench pass's resolution is set by what its
+#: own boxes cost. One resolution for all coordinates makes the bisection take the widest first:
+#: with the wrench pass's 0.0015625 m and 0.0125 rad divided by 16 the positions are halved first
+#: and a design 10.45 mm clear takes 109,699 boxes, 4,943 with 0.0015625 / 16 everywhere. Maps keep
+#: their own resolution: the layer's boxes are the map's.
+CLEARANCE_REFINE = 16
+
+
 def run_pass(
     problem: Problem,
     eps: list[float],
@@ -88,7 +100,10 @@ def run_pass(
     bisection: str = "largest",
     progress: Any = None,
 ) -> dict[str, Any]:
-    """The core's clearance pass, its answer as the core gives it."""
+    """The core's clearance pass, its answer as the core gives it; in "verify" mode down to
+    min(``eps``) / CLEARANCE_REFINE in every coordinate."""
+    if mode == "verify":
+        eps = [min(eps) / CLEARANCE_REFINE] * len(eps)
     return _core.clearance_pave(
         problem.core_args(),
         core_spec(problem),

@@ -91,6 +91,14 @@ MARGIN_TEST = 0.5
 #: Smallest positive margin when raising it from 0.
 DELTA_STEP = 0.01
 
+#: The clearance margin's first step and its largest value, as fractions of the smallest
+#: clearance requirement (it grows by ``delta_growth`` in between). Its own margin: the verifier's
+#: separating planes lose a length over a box of poses, which the tension margin does not measure
+#: (spatial-8 at +-0.1 rad: 3 mm of 10 over boxes of 0.0125, less over the clearance pass's finer
+#: ones, solver.clearance.CLEARANCE_REFINE).
+CLEARANCE_STEP = 0.25
+MAX_CLEARANCE = 1.0
+
 NO_DESIGN = "no certified design within budget"
 
 
@@ -112,6 +120,9 @@ class _Run:
             for s in self.samples:
                 s.checks = list(every)
         self.delta = float(self.opt.delta)
+        # Metres added to every clearance the NLP asks for (synthesis.model), raised when the
+        # clearance pass is what is left undecided; kept from start to start, like the samples.
+        self.clearance_margin = 0.0
         self.eps = [float(self.opt.eps_position), float(self.opt.eps_orientation)]
         self.x = self.layout.start if self.opt.start == "spec" else self.layout.random(self.rng)
         self.progress_cb, self.cancel = progress, _cancel_check(cancel)
@@ -187,7 +198,7 @@ class _Run:
     # --- the NLP -----------------------------------------------------------------------------
     def propose(self, record: Iteration) -> Solution | None:
         t0 = time.perf_counter()
-        nlp = Nlp(self.layout, self.samples, self.vertices, self.delta)
+        nlp = Nlp(self.layout, self.samples, self.vertices, self.delta, self.clearance_margin)
         self.timing.build_seconds += time.perf_counter() - t0
         record.pairs = nlp.size_t // self.spec.m
         # A start's first proposal takes mid-range tensions: those stored belong to another design.
@@ -299,7 +310,7 @@ class _Run:
             first.append(S.Sample(np.array(w.pose), [], "clearance", checks=[check]))
         points = S.undecided_points(result.undecided, UNDECIDED_TESTS)
         others = S.failing(test, points, self.vertices, "undecided")
-        others += S.clearance_failing(problem, points, "undecided")
+        others += S.clearance_failing(problem, points, "undecided", MARGIN_TEST * self.clearance_margin)
         if self.opt.probe:
             others += probed if probed is not None else self.probe(test)
         room = max(self.opt.max_new_samples - len(first), 0)
@@ -443,6 +454,10 @@ class _Run:
                     )
                     record.action = f"no NLP solution: margin lowered to {self.delta:g}"
                     continue
+                if self.clearance_margin > 0:  # it may be what leaves no solution: dropped before giving up
+                    self.clearance_margin = 0.0
+                    record.action = "no NLP solution: clearance margin dropped"
+                    continue
                 record.action = "no NLP solution at the smallest margin: stop"
                 return "infeasible", (
                     "Ipopt found no solution at the samples even with the smallest margin: the requirements "
@@ -453,11 +468,34 @@ class _Run:
                 return "certified", ""
             if record.added or self.stop_reason(last_iteration) is not None:
                 continue
-            if max(self.delta, sol.delta) >= self.opt.max_delta:
-                record.action = "nothing to add and the margin at max_delta: stop"
-                return "stalled", f"the margin reached max_delta = {self.opt.max_delta:g} and the verifier still cannot decide"
-            self.delta = min(self.opt.max_delta, max(max(self.delta, sol.delta) * self.opt.delta_growth, DELTA_STEP))
-            record.action = (record.action + "; " if record.action else "") + f"margin raised to {self.delta:g}"
+            raised = self.raise_margins(result, max(self.delta, sol.delta))
+            if not raised:
+                record.action = "nothing to add and the margins at their largest: stop"
+                return "stalled", (
+                    f"the margin reached max_delta = {self.opt.max_delta:g} (or the clearance margin its largest) "
+                    "and the verifier still cannot decide"
+                )
+            record.action = (record.action + "; " if record.action else "") + raised
+
+    def raise_margins(self, result: VerifyResult, delta: float) -> str:
+        """Raise the margin of what the verifier left undecided: the clearance margin for the
+        clearance pass's boxes, the tension margin (from ``delta``, the proposal's) for the wrench
+        pass's, and when there is no clearance pass. What was raised ("" when what is undecided
+        has its margin at its largest)."""
+        clearance = result.clearance is not None and result.clearance.verdict == "unknown"
+        wrench = len(result.undecided) > (result.clearance.stats.undecided if result.clearance is not None else 0)
+        raised = []
+        if clearance:
+            req = self.spec.requirements.clearance
+            scale = min(d for d in (req.cables, req.platform) if d is not None)
+            if self.clearance_margin < MAX_CLEARANCE * scale:
+                grown = max(self.clearance_margin * self.opt.delta_growth, CLEARANCE_STEP * scale)
+                self.clearance_margin = min(MAX_CLEARANCE * scale, grown)
+                raised.append(f"clearance margin raised to {self.clearance_margin:g} m")
+        if (wrench or not clearance) and delta < self.opt.max_delta:
+            self.delta = min(self.opt.max_delta, max(delta * self.opt.delta_growth, DELTA_STEP))
+            raised.append(f"margin raised to {self.delta:g}")
+        return "; ".join(raised)
 
     def close_gap(self, last_iteration: int) -> str:
         """After a certified design: bisect the margin between the last one that failed and the

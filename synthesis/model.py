@@ -17,8 +17,10 @@ separating direction n of its own::
 
 which holds exactly when the hulls are at least D apart (D / |n| bounds the distance from below,
 and the closest-point direction attains it): smooth, and the verifier's own certificate form.
-D is the requirement raised by the margin (D = d (1 + delta)) and by how far the geometry within
-tolerance moves a cable's points. ``anchor_spacing`` adds |a_i - a_j|^2 >= s^2 for every pair of
+D is the requirement raised by the margin (D = d (1 + delta)), by the clearance margin of its own
+(metres, added as is: what the verifier's separating planes lose over a box of poses is a length
+the points sweep, not a share of the requirement) and by how far the geometry within tolerance
+moves a cable's points. ``anchor_spacing`` adds |a_i - a_j|^2 >= s^2 for every pair of
 anchors that are not one anchor. The objective is the spec's weighted sum plus a small pull of t
 toward 0.5 (``options.regularization``), which keeps tensions centred and the solution unique.
 """
@@ -179,10 +181,13 @@ class Nlp:
     which keeps building and differentiating the NLP cheap however many samples there are.
     """
 
-    def __init__(self, layout: Layout, samples: list[Sample], vertices: np.ndarray, delta: float):
+    def __init__(
+        self, layout: Layout, samples: list[Sample], vertices: np.ndarray, delta: float, clearance_margin: float = 0.0
+    ):
         spec = layout.spec
         n, m = spec.n, spec.m
         self.layout, self.samples, self.delta, self.m = layout, samples, float(delta), m
+        self.clearance_margin = float(clearance_margin)
         self.weights = weights = spec.objective.weights()
         lo, hi = spec.requirements.tensions.expand(m)
         self.lo, self.hi = np.array(lo), np.array(hi)
@@ -279,15 +284,17 @@ class Nlp:
 
     def clearance_need(self, check: Check) -> float:
         """D of a check: its distance raised by the margin (as the tensions' margin keeps room
-        for the poses between samples) and by how far the geometries within tolerance move the
-        hulls' points (sqrt(dim) times the tolerance, per hull that moves with it)."""
+        for the poses between samples), by the clearance margin (room for what the verifier's
+        certificate loses over a box: the loop raises it when clearance is left undecided) and by
+        how far the geometries within tolerance move the hulls' points (sqrt(dim) times the
+        tolerance, per hull that moves with it)."""
         spec = self.layout.spec
         req, tol = spec.requirements.clearance, spec.requirements.tolerance
         shift = np.sqrt(spec.robot.info.space_dim) * max(tol.anchors, tol.attachments)
         if check[1] != PLATFORM:
-            return float(req.cables) * (1.0 + self.delta) + 2.0 * shift
+            return float(req.cables) * (1.0 + self.delta) + self.clearance_margin + 2.0 * shift
         body = shift if spec.requirements.platform is None else 0.0  # an explicit body is exact
-        return float(req.platform) * (1.0 + self.delta) + shift + body
+        return float(req.platform) * (1.0 + self.delta) + self.clearance_margin + shift + body
 
     def _spacing(self, x: ca.MX) -> None:
         """|a_i - a_j|^2 >= (s + slack)^2 for every pair of anchors that are not one anchor (two

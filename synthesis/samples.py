@@ -142,15 +142,16 @@ def _check(d) -> Check:
     return (d.cable, PLATFORM if d.other is None else d.other)
 
 
-def clearance_failing(problem: Problem, poses: list[np.ndarray], origin: str) -> list[Sample]:
-    """The poses where a clearance check is not certainly met (its certified lower bound below
-    the requirement, nominal geometry), with those checks and no wrench vertex."""
+def clearance_failing(problem: Problem, poses: list[np.ndarray], origin: str, margin: float = 0.0) -> list[Sample]:
+    """The poses where a clearance check is not certainly met with ``margin`` (m) to spare (its
+    certified lower bound below the requirement plus the margin, nominal geometry), with those
+    checks and no wrench vertex."""
     if problem.clearance is None:
         return []
     out = []
     for pose in poses:
         r = solver.clearance_check(problem, pose.tolist())
-        bad = [_check(d) for d in r.distances if not d.exempt and d.lower < d.required]
+        bad = [_check(d) for d in r.distances if not d.exempt and d.lower < d.required + margin]
         if bad:
             out.append(Sample(np.asarray(pose, dtype=float), [], origin, checks=bad))
     return out

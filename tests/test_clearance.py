@@ -14,7 +14,7 @@ from commands import wfw
 
 import solver
 from solver import Problem, ProblemError, examples
-from solver.clearance import run_pass, summary
+from solver.clearance import CLEARANCE_REFINE, run_pass, summary
 
 # --- an independent reference: closest distances in numpy -----------------------------------------
 
@@ -239,6 +239,44 @@ def test_verdicts_combine_soundly():
     # The same result document round-trips and its checksum holds.
     again = solver.load_result(json.loads(r.model_dump_json()))
     again.check_answers(p)
+
+
+def top_pair(s: float) -> Problem:
+    """A point mass hung from anchors (-s, 1) and (s, 1) (two more below): the top cables leave P
+    at an angle that shrinks as P goes down, and only their parts beyond 20 mm of P are checked
+    (tests/test_synthesis_clearance.py's spec); at s = 0.32 m they keep 10 mm just barely."""
+    return Problem.from_dict(
+        {
+            "robot": {"kind": "point2", "anchors": [[-s, 1.0], [s, 1.0], [-1.0, -1.0], [1.0, -1.0]]},
+            "tensions": {"min": 0.5, "max": 40.0},
+            "wrenches": {"min": [-2, -20], "max": [2, -10]},
+            "workspace": {"min": [-0.2, -0.2], "max": [0.2, 0.2]},
+            "clearance": {"cables": 0.01},
+        }
+    )
+
+
+def test_a_verification_bisects_clearance_boxes_below_its_resolution():
+    # At s = 0.32 the clearance pass proves every box, bisecting below eps = 0.1 (the map's pass
+    # at that resolution cannot); everywhere the verdict claims, numpy distances agree.
+    p = top_pair(0.32)
+    assert len(run_pass(p, [0.1, 0.1], mode="map")["undecided"]) > 0
+    r = solver.verify(p, eps_position=0.1)
+    assert r.verdict == "true" and r.clearance.verdict == "true"
+    rng = np.random.default_rng(5)
+    poses = [np.array([x, y]) for x in np.linspace(-0.2, 0.2, 41) for y in np.linspace(-0.2, 0.2, 41)]
+    poses += [rng.uniform(-0.2, 0.2, 2) for _ in range(2000)]
+    least = min(d for x in poses for i, j, d in reference_distances(p, x.tolist()) if (i, j) == (0, 1))
+    assert 0.01 <= least < 0.0102
+    # Closer: boxes are left undecided, none wider than eps / CLEARANCE_REFINE, some that wide.
+    r = solver.verify(top_pair(0.319), eps_position=0.1)
+    assert r.verdict == "unknown" and r.clearance.verdict == "unknown"
+    boxes = r.undecided[len(r.undecided) - r.clearance.stats.undecided :]
+    widths = [max(hi - lo for lo, hi in zip(b.min, b.max)) for b in boxes]
+    assert max(widths) <= 0.1 / CLEARANCE_REFINE and max(widths) > 0.05 / CLEARANCE_REFINE
+    # One resolution for every coordinate, the finest given: a coarser y changes nothing.
+    boxes = run_pass(top_pair(0.319), [0.1, 0.4])["undecided"]
+    assert len(boxes) > 0 and max(hi[k] - lo[k] for lo, hi in boxes for k in range(2)) <= 0.1 / CLEARANCE_REFINE
 
 
 # --- problem files -------------------------------------------------------------------------------

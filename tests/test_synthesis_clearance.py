@@ -196,3 +196,49 @@ def test_the_clearance_example_certifies_a_clear_design():
     problem = solver.Problem.from_dict(r.problem)
     assert problem.clearance is not None and problem.clearance.cables == CLEARANCE
     assert least_cable_distance(problem, workspace_poses(problem)) >= CLEARANCE
+
+
+def test_the_clearance_margin_is_added_to_every_clearance_the_nlp_asks():
+    """The NLP keeps d (1 + delta) plus the clearance margin (m) at a sample, and no more: the
+    objective pulls the two anchors together, so the pair sits at exactly that distance."""
+    spec = Spec.from_dict(top_spec(clearance={"cables": CLEARANCE}))
+    layout = Layout.of(spec)
+    run = _Run(spec, None, None)
+    pose = np.array([0.0, 0.0])
+    distances = []
+    for margin in (0.0, 0.004):
+        nlp = Nlp(layout, run.samples, run.vertices, 0.02, clearance_margin=margin)
+        sol = nlp.solve(nlp.initial(np.array([-0.3, 0.3])))
+        assert sol.success
+        need = CLEARANCE * 1.02 + margin
+        d = least_cable_distance(layout.problem(sol.x), [s.pose for s in run.samples])
+        assert need - 1e-7 <= d < need + 1e-4, (margin, d)
+        distances.append(least_cable_distance(layout.problem(sol.x), [pose]))
+    assert distances[1] > distances[0] + 0.003
+
+
+def test_the_margin_raised_is_that_of_the_pass_left_undecided():
+    """Nothing to add at an unknown verdict: the clearance margin grows when the clearance pass
+    left boxes undecided (the wrench pass proved every box), from a quarter of the requirement by
+    delta_growth up to the requirement, and the tension margin stays; the tension margin grows
+    when the wrench pass left boxes, and the clearance margin stays."""
+    spec = Spec.from_dict(top_spec(clearance={"cables": CLEARANCE}))
+    layout = Layout.of(spec)
+    run = _Run(spec, None, None)
+    near = solver.verify(layout.problem(np.array([-0.318, 0.318])), eps_position=0.1, max_boxes=10_000)
+    assert near.verdict == "unknown" and near.clearance.verdict == "unknown"
+    assert len(near.undecided) == near.clearance.stats.undecided  # the wrench pass proved every box
+    steps = []
+    while (raised := run.raise_margins(near, run.delta)) != "":
+        assert raised.startswith("clearance margin raised") and run.delta == 0.02
+        steps.append(run.clearance_margin)
+    np.testing.assert_allclose(steps, [0.0025, 0.00375, 0.005625, 0.0084375, 0.01])
+
+    d = top_spec(clearance={"cables": CLEARANCE})
+    d["requirements"]["tensions"]["max"] = 20.0
+    layout = Layout.of(Spec.from_dict(d))
+    run = _Run(Spec.from_dict(d), None, None)
+    short = solver.verify(layout.problem(np.array([-0.6, 0.6])), eps_position=0.1, max_boxes=10_000)
+    assert short.verdict == "unknown" and short.clearance.verdict == "true"
+    assert run.raise_margins(short, 0.02) == "margin raised to 0.03"
+    assert run.delta == pytest.approx(0.03) and run.clearance_margin == 0.0
