@@ -251,17 +251,14 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
         }
         covered |= 1 << y;
     }
-    // With many vertices, certifying them one by one is dear: a box the whole-box certificate
-    // missed only through its pose terms is cheaper to split (its halves often pass it), and
-    // parts of [f] are worth a second try with the largest-margin tensions at their centres.
-    // Measured, split: cube8 s=0.3 (64 vertices) 4,463 -> 6,543 boxes but 1.59 -> 1.0 s on one
-    // thread, planar robots (8 vertices) lose (hp -0.1: 799 -> 10,615 boxes); parts: cube8's
-    // total-orientation map at eps 0.1 (first 5,048 boxes) 4.17 -> 3.25 G instructions, planar
-    // hp -0.1 +8 %.
+    // With many vertices, certifying them one by one is dear: parts of [f] are worth a second try
+    // with the largest-margin tensions at their centres (cube8's total-orientation map at eps 0.1,
+    // first 5,048 boxes: 4.17 -> 3.25 G instructions; planar hp -0.1 +8 %). They are tried in
+    // boxes that can still be split too: splitting instead a box that the whole-box certificate
+    // missed only through its pose terms cost far more boxes than it saved (spatial-8 at +-0.1 rad
+    // verified fresh at 0.003125 m / 0.0125 rad: more than 1.5 M boxes, unknown -> 10,247, true;
+    // cube8's frame map at eps 0.05: 500,234 -> 196,727 box tests; cube8 s = 0.3: 6,543 -> 4,459).
     let many = req.distinct_vertex_count() > MANY_VERTICES;
-    if many && splittable && whole_fits_at_centre(mv, pol, tb, &fc, &fr) {
-        return out;
-    }
     // Then parts of [f] at once, halving the component that spreads the tensions most, and the
     // vertices no certified part covers (each part's corners that are corners of [f]).
     covered |= cover(mv, pol, tb, cor.as_ref(), req, &whole, many.then_some(&margin));
@@ -272,17 +269,6 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
     }
     out.proven = true;
     out
-}
-
-/// Whether the policy's tensions for all of [f] stay inside the tension box at the box centre,
-/// first order in the wrench (floats: a guide). If they do, the whole-box certificate fails only
-/// through the pose terms, which shrink when the box is split.
-fn whole_fits_at_centre(mv: &MeanValue, pol: &Policy, tb: &TensionBox, fc: &[f64; MAXN], fr: &[f64; MAXN]) -> bool {
-    let t = pol.centred(mv, tb, fc, ALPHA);
-    (0..mv.a0.m).all(|j| {
-        let spread: f64 = (0..mv.a0.n).map(|i| pol.p[j][i].abs() * fr[i]).sum();
-        tb.lo[j] < t[j] - spread && t[j] + spread < tb.hi[j]
-    })
 }
 
 /// Above this many vertices of [f], certifying them one by one is dear (see their use).
