@@ -230,4 +230,12 @@ def test_a_job_whose_worker_is_killed_resumes_from_its_last_checkpoint(processes
     assert doc["result"]["stats"]["boxes"] == total
     a, b = _arrays(npz), _arrays(npz2)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
-    assert not list((svc.data_dir / "results").glob("*.ckpt.*")), "checkpoints left behind"
+    # The worker deletes a finished job's checkpoint right after storing its final state (only
+    # then does the row no longer name it), so a client can see "succeeded" a moment before.
+    left = list((svc.data_dir / "results").glob("*.ckpt.*"))
+    for _ in range(100):
+        if not left:
+            break
+        time.sleep(0.1)
+        left = list((svc.data_dir / "results").glob("*.ckpt.*"))
+    assert not left, "checkpoints left behind"
