@@ -201,9 +201,10 @@ def test_a_long_job_shows_live_progress(browser, server, tmp_path):
 
     import yaml
 
-    # cube8 s = 0.3 with +-1 mm tolerances: hundreds of thousands of boxes, minutes of work.
+    # cube8 s = 0.3 with +-3 mm tolerances: minutes of work, so the job is still running when it is
+    # cancelled (at +-1 mm the verifier now ends in 2-3 s, before the bar could be seen to move).
     doc = yaml.safe_load((ROOT / "examples" / "cube8-s0.3.yaml").read_text())
-    doc["robot"]["tolerance"] = {"anchors": 0.001, "attachments": 0.001}
+    doc["robot"]["tolerance"] = {"anchors": 0.003, "attachments": 0.003}
     (tmp_path / "cube8-tolerant.yaml").write_text(yaml.safe_dump(doc))
     page, elsewhere = open_page(browser, server)
     page.fill("#key", KEY)
@@ -218,6 +219,8 @@ def test_a_long_job_shows_live_progress(browser, server, tmp_path):
     )  # the bar moves on
     assert "boxes" in row.text_content()
     job = row.get_attribute("data-job")
+    with urllib.request.urlopen(urllib.request.Request(f"{server}/v1/jobs/{job}", headers={"X-API-Key": KEY})) as r:
+        assert json.load(r)["state"] == "running"  # else the job is too short to test cancelling
     req = urllib.request.Request(f"{server}/v1/jobs/{job}/cancel", method="POST", headers={"X-API-Key": KEY})
     with urllib.request.urlopen(req, timeout=30) as r:  # frees the worker
         assert json.load(r)["cancel_requested"] is True
