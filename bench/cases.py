@@ -43,10 +43,12 @@ def _cases() -> list[Case]:
     ]
     out.append(Case("cube8-s0.2-tol0.001", partial(examples.cube8, s=0.2, tolerance=0.001), "cube8", CUBE8_EPS))
     # Issue 17: near the workspace boundary with tolerances (the paper's Section VIII-C proves its
-    # own such case with +-1, +-2 and +-3 mm).
+    # own such case with +-1, +-2 and +-3 mm). s = 0.3 at +-1 mm is not true (a geometry 0.95 mm off
+    # fails at a corner, tests/test_tolerance.py): its right answer is unknown; +-0.9 mm is the
+    # nearest case where no failing geometry is known.
     out += [
         Case(f"cube8-s{s:g}-tol{t:g}", partial(examples.cube8, s=s, tolerance=t), "cube8", CUBE8_EPS)
-        for s, t in ((0.3, 0.001), (0.2, 0.002), (0.2, 0.003))
+        for s, t in ((0.3, 0.001), (0.3, 0.0009), (0.2, 0.002), (0.2, 0.003))
     ]
     return out
 

@@ -100,3 +100,31 @@ def test_planar_hp_minus_0_1_with_tolerance_is_not_true(tol):
     problem = examples.planar(lp=0.2, hp=-0.1, tolerance=tol)
     r = solver.verify(problem, eps=0.01, max_boxes=50_000)
     assert r.verdict != "true"
+
+
+# Offsets of cube8's anchor and attachment coordinates (units of the tolerance) that drive cable 0
+# to its lower bound at the corner (+, +, -, -, +) of the s = 0.3 workspace: the first-order
+# tension drift of the mean-value certificate, -u_g tau_i delta_g, pushed down for every parameter
+# g at once. Random corners of the 2^48 of the tolerance box do not meet it.
+_CUBE8_ADVERSE_ANCHORS = [
+    [-1, -1, 1], [-1, -1, 1], [-1, 1, 1], [-1, 1, 1], [-1, -1, 1], [-1, -1, 1], [-1, -1, -1], [-1, -1, -1],
+]  # fmt: skip
+_CUBE8_ADVERSE_ATTACHMENTS = [
+    [1, 1, 1], [-1, -1, 1], [-1, -1, 1], [1, -1, -1], [-1, -1, 1], [1, 1, -1], [1, 1, 1], [1, 1, 1],
+]  # fmt: skip
+
+
+def test_cube8_s0_3_with_1_mm_is_not_true():
+    """cube8 s = 0.3 with +-1 mm holds a geometry (every coordinate 0.95 mm off) for which the
+    workspace's corner pose is infeasible, proven exactly (rational Farkas certificate), while
+    the nominal geometry is feasible there: "true" would be wrong, however the certificate
+    improves. At 0.9 mm the pose is feasible: the case lies just past the edge."""
+    problem = examples.cube8(0.3, tolerance=0.001)
+    a0, b0 = np.array(problem.robot.anchors), np.array(problem.robot.attachments)
+    da, db = np.array(_CUBE8_ADVERSE_ANCHORS, float), np.array(_CUBE8_ADVERSE_ATTACHMENTS, float)
+    corner = np.array([0.15, 0.15, -0.15, -np.pi / 12, np.pi / 12, 0.0])
+    assert exact_status_for(problem, corner, a0, b0) == "feasible"
+    assert exact_status_for(problem, corner, a0 + 0.9e-3 * da, b0 + 0.9e-3 * db) == "feasible"
+    assert exact_status_for(problem, corner, a0 + 0.95e-3 * da, b0 + 0.95e-3 * db) == "infeasible"
+    r = solver.verify(problem, eps=0.01, max_boxes=50_000)
+    assert r.verdict != "true", r.stats.boxes
