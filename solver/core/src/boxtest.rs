@@ -219,19 +219,12 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
             };
         }
     }
-    let tb_inside = TensionBox::star_inside(&p.req, &star);
-    let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value_rotated(&p.robot, bx, &star, &rot, mid_rot()));
-    let guide = match (&mv, &tb_inside) {
-        (Some(mv), Some(tb)) => Guide::new(mv, tb, &p.req),
-        _ => None,
-    };
-    let known = |which: u64| guide.as_ref().map_or(0, |g| g.feasible_at_centre(which));
     let mid = bx.mid();
     let n = p.robot.n();
     let mut failure = None;
     let midpoint_first = (!opt.hunt && opt.outside_from.is_none()) || hint.midpoint_fails;
     if midpoint_first {
-        failure = first_failure(p, &mid[..n], hint.vertex, false, known(u64::MAX), &mut lps);
+        failure = first_failure(p, &mid[..n], hint.vertex, false, 0, &mut lps);
         // A map's box holding a pose that passes and one that fails is neither inside nor
         // outside, so no proof is tried. Both children of a box hold its midpoint (on the face
         // between them), and often an older ancestor's. Floats only steer here: a wrong point
@@ -257,6 +250,20 @@ pub fn test_box(p: &Problem, bx: &PoseBox, hint: &Hint, opt: &TestOptions) -> Bo
         }
     }
     if !midpoint_first || failure.is_none() {
+        // The mean-value form and its guide serve the inside test (and the vertices they spare
+        // the midpoint test after it), so a box whose midpoint failed first never builds them.
+        // Built before that midpoint test, they spared it no LP in the paper's cases or cube8's
+        // (`NullSpace`'s closed form clears the same vertices; floats only steer there), and cost
+        // Fig. 7's map 14 % of its instructions: 187.0 -> 160.1 M; Fig. 8 at eps 0.05 273.7 ->
+        // 266.3 M, at eps 0.005 3,530 -> 3,440 M; the cube8 frame's first 3,000 boxes 2,241 ->
+        // 2,172 M; the same boxes and LPs.
+        let tb_inside = TensionBox::star_inside(&p.req, &star);
+        let mv = (opt.mean_value && tb_inside.is_some()).then(|| mean_value_rotated(&p.robot, bx, &star, &rot, mid_rot()));
+        let guide = match (&mv, &tb_inside) {
+            (Some(mv), Some(tb)) => Guide::new(mv, tb, &p.req),
+            _ => None,
+        };
+        let known = |which: u64| guide.as_ref().map_or(0, |g| g.feasible_at_centre(which));
         let ins = inside_test(p, bx, hint, opt, &star, &unit, tb_inside.as_ref(), mv.as_deref(), guide.as_ref());
         lps += ins.lps;
         child.basis = ins.basis;
