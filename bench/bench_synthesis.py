@@ -8,11 +8,13 @@ Cases: ``planar-4`` (the paper's Section VIII-A requirements, anchors free withi
 smallest footprint), ``point-mass-4``, ``planar-6`` (the same with six cables), ``spatial-8`` (8
 cables, anchors within +-0.3 m of a 1 m cube's vertices, a box of positions of edge 0.1 m, smallest
 frame volume), ``spatial-8-wide`` (positions of edge 0.2 m) and ``spatial-8-rot`` (phi, theta, psi
-within +-0.1 rad too; proofs down to 0.00625 rad, up to 3 million boxes per verifier call, the gap
-closed to 2 % only, and a time limit of an hour, so that a run under load does not end on the
-clock). Targets on a 2-core machine: gap <= 2 % everywhere; planar-4 and point-mass-4 under 10 s,
-spatial-8 under 30 s, spatial-8-rot under 60 s. Each case runs ``--repeat`` times in one process
-(the first run also pays for importing casadi); the table gives each run, then medians.
+within +-0.1 rad too; proofs down to 0.00625 rad, the gap closed to 2 % only, and a time limit of
+an hour, so that a run under load does not end on the clock). Targets on a 2-core machine: gap
+<= 2 % everywhere; planar-4 and point-mass-4 under 10 s, spatial-8 under 30 s, spatial-8-rot under
+60 s. Each case runs ``--repeat`` times in one process (the first run also pays for importing
+casadi); the table gives each run, then medians. ``NLP solves`` counts every Ipopt run, the
+relaxation's included; ``verifier s`` every verifier call, the relaxation's searches included;
+``CPU s`` the process's CPU time (every thread's: less sensitive to other jobs than the wall times).
 """
 
 from __future__ import annotations
@@ -42,9 +44,9 @@ def _spatial(positions: float | None = None, angles: float | None = None) -> dic
         ws["min"][:3], ws["max"][:3] = [-positions] * 3, [positions] * 3
     if angles is not None:
         ws["min"][3:], ws["max"][3:] = [-angles] * 3, [angles] * 3
-        # Margin 0.01 is proven at 0.003125 m, 0.00625 rad in 1.6 million boxes (1.24 million of
-        # them at 0.0125 m and rad): finer angles than 0.0125 rad, a budget above 500,000 boxes.
-        d["options"].update(min_eps_orientation=0.00625, verify_max_boxes=3_000_000, gap=0.02, time_limit=3600)
+        # Margin 0.0075 is proven at 0.0015625 m, 0.00625 rad (finer angles than 0.0125 rad) in
+        # 57,000 boxes, refining positions first (synthesis.loop._finer; 276,000 halving both alike).
+        d["options"].update(min_eps_orientation=0.00625, gap=0.02, time_limit=3600)
     return d
 
 
@@ -65,21 +67,25 @@ COLUMNS = [
     "gap %",
     "starts",
     "iterations",
+    "NLP solves",
     "verifier calls",
     "boxes",
+    "boxes/call max",
     "Ipopt its",
     "Ipopt s",
     "verifier s",
     "total s",
+    "CPU s",
 ]
 
 
 def bench_case(name: str, run: int) -> dict:
     spec = CASES[name]()
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     result = synthesize(spec)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     t = result.timing
+    calls = [c for h in result.history for c in h.verifier]
     return {
         "case": name,
         "run": run,
@@ -90,18 +96,32 @@ def bench_case(name: str, run: int) -> dict:
         "gap %": None if result.gap is None else 100 * result.gap,
         "starts": f"{result.starts_certified}/{len(result.starts)}",
         "iterations": result.iterations,
+        "NLP solves": t.nlp_solves,
         "verifier calls": result.verifier_calls,
         # Counts that do not depend on the machine's load (the exchange iterations' verifier calls
-        # and Ipopt runs; the relaxation's are in the times only).
-        "boxes": sum(c.stats.boxes for h in result.history for c in h.verifier),
+        # and Ipopt runs; the relaxation's are in the times, the NLP solves and the calls only).
+        "boxes": sum(c.stats.boxes for c in calls),
+        "boxes/call max": max((c.stats.boxes for c in calls), default=0),
         "Ipopt its": sum(a.iterations for h in result.history for a in h.attempts),
         "Ipopt s": round(t.ipopt_seconds, 3),
         "NLP build s": round(t.build_seconds, 3),
         "verifier s": round(t.verify_seconds, 3),
         "total s": round(wall, 3),
+        "CPU s": round(cpu, 3),
         "delta": result.delta,
         "eps": [result.eps_position, result.eps_orientation],
         "samples": result.samples,
+        "history": [
+            {
+                "phase": h.phase,
+                "delta": h.delta,
+                "objective": h.objective,
+                "verdict": h.verdict,
+                "action": h.action,
+                "calls": [[c.eps_position, c.eps_orientation, c.verdict, c.stats.boxes, round(c.stats.seconds, 2)] for c in h.verifier],
+            }
+            for h in result.history
+        ],
     }
 
 
@@ -110,7 +130,7 @@ def medians(rows: list[dict]) -> list[dict]:
     for name in dict.fromkeys(r["case"] for r in rows):
         mine = [r for r in rows if r["case"] == name]
         row = dict(mine[0], run="median")
-        for c in ("objective", "relaxation", "gap %", "iterations", "verifier calls", "boxes", "Ipopt its", "Ipopt s", "verifier s", "total s"):
+        for c in ("objective", "relaxation", "gap %", "iterations", "NLP solves", "verifier calls", "boxes", "boxes/call max", "Ipopt its", "Ipopt s", "verifier s", "total s", "CPU s"):
             values = [r[c] for r in mine if r[c] is not None]
             row[c] = statistics.median(values) if values else None
         row["certified"] = f"{sum(bool(r['certified']) for r in mine)}/{len(mine)}"

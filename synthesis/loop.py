@@ -113,6 +113,9 @@ class _Run:
         self.vertices = S.wrench_vertices(req.wrenches.min, req.wrenches.max)
         self.ws_lo, self.ws_hi = np.array(req.workspace.min, dtype=float), np.array(req.workspace.max, dtype=float)
         widths = self.ws_hi - self.ws_lo
+        # The resolutions that matter when refining (_finer): positions, and angles when some angle
+        # of the workspace is free.
+        self.used = [True, any(widths[k] > 0 for k in spec.robot.info.orientation_indices)]
         self.scale = np.where(widths > 0, widths, 1.0)
         self.samples = S.initial(self.ws_lo, self.ws_hi, len(self.vertices), spec.robot.info.orientation_indices)
         if req.clearance is not None:  # every check at the first few poses: see synthesis.samples
@@ -212,6 +215,7 @@ class _Run:
             sol = nlp.solve(z0, self.opt.ipopt, wall_time=self.remaining())
             self.timing.build_seconds += nlp.build_seconds
             self.timing.ipopt_seconds += sol.seconds
+            self.timing.nlp_solves += 1
             self.check_wall_time(sol)
             ok = sol.success and self.spaced(sol.x, record)
             record.attempts.append(
@@ -330,10 +334,12 @@ class _Run:
         if result.verdict != "false" or previous is None or previous.verdict == "false":
             self.best = (sol.x, sol, result)
 
+    def finest(self) -> list[float]:
+        return [float(self.opt.min_eps_position), float(self.opt.min_eps_orientation)]
+
     def refine(self) -> bool:
-        ep, eo = self.eps
-        new = [max(ep / 2, self.opt.min_eps_position), max(eo / 2, self.opt.min_eps_orientation)]
-        if new == [ep, eo]:
+        new = _finer(self.eps, self.finest(), self.used)
+        if new == self.eps:
             return False
         self.eps = new
         return True
@@ -577,6 +583,7 @@ class _Run:
             sol = nlp.solve(nlp.initial(x0), self.opt.ipopt, wall_time=self.remaining())
             self.timing.build_seconds += time.perf_counter() - t0 - sol.seconds
             self.timing.ipopt_seconds += sol.seconds
+            self.timing.nlp_solves += 1
             self.check_wall_time(sol)
             if not sol.success:
                 break
@@ -606,6 +613,7 @@ class _Run:
         probed = self.probe(problem) if self.opt.probe else None
         result = None
         while True:
+            t0 = time.perf_counter()
             result = solver.verify(
                 problem,
                 eps_position=eps[0],
@@ -615,13 +623,14 @@ class _Run:
                 resume=result,
                 cancel=self.cancel,
             )
+            self.timing.verify_seconds += time.perf_counter() - t0
             self.calls += 1
             if result.verdict == "true":
                 return []  # the relaxed design is certified itself: nothing left to tighten
             added = [c for c in self.new_samples(problem, result, probed, level=0.0) if S.merge(self.samples, c, self.scale)]
             if added:
                 return added
-            finer = [max(eps[0] / 2, float(self.opt.min_eps_position)), max(eps[1] / 2, float(self.opt.min_eps_orientation))]
+            finer = _finer(eps, self.finest(), self.used)
             if result.verdict != "unknown" or finer == eps or self.cancel() or self.remaining() <= 0:
                 break
             eps = finer
@@ -656,6 +665,7 @@ class _Run:
                 break
             sol = nlp.solve(nlp.initial(x0, fresh=True), self.opt.ipopt, wall_time=self.remaining())
             solving += sol.seconds
+            self.timing.nlp_solves += 1
             self.check_wall_time(sol)
             twin = next((t for t, y in reached if sol.success and np.max(np.abs(sol.x - y) / width) < SAME_START), None)
             if twin is not None:
@@ -686,6 +696,7 @@ class _Run:
             sol = nlp.solve(nlp.initial(x0, fresh=True), self.opt.ipopt, wall_time=self.remaining())
             self.timing.build_seconds += nlp.build_seconds
             self.timing.ipopt_seconds += sol.seconds
+            self.timing.nlp_solves += 1
             self.check_wall_time(sol)
             if sol.success and (lowest is None or sol.objective < lowest.objective):
                 lowest = sol
@@ -853,6 +864,18 @@ def _stale(failed: float, failed_with: int, samples: list[S.Sample], min_delta: 
     if failed <= min_delta or _signature(samples) == failed_with:
         return None
     return max(min_delta, 0.5 * failed), _signature(samples)
+
+
+def _finer(eps: list[float], finest: list[float], used: list[bool]) -> list[float]:
+    """The next resolution when refining: halved (down to the finest) in the coordinates farthest
+    from their finest, as a ratio, so that the boxes soon take the shape of the finest proof's.
+    The verifier splits the coordinate widest relative to its eps; halving every eps alike from
+    0.05 m, 0.05 rad towards 0.0015625 m, 0.00625 rad split the angles too early (spatial-8 at
+    +-0.1 rad: 276,000 boxes for one proof, 57,000 this way, 51,000 at the finest from scratch).
+    A coordinate not ``used`` (no free angle in the workspace) is halved at every step, as before."""
+    ratios = [e / f for e, f in zip(eps, finest)]
+    top = max(r for r, u in zip(ratios, used) if u)
+    return [max(e / 2, f) if r > top / 2 or not u else e for e, f, r, u in zip(eps, finest, ratios, used)]
 
 
 def _or_inf(value: float | None) -> float:

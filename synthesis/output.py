@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import json
+import shlex
 from pathlib import Path
 
 import numpy as np
@@ -24,9 +25,12 @@ DESIGN, RESULT, HISTORY, PICTURE = "design.yaml", "result.json", "history.json",
 
 
 def recheck_command(result: SynthesisResult, path: str | Path) -> str:
-    cmd = f"wfw verify {path} --eps-position {result.eps_position:g}"
+    """The ``wfw verify`` command that proves the design again from scratch, at the resolutions of
+    its proof written exactly (repr: a rounded eps is another verification, and one coarser than
+    the proof's may not decide)."""
+    cmd = f"wfw verify {shlex.quote(str(path))} --eps-position {result.eps_position!r}"
     kind = result.problem["robot"]["kind"]
-    return cmd + (f" --eps-orientation {result.eps_orientation:g}" if kind in ("planar", "spatial") else "")
+    return cmd + (f" --eps-orientation {result.eps_orientation!r}" if kind in ("planar", "spatial") else "")
 
 
 def header(result: SynthesisResult, path: str | Path) -> str:

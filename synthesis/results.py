@@ -110,8 +110,9 @@ class Verification(_Model):
 class Timing(_Model):
     ipopt_seconds: float = 0.0
     build_seconds: float = Field(0.0, description="building the casadi NLPs")
-    verify_seconds: float = 0.0
+    verify_seconds: float = Field(0.0, description="every verifier call, the relaxation's searches for failing points included")
     total_seconds: float = 0.0
+    nlp_solves: int = Field(0, description="Ipopt runs, the relaxation's included")
 
 
 def spec_fingerprint(spec: Any) -> str:

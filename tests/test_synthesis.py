@@ -7,6 +7,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import shlex
 import subprocess
 import threading
 from pathlib import Path
@@ -117,6 +118,40 @@ def test_ties_keep_the_design_symmetric_and_fixed_coordinates_stay_put():
     assert a[0, 0] == 1.0 and a[1, 1] == 1.0 and a[2, 0] == -1.0 and a[3, 1] == -1.0  # on the frame's sides
     assert a[2, 1] == -a[0, 1] and a[3, 0] == -a[1, 0]  # the ties
     assert set(result.design) == {"anchors[0].y", "anchors[1].x"}
+
+
+def test_the_re_check_command_of_a_6d_design_with_free_orientations_proves_it_again_from_scratch(tmp_path):
+    # phi, theta, psi free within +-0.05 rad; a first resolution of 7 digits, so that the proof's
+    # (refined: resumed from the coarse call's undecided boxes) is not a number of 6 digits.
+    d = spatial_spec()
+    d["name"] = "spatial-8-small-rot"
+    d["requirements"]["workspace"] = {"min": [-0.02] * 3 + [-0.05] * 3, "max": [0.02] * 3 + [0.05] * 3}
+    d["requirements"]["tensions"] = {"min": 1.0, "max": 60.0}
+    d["options"].update(starts=1, relax_starts=0, probe=3, eps_position=0.04321234, eps_orientation=0.04321234,
+                        min_eps_position=0.005, min_eps_orientation=0.005)
+    path = tmp_path / "spec.json"
+    path.write_text(json.dumps(d))
+
+    proc = wfw("synth", path, "-o", tmp_path / "out", "--quiet")
+
+    assert proc.returncode == 0, (proc.stdout, proc.stderr)
+    result = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert result["eps_orientation"] < 0.04321234  # a refined proof, not the first call's
+    printed = [line.removeprefix("re-check: ") for line in proc.stdout.splitlines() if line.startswith("re-check: ")]
+    recorded = [line.removeprefix("# re-check: ") for line in (tmp_path / "out" / "design.yaml").read_text().splitlines()
+                if line.startswith("# re-check: ")]
+    assert len(printed) == 1 and recorded == printed
+    command = shlex.split(printed[0])
+    assert command[:2] == ["wfw", "verify"]
+    options = dict(zip(command[3::2], command[4::2]))
+    # The proof's resolutions, exactly: a rounded eps is another verification.
+    assert float(options["--eps-position"]) == result["eps_position"]
+    assert float(options["--eps-orientation"]) == result["eps_orientation"]
+
+    check = wfw(*command[1:])
+
+    assert check.returncode == 0, (check.stdout, check.stderr)
+    assert "verdict: true" in check.stdout
 
 
 # --- never certified when it cannot be ------------------------------------------------------------

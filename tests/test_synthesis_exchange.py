@@ -12,7 +12,7 @@ import pytest
 import solver
 from synthesis import Spec
 from synthesis import samples as S
-from synthesis.loop import MARGIN_TEST, RELAXATION_BOXES, RELAXATION_PROBE, _Run, _signature, _stale
+from synthesis.loop import MARGIN_TEST, RELAXATION_BOXES, RELAXATION_PROBE, _finer, _Run, _signature, _stale
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "synthesis"
 
@@ -121,3 +121,19 @@ def test_a_margin_that_failed_before_samples_were_added_is_tried_again_and_one_t
     # lacked when it failed, one bisection step each: the failure is halved at once instead.
     assert _stale(0.01, signature, samples, 0.0) == (0.005, _signature(samples))
     assert _stale(0.0, signature, samples, 0.0) is None  # the smallest margin: nothing below it
+
+
+def test_refining_gives_the_boxes_the_shape_of_the_finest_proof_first():
+    # spatial-8 at +-0.1 rad, from 0.05 m and rad towards 0.0015625 m, 0.00625 rad: positions
+    # first, then both (halving both alike: one proof took 276,000 boxes instead of 57,000).
+    d = Spec.load(EXAMPLES / "spatial-8.yaml").model_dump(exclude_unset=True)
+    d["requirements"]["workspace"] = {"min": [-0.05] * 3 + [-0.1] * 3, "max": [0.05] * 3 + [0.1] * 3}
+    d["options"].update(min_eps_orientation=0.00625)
+    r = _Run(Spec.from_dict(d), None, None)
+    steps = []
+    while r.refine():
+        steps.append(r.eps)
+    assert steps == [[0.025, 0.05], [0.0125, 0.05], [0.00625, 0.025], [0.003125, 0.0125], [0.0015625, 0.00625]]
+    # Orientation fixed (spatial-8 itself): only the positions count; the angles' eps halves alongside.
+    assert _finer([0.05, 0.05], [0.0015625, 0.005], [True, False]) == [0.025, 0.025]
+    assert _finer([0.04, 0.04], [0.00125, 0.00125], [True, True]) == [0.02, 0.02]  # alike: both
