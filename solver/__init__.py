@@ -11,7 +11,7 @@ Public API (users import from here, never from ``solver._core``)::
 """
 
 from solver import examples
-from solver.api import interval_wrench_matrix, load_result, point_check, verify
+from solver.api import failing_wrenches, interval_wrench_matrix, load_result, point_check, verify
 from solver.clearance import clearance_check
 from solver.clearance_results import ClearanceCheckResult, ClearanceDistance, ClearanceSummary, ClearanceWitness
 from solver.errors import OptionError, ProblemError, WfwError
@@ -56,6 +56,7 @@ __all__ = [
     "WrenchMatrixResult",
     "clearance_check",
     "examples",
+    "failing_wrenches",
     "interval_wrench_matrix",
     "load_map",
     "load_result",

@@ -59,6 +59,19 @@ def point_check(problem: Problem, pose: Sequence[float]) -> PointCheckResult:
     )
 
 
+def failing_wrenches(problem: Problem, poses: Sequence[Sequence[float]]) -> list[list[tuple[float, ...]]]:
+    """The exact point test of ``point_check`` at many poses, lean: for each pose, the vertices of
+    the wrench box that no tensions within their limits produce (empty: the pose is feasible).
+    It builds no result per vertex, which costs more than the test itself on the synthesis loop's
+    grids of thousands of poses with 64 vertices each."""
+    args = problem.core_args()
+    out = []
+    for i, pose in enumerate(poses):
+        r = _core.point_check(args, _pose(problem, pose, f"poses[{i}]"))
+        out.append([] if r["feasible"] else [tuple(v["wrench"]) for v in r["vertices"] if not v["feasible"]])
+    return out
+
+
 def interval_wrench_matrix(
     problem: Problem, box: Box | dict | None = None, denominators: bool = True
 ) -> WrenchMatrixResult:

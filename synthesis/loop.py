@@ -320,7 +320,8 @@ class _Run:
         room = max(self.opt.max_new_samples - len(first), 0)
         if test is problem:
             return first + S.spread(others, self.samples + first, self.scale, room)
-        worst = {id(s) for s in others if not solver.point_check(problem, s.pose.tolist()).feasible}
+        failed = solver.failing_wrenches(problem, [s.pose.tolist() for s in others])
+        worst = {id(s) for s, bad in zip(others, failed) if bad}
         chosen = S.spread([s for s in others if id(s) in worst], self.samples + first, self.scale, room)
         rest = [s for s in others if id(s) not in worst]
         return first + chosen + S.spread(rest, self.samples + first + chosen, self.scale, room - len(chosen))

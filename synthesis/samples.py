@@ -88,13 +88,8 @@ def grid(lo: np.ndarray, hi: np.ndarray, per_axis: int) -> list[np.ndarray]:
 def failing(problem: Problem, poses: list[np.ndarray], vertices: np.ndarray, origin: str) -> list[Sample]:
     """The poses where the exact point test fails (nominal geometry), with their failing vertices."""
     index = {tuple(v): i for i, v in enumerate(vertices)}
-    out = []
-    for pose in poses:
-        r = solver.point_check(problem, pose.tolist())
-        if not r.feasible:
-            bad = [index[tuple(v.wrench)] for v in r.vertices if not v.feasible]
-            out.append(Sample(np.asarray(pose, dtype=float), bad, origin))
-    return out
+    failed = solver.failing_wrenches(problem, [pose.tolist() for pose in poses])
+    return [Sample(np.asarray(pose, dtype=float), [index[w] for w in bad], origin) for pose, bad in zip(poses, failed) if bad]
 
 
 def spread(candidates: list[Sample], existing: list[Sample], scale: np.ndarray, count: int) -> list[Sample]:

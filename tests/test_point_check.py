@@ -191,3 +191,19 @@ def test_returned_tensions_are_within_limits_and_reproduce_the_wrench(kind):
 
     run()
     assert counts["feasible vertices"] > 0
+
+
+def test_failing_wrenches_is_the_point_test_at_many_poses():
+    """The batch form gives, pose by pose, exactly the infeasible vertices of point_check, and
+    names the pose that is bad input."""
+    # A workspace wider than the robot's: 17 of the 60 poses fail.
+    problem = solver.examples.get("planar-hp-0.1").with_workspace([-0.4, -0.4, -0.3], [0.4, 0.4, 0.3])
+    rng = np.random.default_rng(3)
+    lo, hi = np.array(problem.workspace.min), np.array(problem.workspace.max)
+    poses = [(lo + (hi - lo) * rng.random(len(lo))).tolist() for _ in range(60)]
+    batch = solver.failing_wrenches(problem, poses)
+    single = [[tuple(v.wrench) for v in solver.point_check(problem, x).vertices if not v.feasible] for x in poses]
+    assert batch == single
+    assert any(batch) and not all(batch)  # both kinds of pose are in the sample
+    with pytest.raises(solver.OptionError, match=r"poses\[1\]"):
+        solver.failing_wrenches(problem, [poses[0], [0.0, 0.0]])
