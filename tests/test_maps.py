@@ -91,13 +91,57 @@ def assert_partition(problem, result: MapResult) -> None:
     lo = np.concatenate([a[c][0] for c in MAP_CLASSES])
     hi = np.concatenate([a[c][1] for c in MAP_CLASSES])
     assert volumes_of(lo, hi, dims) == pytest.approx(total, rel=1e-9)
-    # Pairwise: boxes overlap iff their open intervals meet in every dimension of positive width.
-    d = dims
-    overlap = np.ones((len(lo), len(lo)), dtype=bool)
-    for k in d:
-        overlap &= np.maximum(lo[:, None, k], lo[None, :, k]) < np.minimum(hi[:, None, k], hi[None, :, k])
-    np.fill_diagonal(overlap, False)
-    assert not overlap.any(), "two boxes of the map overlap"
+    assert not any_overlap(lo[:, dims], hi[:, dims]), "two boxes of the map overlap"
+
+
+def any_overlap(lo: np.ndarray, hi: np.ndarray, pairs_per_block: int = 2_000_000) -> bool:
+    """Whether two boxes' interiors meet: their open intervals meet in every dimension.
+
+    A sweep along one dimension: after sorting by lower bound, box i can only meet the boxes after
+    it that start before it ends; the dimension with the fewest such candidates is swept. The
+    candidate pairs are checked in blocks, so memory stays bounded whatever the map's size (an
+    all-pairs matrix of a 20,000-box map takes gigabytes)."""
+    if len(lo) < 2 or lo.shape[1] == 0:
+        return False
+
+    def candidates(k):
+        order = np.argsort(lo[:, k], kind="stable")
+        ends = np.searchsorted(lo[order, k], hi[order, k], side="left")  # j < ends[i]: lo_j < hi_i
+        return order, np.maximum(ends - np.arange(len(lo)) - 1, 0)
+
+    order, counts = min((candidates(k) for k in range(lo.shape[1])), key=lambda c: int(c[1].sum()))
+    lo, hi = lo[order], hi[order]
+    start = 0
+    while start < len(lo):
+        stop = start + 1
+        total = counts[start]
+        while stop < len(lo) and total + counts[stop] <= pairs_per_block:
+            total += counts[stop]
+            stop += 1
+        i = np.repeat(np.arange(start, stop), counts[start:stop])
+        j = np.arange(len(i)) - np.repeat(np.cumsum(counts[start:stop]) - counts[start:stop], counts[start:stop])
+        j += i + 1
+        meet = np.ones(len(i), dtype=bool)
+        for k in range(lo.shape[1]):
+            meet &= np.maximum(lo[i, k], lo[j, k]) < np.minimum(hi[i, k], hi[j, k])
+        if meet.any():
+            return True
+        start = stop
+    return False
+
+
+def test_the_overlap_check_agrees_with_all_pairs():
+    rng = np.random.default_rng(7)
+    for trial in range(200):
+        count, n = int(rng.integers(1, 40)), int(rng.integers(1, 4))
+        # Coarse grid coordinates, so that shared faces (not an overlap) and equal bounds are common.
+        lo = rng.integers(0, 6, size=(count, n)).astype(float)
+        hi = lo + rng.integers(0, 3, size=(count, n))
+        meet = np.ones((count, count), dtype=bool)
+        for k in range(n):
+            meet &= np.maximum(lo[:, None, k], lo[None, :, k]) < np.minimum(hi[:, None, k], hi[None, :, k])
+        np.fill_diagonal(meet, False)
+        assert any_overlap(lo, hi, pairs_per_block=int(rng.integers(1, 50))) == meet.any(), trial
 
 
 @pytest.mark.parametrize("kind", KINDS)
