@@ -6,6 +6,7 @@ old result without a fingerprint (exit 2, OptionError); the core's limits are in
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import time
 from pathlib import Path
@@ -207,8 +208,11 @@ def undecidable() -> Problem:
 def test_time_limit_bounds_the_whole_call_with_its_result_and_document(undecidable, run):
     # A wall clock on a shared machine: the slack allows for a stalled process (CI once took 0.6 s
     # more than the limit), and still catches result building left out of the budget, which took
-    # seconds for results of this size. The stopping rule itself is tested on a fake clock below.
+    # seconds for results of this size. On a machine loaded past its cores everything after the
+    # core's stop (its last round, the result, the document) takes longer in proportion: so does
+    # the slack (3.1 s at load 7 on 2 cores). The stopping rule itself is tested on a fake clock below.
     limit = 1.5
+    slack = 1.5 * max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
     started = time.perf_counter()
     if run == "verify":
         r = solver.verify(undecidable, eps=0.002, time_limit=limit)
@@ -220,7 +224,7 @@ def test_time_limit_bounds_the_whole_call_with_its_result_and_document(undecidab
     elapsed = time.perf_counter() - started
     assert r.stats.status == "time_limit" and held > 2_000, (r.stats, held)  # 5,000 to 40,000 quiet
     assert len(document) > 50_000
-    assert elapsed <= limit + 1.5, elapsed
+    assert elapsed <= limit + slack, (elapsed, slack)
 
 
 def test_the_budget_stops_the_search_early_enough_to_build_the_result_it_will_hold(monkeypatch):

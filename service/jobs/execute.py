@@ -80,7 +80,7 @@ class RunningJob:
         if self.results is None or self.stop.is_set():
             return
         summary, arrays = checkpoint.stored()
-        ref = f"{self.job_id}.ckpt.{self.attempt}.{checkpoint.slices}.{uuid.uuid4().hex[:8]}.npz"
+        ref = checkpoint_ref(self.job_id, self.attempt, checkpoint.slices)
         tmp = temp_path(self.settings)
         try:
             write_npz(tmp, arrays)
@@ -267,8 +267,8 @@ def execute_job(
             finish_with_result(job_id, worker, state, outcome, row.attempts, job, store, results, settings)
     finally:
         running.pop(job_id, None)
-        if job.checkpoint_ref is not None and not job.lease_lost:
-            drop_checkpoint(job_id, job.checkpoint_ref, store, results)
+        if row.kind in SLICED_KINDS and not job.lease_lost:
+            drop_checkpoints(job_id, row.attempts, store, results)
 
 
 def load_checkpoint(row: Any, results: ResultStore) -> Checkpoint | None:
@@ -288,9 +288,21 @@ def load_checkpoint(row: Any, results: ResultStore) -> Checkpoint | None:
     return checkpoint
 
 
-def drop_checkpoint(job_id: str, ref: str, store: JobStore, results: ResultStore) -> None:
-    """Delete a job's checkpoint once the job is final (its row no longer names it)."""
+def checkpoint_ref(job_id: str, attempt: int, slices: int) -> str:
+    """The name of a checkpoint: the job, the attempt that stored it, its slices, a random tag."""
+    return f"{job_id}.ckpt.{attempt}.{slices}.{uuid.uuid4().hex[:8]}.npz"
+
+
+def drop_checkpoints(job_id: str, attempt: int, store: JobStore, results: ResultStore) -> None:
+    """At the end of attempt ``attempt``, delete the job's checkpoints that its row does not name
+    (none, once the job is final): the one this attempt recorded last, and any that this or an
+    earlier attempt stored but was killed before recording (between the store's put and the row's
+    update). A later attempt's checkpoints (this one lost its lease unawares) are left to it."""
     row = store.get(job_id)
-    if row is not None and row.checkpoint_ref != ref:
-        with contextlib.suppress(Exception):
-            results.delete(ref)
+    named = row.checkpoint_ref if row is not None else None
+    prefix = f"{job_id}.ckpt."
+    with contextlib.suppress(Exception):  # what is left, the orphan sweep deletes later
+        for ref, _ in results.refs(prefix):
+            stored_by = ref[len(prefix) :].split(".", 1)[0]
+            if ref != named and stored_by.isdigit() and int(stored_by) <= attempt:
+                results.delete(ref)

@@ -17,6 +17,7 @@ connection) renews the lease while a result of millions of boxes is written.
 
 from __future__ import annotations
 
+import glob
 import io
 import os
 import uuid
@@ -117,9 +118,9 @@ class ResultStore:
     def delete(self, ref: str) -> None:
         raise NotImplementedError
 
-    def refs(self) -> list[tuple[str, float | None]]:
-        """Every stored name, with the time it was last written (seconds since the epoch; None when
-        the store does not know)."""
+    def refs(self, prefix: str = "") -> list[tuple[str, float | None]]:
+        """Every stored name (that starts with ``prefix``), with the time it was last written
+        (seconds since the epoch; None when the store does not know)."""
         raise NotImplementedError
 
 
@@ -149,9 +150,9 @@ class FileResultStore(ResultStore):
     def delete(self, ref: str) -> None:
         self._path(ref).unlink(missing_ok=True)
 
-    def refs(self) -> list[tuple[str, float | None]]:
+    def refs(self, prefix: str = "") -> list[tuple[str, float | None]]:
         out = []
-        for path in self.root.glob("*.npz") if self.root.is_dir() else ():
+        for path in self.root.glob(f"{glob.escape(prefix)}*.npz") if self.root.is_dir() else ():
             try:
                 out.append((path.name, path.stat().st_mtime))
             except OSError:  # deleted meanwhile
@@ -196,10 +197,13 @@ class DatabaseResultStore(ResultStore):
         with Session(self.engine) as s, s.begin():
             s.execute(delete(ResultChunk).where(ResultChunk.ref == ref))
 
-    def refs(self) -> list[tuple[str, float | None]]:
+    def refs(self, prefix: str = "") -> list[tuple[str, float | None]]:
         # a result's chunks are written in one transaction: a name seen here is complete
+        query = select(ResultChunk.ref).distinct()
+        if prefix:
+            query = query.where(ResultChunk.ref.startswith(prefix, autoescape=True))
         with Session(self.engine) as s:
-            return [(str(ref), None) for ref in s.scalars(select(ResultChunk.ref).distinct())]
+            return [(str(ref), None) for ref in s.scalars(query)]
 
 
 class _ChunkReader(io.RawIOBase):

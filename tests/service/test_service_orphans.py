@@ -55,3 +55,41 @@ def test_results_no_job_names_are_deleted_once_old_enough(tmp_path: Path, store:
     finally:
         worker.queue.close()
         worker.engine.dispose()
+
+
+@pytest.mark.parametrize("store", ["files", "database"])
+def test_the_end_of_an_attempt_deletes_its_jobs_unrecorded_checkpoints_at_once(tmp_path: Path, store: str) -> None:
+    """A worker killed between storing a checkpoint and recording it leaves a file no row names;
+    the attempt that ends the job deletes it (and its own last one) without waiting for the sweep,
+    but leaves a later attempt's checkpoints, the one the row names and other jobs' alone."""
+    from service.jobs.execute import checkpoint_ref, drop_checkpoints
+
+    worker = Worker(make_settings(tmp_path / "data", result_store=store))
+    try:
+        job = _job_with(worker)
+        other = _job_with(worker)
+        unrecorded = checkpoint_ref(job, 1, 15)  # attempt 1, killed before recording it
+        last_own = checkpoint_ref(job, 2, 3)
+        later = checkpoint_ref(job, 3, 1)  # a later attempt's: this one lost its lease
+        others = checkpoint_ref(other, 1, 2)
+        for ref in (unrecorded, last_own, later, others, f"{job}.result.2.npz"):
+            _put(worker, ref)
+        drop_checkpoints(job, 2, worker.store, worker.results)
+        left = {ref for ref, _ in worker.results.refs()}
+        assert unrecorded not in left and last_own not in left
+        assert {later, others, f"{job}.result.2.npz"} <= left
+        assert {ref for ref, _ in worker.results.refs(f"{other}.ckpt.")} == {others}
+
+        named = checkpoint_ref(job, 2, 4)  # a job not final: the checkpoint its row names stays
+        _put(worker, named)
+        from sqlalchemy import update
+
+        from service.jobs.db import JobRow
+
+        with worker.engine.begin() as conn:
+            conn.execute(update(JobRow).where(JobRow.id == job).values(checkpoint_ref=named))
+        drop_checkpoints(job, 2, worker.store, worker.results)
+        assert named in {ref for ref, _ in worker.results.refs(f"{job}.ckpt.")}
+    finally:
+        worker.queue.close()
+        worker.engine.dispose()
