@@ -314,8 +314,14 @@ impl Lp {
                 self.place_nonbasic(j);
             }
         }
-        let ok = self.factor();
-        debug_assert!(ok);
+        // The logical basis is -I, its own inverse: what `factor` computes for it, bit for bit
+        // (pivots -1, nothing to eliminate; scaling the rows by -1 leaves -0.0 off the
+        // diagonal), without its n^3 work (a cold start's factorisation was 2 % of Fig. 7's map).
+        let nr = self.nr;
+        self.binv.iter_mut().for_each(|v| *v = -0.0);
+        for i in 0..nr {
+            self.binv[i * nr + i] = -1.0;
+        }
         self.compute_basics();
     }
 
@@ -565,6 +571,27 @@ mod tests {
             }
         }
         true
+    }
+
+    /// A cold start's inverse of the logical basis, set directly, is the one `factor` computes
+    /// for that basis, bit for bit (so solves, and the Farkas candidates they hand the outside
+    /// proofs, are those of a factorised start), for sizes up to cube8's Oettli-Prager LP.
+    #[test]
+    fn the_cold_start_inverse_is_the_factorisation_of_the_logical_basis() {
+        for (nr, nc) in [(1, 2), (3, 4), (6, 4), (12, 8)] {
+            let mut lp = Lp::new(nr, nc);
+            for r in 0..nr {
+                for j in 0..nc {
+                    lp.set(r, j, ((r * nc + j) as f64 * 0.37).sin());
+                }
+            }
+            lp.xu.iter_mut().for_each(|u| *u = 1.0);
+            lp.start();
+            let direct = lp.binv.clone();
+            assert!(lp.factor());
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&direct), bits(&lp.binv), "{nr} x {nc}");
+        }
     }
 
     #[test]

@@ -188,6 +188,19 @@ pub fn thread_pool(threads: usize) -> Arc<rayon::ThreadPool> {
     pool
 }
 
+/// `f` of each item in order: on the pool, or on the calling thread where handing the round to
+/// the pool cannot pay (a pool of one thread, a round of one item). The outcomes are the same
+/// either way: each depends on its item alone. A round handed to the pool and back costs tens of
+/// microseconds on a loaded 2-core machine (an empty round of 128 items: 21 to 58 us, one
+/// thread or two), about as much as ten box tests of Fig. 7's map (5 us each on average).
+fn map_round<T: Sync, R: Send>(pool: &rayon::ThreadPool, items: &[T], f: impl Fn(&T) -> R + Sync + Send) -> Vec<R> {
+    if pool.current_num_threads() == 1 || items.len() <= 1 {
+        items.iter().map(f).collect()
+    } else {
+        pool.install(|| items.par_iter().map(f).collect())
+    }
+}
+
 /// Orientation sub-boxes of a position box still to prove, with their hints.
 pub type Parts = Vec<(PoseBox, Hint)>;
 
@@ -249,14 +262,9 @@ pub fn pave_pending(
     };
     let verify = cfg.mode == Mode::Verify;
     if verify && cfg.check_corners {
-        let found = pool.install(|| {
-            start
-                .par_iter()
-                .map(|(b, _, _)| {
-                    let mut lps = 0;
-                    (corner_witness(p, b, &mut lps), lps)
-                })
-                .collect::<Vec<_>>()
+        let found = map_round(&pool, &start, |(b, _, _)| {
+            let mut lps = 0;
+            (corner_witness(p, b, &mut lps), lps)
         });
         for (w, lps) in found {
             res.lps += lps as u64;
@@ -318,30 +326,25 @@ pub fn pave_pending(
             }
         }
         let batch: Vec<Pending> = stack.split_off(stack.len() - take);
-        let outcomes: Vec<(BoxOutcome, Parts, Option<SplitOutcome>)> = pool.install(|| {
-            batch
-                .par_iter()
-                .map(|(b, h, parts)| {
-                    if cfg.mode == Mode::Orient {
-                        let (o, parts) = orientation_test(p, b, h, parts.as_deref().map_or(&[], |v| &v[..]), &opt, cfg, inner_mask, deadline);
-                        return (o, parts, None);
-                    }
-                    let mut o = test_box(p, b, h, &opt);
-                    // Undecided at the resolution, with no failing midpoint to show that it holds
-                    // an infeasible pose: the geometry is bisected instead of the pose.
-                    let at_eps = || choose_dim(b, &cfg.eps, cfg.bisection, h.last_dim, outer_mask).is_none();
-                    if split_geometry && o.class == Class::Undecided && !o.midpoint_fails && o.witness.is_none() && at_eps() {
-                        let s = prove_inside_by_geometry(p, b, &o.hint, &opt, cfg.geometry_splits);
-                        if s.proven {
-                            o.class = Class::Inside;
-                        }
-                        return (o, vec![], Some(s));
-                    }
-                    (o, vec![], None)
-                })
-                .collect()
+        let outcomes: Vec<(BoxOutcome, Parts, Option<SplitOutcome>)> = map_round(&pool, &batch, |(b, h, parts)| {
+            if cfg.mode == Mode::Orient {
+                let (o, parts) = orientation_test(p, b, h, parts.as_deref().map_or(&[], |v| &v[..]), &opt, cfg, inner_mask, deadline);
+                return (o, parts, None);
+            }
+            let mut o = test_box(p, b, h, &opt);
+            // Undecided at the resolution, with no failing midpoint to show that it holds
+            // an infeasible pose: the geometry is bisected instead of the pose.
+            let at_eps = || choose_dim(b, &cfg.eps, cfg.bisection, h.last_dim, outer_mask).is_none();
+            if split_geometry && o.class == Class::Undecided && !o.midpoint_fails && o.witness.is_none() && at_eps() {
+                let s = prove_inside_by_geometry(p, b, &o.hint, &opt, cfg.geometry_splits);
+                if s.proven {
+                    o.class = Class::Inside;
+                }
+                return (o, vec![], Some(s));
+            }
+            (o, vec![], None)
         });
-        let mut children: Vec<Pending> = Vec::new();
+        let mut children: Vec<Pending> = Vec::with_capacity(2 * batch.len());
         for ((b, h, _), (o, parts, split)) in batch.iter().zip(outcomes) {
             res.boxes += o.boxes;
             res.lps += o.lps as u64;

@@ -5,7 +5,6 @@
 //! This is a floating-point test (a user's grid check, done well); verdicts about boxes never rest
 //! on it alone.
 
-use crate::linalg::invert;
 use crate::lp::{Lp, LpStatus};
 use crate::robot::{Requirements, Robot, MAXM, MAXN};
 use crate::wrench::point_matrix;
@@ -60,13 +59,14 @@ pub fn scale_rows(w: &mut [[f64; crate::robot::MAXM]; MAXN], n: usize, m: usize)
 }
 
 /// W tau = f in closed form when the null space of W has one or two directions (four cables of
-/// a planar robot, seven or eight of a spatial one): tau = tau0(f) + N t with
-/// tau0 = W^T (W W^T)^-1 f and N an orthonormal basis of the null space, and each cable's bounds
-/// make a slab of t. With one direction the slabs are intervals; with two, whether the (shrunk)
-/// polygon they make is empty is decided by eliminating one coordinate of t. A float guide like
-/// the LP it spares: only a clear answer is taken.
+/// a planar robot, seven or eight of a spatial one): tau = tau0(f) + N t with tau0 = R f for a
+/// right inverse R of W (W R = I) and N an orthonormal basis of the null space, and each cable's
+/// bounds make a slab of t. With one direction the slabs are intervals; with two, whether the
+/// (shrunk) polygon they make is empty is decided by eliminating one coordinate of t. A float
+/// guide like the LP it spares: only a clear answer is taken.
 pub struct NullSpace {
-    pinv: [[f64; MAXN]; MAXM],
+    /// R, row j being cable j's.
+    right: [[f64; MAXN]; MAXM],
     /// Columns of N, row j being cable j's.
     null: [[f64; 2]; MAXM],
     /// Cables whose row of N is zero, to rounding.
@@ -79,58 +79,85 @@ pub struct NullSpace {
 /// Below this, a cable's row of N counts as zero (its tension does not move in the null space).
 const FLAT: f64 = 1e-9;
 
+/// Below this (W's rows scaled to a largest entry of 1, `scale_rows`), an elimination pivot
+/// counts as zero: W is taken as rank deficient and every vertex goes to the LP.
+const RANK_TOL: f64 = 1e-7;
+
 impl NullSpace {
-    /// None unless m - n is 1 or 2 and W W^T is invertible.
+    /// None unless m - n is 1 or 2 and W has full row rank.
+    ///
+    /// Gauss-Jordan elimination with complete pivoting turns W into [I | S] on n pivot columns
+    /// (the largest entry left each time), with E, the product of the row operations, the
+    /// inverse of W's pivot columns: tau = E f on those, 0 on the others, solves W tau = f, and
+    /// each free column k gives the null vector e_k - S e_k; the d of them orthonormalised make
+    /// N. (It replaced W^T (W W^T)^-1 and Gram-Schmidt on I - W^T (W W^T)^-1 W: the same line or
+    /// plane of solutions, so the same clear answers and LPs; Fig. 7's map 160.1 -> 157.2 M
+    /// instructions, Fig. 8 at eps 0.005 3,440 -> 3,369 M.)
     pub fn new(w: &[[f64; MAXM]; MAXN], n: usize, m: usize) -> Option<NullSpace> {
         let d = m.checked_sub(n).filter(|d| (1..=2).contains(d))?;
-        let mut g = [[0.0; MAXN]; MAXN];
+        let mut a = *w;
+        let mut e = [[0.0; MAXN]; MAXN];
+        for (r, row) in e.iter_mut().enumerate().take(n) {
+            row[r] = 1.0;
+        }
+        // pivot_col[r]: the column eliminated with row r; used: columns already pivots.
+        let mut pivot_col = [0usize; MAXN];
+        let mut used = [false; MAXM];
         for r in 0..n {
-            for s in 0..n {
-                g[r][s] = (0..m).map(|j| w[r][j] * w[s][j]).sum();
-            }
-        }
-        let gi = invert(&g, n)?;
-        let mut pinv = [[0.0; MAXN]; MAXM];
-        for j in 0..m {
-            for c in 0..n {
-                pinv[j][c] = (0..n).map(|r| w[r][j] * gi[r][c]).sum();
-            }
-        }
-        // The columns of I - pinv W span the null space: the longest, normalised, and then the
-        // longest of what the others keep apart from it (Gram-Schmidt).
-        let mut cols = [[0.0; MAXM]; MAXM];
-        for (i, col) in cols.iter_mut().enumerate().take(m) {
-            for k in 0..m {
-                col[k] = if i == k { 1.0 } else { 0.0 } - (0..n).map(|r| pinv[k][r] * w[r][i]).sum::<f64>();
-            }
-        }
-        let mut null = [[0.0; 2]; MAXM];
-        for c in 0..d {
-            let (mut best, mut len) = (0, 0.0);
-            for (i, col) in cols.iter().enumerate().take(m) {
-                let norm = col[..m].iter().map(|x| x * x).sum::<f64>().sqrt();
-                if norm > len {
-                    (best, len) = (i, norm);
-                }
-            }
-            if len <= 1e-6 {
-                return None;
-            }
-            let v = cols[best].map(|x| x / len);
-            for j in 0..m {
-                null[j][c] = v[j];
-            }
-            if c + 1 < d {
-                for col in cols.iter_mut().take(m) {
-                    let along: f64 = (0..m).map(|k| col[k] * v[k]).sum();
-                    for k in 0..m {
-                        col[k] -= along * v[k];
+            let (mut pr, mut pc, mut best) = (r, 0, -1.0);
+            for (i, row) in a.iter().enumerate().take(n).skip(r) {
+                for (j, x) in row.iter().enumerate().take(m) {
+                    if !used[j] && x.abs() > best {
+                        (pr, pc, best) = (i, j, x.abs());
                     }
                 }
             }
+            if best <= RANK_TOL {
+                return None;
+            }
+            a.swap(r, pr);
+            e.swap(r, pr);
+            pivot_col[r] = pc;
+            used[pc] = true;
+            let inv = 1.0 / a[r][pc];
+            a[r][..m].iter_mut().for_each(|x| *x *= inv);
+            e[r][..n].iter_mut().for_each(|x| *x *= inv);
+            let (ar, er) = (a[r], e[r]);
+            for i in (0..n).filter(|&i| i != r) {
+                let f = a[i][pc];
+                if f != 0.0 {
+                    a[i][..m].iter_mut().zip(&ar[..m]).for_each(|(x, y)| *x -= f * y);
+                    e[i][..n].iter_mut().zip(&er[..n]).for_each(|(x, y)| *x -= f * y);
+                }
+            }
+        }
+        let mut right = [[0.0; MAXN]; MAXM];
+        for r in 0..n {
+            right[pivot_col[r]] = e[r];
+        }
+        let mut null = [[0.0; 2]; MAXM];
+        let mut prev = [0.0; MAXM];
+        for (c, k) in (0..m).filter(|&j| !used[j]).enumerate() {
+            let mut v = [0.0; MAXM];
+            v[k] = 1.0;
+            for r in 0..n {
+                v[pivot_col[r]] = -a[r][k];
+            }
+            if c == 1 {
+                let along: f64 = (0..m).map(|j| v[j] * prev[j]).sum();
+                for j in 0..m {
+                    v[j] -= along * prev[j];
+                }
+            }
+            let len = v[..m].iter().map(|x| x * x).sum::<f64>().sqrt();
+            for j in 0..m {
+                v[j] /= len;
+                null[j][c] = v[j];
+            }
+            prev = v;
         }
         let flat = null.map(|row| row.iter().all(|x| x.abs() < FLAT));
-        Some(NullSpace { pinv, null, flat, d, n, m })
+        Some(NullSpace { right, null, flat, d, n, m })
     }
 
     /// Whether some tau in [lo, hi] produces f with room to spare (`room`, in tension units, on
@@ -141,7 +168,7 @@ impl NullSpace {
         if self.d == 1 {
             let (mut tlo, mut thi) = (f64::NEG_INFINITY, f64::INFINITY);
             for j in 0..self.m {
-                let t0: f64 = (0..self.n).map(|c| self.pinv[j][c] * f[c]).sum();
+                let t0: f64 = (0..self.n).map(|c| self.right[j][c] * f[c]).sum();
                 let (a, b) = (lo[j] + room - t0, hi[j] - room - t0);
                 let nj = self.null[j][0];
                 if self.flat[j] {
@@ -158,7 +185,7 @@ impl NullSpace {
         }
         let (mut a, mut b) = ([0.0; MAXM], [0.0; MAXM]);
         for j in 0..self.m {
-            let t0: f64 = (0..self.n).map(|c| self.pinv[j][c] * f[c]).sum();
+            let t0: f64 = (0..self.n).map(|c| self.right[j][c] * f[c]).sum();
             a[j] = lo[j] + room - t0;
             b[j] = hi[j] - room - t0;
             if a[j] > b[j] || (self.flat[j] && (a[j] > 0.0 || b[j] < 0.0)) {
@@ -238,6 +265,49 @@ pub fn point_check(robot: &Robot, req: &Requirements, x: &[f64], stop_at_first: 
 mod tests {
     use super::*;
     use crate::examples::{cube8, planar};
+
+    /// The elimination's R and N describe W's solutions: W R = I, W N = 0 and N orthonormal, over
+    /// random poses of robots with one null direction (planar, four cables) and two (cube8), so
+    /// that tau0 + N t sweeps exactly the tensions that produce f.
+    #[test]
+    fn the_null_space_basis_and_right_inverse_are_ws() {
+        let mut seed = 5u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for p in [planar(0.2, -0.2, 0.0), planar(0.2, 0.2, 0.0), cube8(0.2, 0.0)] {
+            let (n, m) = (p.robot.n(), p.robot.m());
+            for _ in 0..100 {
+                let mut x = [0.0; MAXN];
+                for (k, xk) in x.iter_mut().enumerate().take(n) {
+                    *xk = if p.robot.kind.is_angle(k) { -0.6 + 1.2 * rnd() } else { -0.45 + 0.9 * rnd() };
+                }
+                let (mut w, _) = point_matrix(&p.robot, &x[..n]);
+                scale_rows(&mut w, n, m);
+                let ns = NullSpace::new(&w, n, m).expect("one or two null directions, full rank");
+                assert_eq!(ns.d, m - n);
+                for (r, row) in w.iter().enumerate().take(n) {
+                    for c in 0..n {
+                        let wr: f64 = (0..m).map(|j| row[j] * ns.right[j][c]).sum();
+                        assert!((wr - if r == c { 1.0 } else { 0.0 }).abs() < 1e-9, "{n} x {m}, pose {x:?}: (W R)[{r}][{c}] = {wr}");
+                    }
+                    for c in 0..ns.d {
+                        let wn: f64 = (0..m).map(|j| row[j] * ns.null[j][c]).sum();
+                        assert!(wn.abs() < 1e-9, "{n} x {m}, pose {x:?}: (W N)[{r}][{c}] = {wn}");
+                    }
+                }
+                for a in 0..ns.d {
+                    for b in 0..ns.d {
+                        let dot: f64 = (0..m).map(|j| ns.null[j][a] * ns.null[j][b]).sum();
+                        assert!((dot - if a == b { 1.0 } else { 0.0 }).abs() < 1e-12, "{n} x {m}: N^T N [{a}][{b}] = {dot}");
+                    }
+                }
+            }
+        }
+    }
 
     /// The closed form's clear answers agree with the LP, and it gives many: over random poses of
     /// feasible and infeasible robots with one null direction (planar, four cables) and two
