@@ -13,14 +13,16 @@ interleaved (the same-run baseline). Wall times on a machine that runs other wor
 each run's CPU seconds are given too (medians): locally this process's; over Ray the driver's, the
 shards' (the core's work, as :func:`solver.distributed.run_shard` records it), the worker
 processes' (the shards plus Ray's cost per task) and Ray's daemons' (raylet, gcs_server and its
-other processes, from /proc). Then, from the per-shard costs the last Ray run recorded (the
-CPU seconds of each task, and the split tree), the makespan the splitting policy would give on W workers:
-a list scheduler taking shards in path order as the driver does, a shard ready once its parent is
-back, each plus ``--overhead`` seconds (default 5 ms: Ray's dispatch and the arrays' transfer);
-against the ideal (seed + total shard work / W), and the efficiency ideal / makespan; then the same
-with the driver's cost per task (``--driver``, default its CPU seconds per task in the last Ray
-run, beyond the seed), spent one task at a time: one driver dispatches every task, so past some
-tens of workers it, not the workers, sets the pace.
+other processes, from /proc). Then, from the last Ray run's split tree (the map run again split
+by the tasks, as on a cluster of ``WORKER_SPLIT_CPUS`` or more), the CPU seconds of each of its
+shards and Ray's per-task costs measured in both runs (:func:`costs`, :func:`driver_costs`: the
+worker processes' CPU while idle, :func:`idle_workers_cpu`, taken off first), the makespan the
+engine would have on W workers (:func:`simulate`: split by the driver below ``WORKER_SPLIT_CPUS``,
+else the driver sends the groups of seed shards, each task submits its re-split shards itself and
+the driver takes the results in batches), against the ideal (the seed's CPU seconds + total shard
+work / W), and the efficiency ideal / makespan: with every cost (each shard costing its CPU
+seconds, its box tests or its units of work at the run's mean), without the driver's, and with
+none (the tree alone).
 
 Targets (issue 16): Ray with 2 workers within 15 % of the local engine; simulated efficiency
 >= 80 % at 64 workers at eps 0.05 and 0.02.
@@ -29,6 +31,7 @@ Targets (issue 16): Ray with 2 workers within 15 % of the local engine; simulate
 from __future__ import annotations
 
 import argparse
+import bisect
 import dataclasses
 import heapq
 import json
@@ -46,7 +49,7 @@ if __package__ in (None, ""):  # ``python bench/bench_scale.py``: make ``bench``
 import numpy as np
 
 import solver
-from solver import distributed, examples
+from solver import _core, distributed, examples
 
 
 def cube8_frame() -> solver.Problem:
@@ -90,45 +93,142 @@ def ray_cpu() -> dict[str, float]:
     return out
 
 
-def simulate(log: distributed.RunLog, workers: int, overhead: float = 0.0, by_boxes: bool = False,
-             driver: float = 0.0) -> dict:
-    """Makespan of the recorded split tree on ``workers`` workers: shards in path order, each
-    ready when its parent shard is back (the first ones when the seed is done), each costing its
-    recorded CPU seconds (its work, not the waits of a loaded machine) plus ``overhead`` (Ray's
-    dispatch and the arrays' transfer). ``by_boxes``: each shard costs its box tests at the run's
-    mean CPU seconds per test instead, the same on every run of the same tree (a loaded machine
-    moves a shard's CPU seconds by 10 % and more), blind to how a test's cost varies. ``driver``:
-    the driver's seconds per task (its submit, the result's receipt and split), spent one task at a
-    time: a task starts no sooner than the driver is done with the ones before it."""
-    if by_boxes:
-        per_box = sum(s.cpu_seconds for s in log.shards) / max(1, sum(s.boxes for s in log.shards))
-        log = dataclasses.replace(log, shards=[dataclasses.replace(s, cpu_seconds=s.boxes * per_box) for s in log.shards])
+def idle_workers_cpu(seconds: float = 5.0) -> float:
+    """The worker processes' CPU seconds per second while no task runs (Ray's own timers and
+    heartbeats: about 0.02 s per second for two workers here). A run's worker CPU beyond its shards
+    is this times its wall time plus a cost per task; on a machine that runs other work a run of 10
+    CPU seconds can take 100 s, so the first term is taken off before the cost per task is read."""
+    before = ray_cpu()
+    time.sleep(seconds)
+    return (ray_cpu().get("workers", 0.0) - before.get("workers", 0.0)) / seconds
+
+
+def simulate(log: distributed.RunLog, workers: int, overhead: float = 0.0, by: str | None = None,
+             driver: float = 0.0, submit: float = 0.0, driver_submit: float = 0.0, wake: float = 0.0,
+             collect: float = 0.0, driver_task: float = 0.0) -> dict:
+    """Makespan of the recorded split tree on ``workers`` workers, run as solver/distributed.py
+    runs it without a box budget: split by the tasks on ``WORKER_SPLIT_CPUS`` workers or more, else
+    by the driver. The seed takes its CPU seconds; every task costs its recorded CPU seconds (its
+    work, not the waits of a loaded machine) plus ``overhead`` (Ray's cost per task on the
+    worker); ready tasks start on the first free worker. The ideal: seed + total work / workers.
+
+    Split by the tasks: after the seed, the driver submits the groups of seed shards
+    (``driver_submit`` seconds each, one after another); a group's task submits its shards and a
+    shard's task, once its work is done, its re-split shards (``submit`` seconds each, on that
+    task's worker: a shard is ready when its submit is done), tasks starting in the order they
+    became ready (path order among equals). The driver takes results as the engine does: it wakes
+    at the first finished task, lets others gather for ``collect`` seconds if any are still out,
+    and takes every one finished by then, ``wake`` seconds for the wait and ``driver`` seconds per
+    result, one batch after another; the run ends when it has the last one.
+
+    Split by the driver: it submits every shard and splits what comes back, ``driver_task``
+    seconds per task one after another (submit, receipt and split), in path order among the
+    ready shards; a shard is ready once its parent is back.
+
+    ``by``: each shard costs its box tests (``"boxes"``) or its units of work (``"work"``: LPs and
+    box tests, the task budget's unit) at the run's mean CPU seconds per unit instead, the same on
+    every run of the same tree (a loaded machine moves a shard's CPU seconds by 10 % and more),
+    blind to how a unit's cost varies."""
+    if by is not None:
+        units = {s.path: s.boxes if by == "boxes" else s.lps + _core.BOX_WORK * s.boxes for s in log.shards}
+        per_unit = sum(s.cpu_seconds for s in log.shards) / max(1, sum(units.values()))
+        log = dataclasses.replace(log, shards=[dataclasses.replace(s, cpu_seconds=units[s.path] * per_unit)
+                                               for s in log.shards])
     shards = sorted(log.shards, key=lambda s: s.path)
     by_path = {s.path: s for s in shards}
     children: dict[tuple, list] = {}
     for s in shards:
         children.setdefault(s.path[:-1], []).append(s)
-    ready = [(s.path, s) for s in shards if s.path[:-1] not in by_path]
+    seeds = [s for s in shards if s.path[:-1] not in by_path]
+    t0 = log.seed_cpu_seconds  # the seed's work, not its wall time on a loaded machine
+    if workers < distributed.WORKER_SPLIT_CPUS:
+        end = _split_by_driver(seeds, children, workers, t0, overhead, driver_task)
+    else:
+        end = _split_by_tasks(log, seeds, children, workers, t0, overhead, driver, submit, driver_submit, wake,
+                              collect)
+    work = sum(s.cpu_seconds for s in shards)
+    ideal = t0 + work / workers
+    return {"workers": workers, "makespan": end, "ideal": ideal, "efficiency": ideal / end if end > 0 else 1.0}
+
+
+def _split_by_tasks(log, seeds, children, workers, t0, overhead, driver, submit, driver_submit, wake, collect):
+    sizes = [k for k, _ in log.groups] or [len(seeds)]
+    assert sum(sizes) == len(seeds), "the groups hold the seed shards"
+    ready: list[tuple[float, tuple, list]] = []  # (ready at, path, the shards it submits, or its own shard)
+    i = 0
+    for g, k in enumerate(sizes):
+        heapq.heappush(ready, (t0 + (g + 1) * driver_submit, (0, g), seeds[i : i + k]))
+        i += k
+    free = [t0] * workers  # when each worker is next free: a heap
+    arrivals = []
+    while ready:
+        at, _, item = heapq.heappop(ready)
+        start = max(at, heapq.heappop(free)) + overhead
+        if isinstance(item, list):  # a group of seed shards
+            done, subs = start, item
+        else:
+            done, subs = start + item.cpu_seconds, children.get(item.path, [])
+        for j, c in enumerate(subs):
+            heapq.heappush(ready, (done + (j + 1) * submit, c.path, c))
+        end = done + len(subs) * submit
+        heapq.heappush(free, end)
+        arrivals.append(end)
+    arrivals.sort()
+    t = t0 + len(sizes) * driver_submit  # the driver, past its submits
+    i = 0
+    while i < len(arrivals):
+        t = max(t, arrivals[i]) + (collect if i + 1 < len(arrivals) else 0.0)
+        k = bisect.bisect_right(arrivals, t, lo=i) - i
+        t += wake + k * driver
+        i += k
+    return t
+
+
+def _split_by_driver(seeds, children, workers, t0, overhead, driver_task):
+    ready = [(s.path, s) for s in seeds]
     heapq.heapify(ready)
     running: list[tuple[float, tuple]] = []
-    t, idle = log.seed_seconds, workers
-    free = t  # when the driver is next free
+    t, idle, free = t0, workers, t0  # free: when the driver is next free
     while True:
         while idle and ready:
             _, s = heapq.heappop(ready)
-            free = max(free, t) + driver
+            free = max(free, t) + driver_task
             heapq.heappush(running, (free + s.cpu_seconds + overhead, s.path))
             idle -= 1
         if not running:
-            break
+            return t
         t, path = heapq.heappop(running)
         idle += 1
         for c in children.get(path, []):
             heapq.heappush(ready, (c.path, c))
-    end = t
-    work = sum(s.cpu_seconds for s in shards)
-    ideal = log.seed_seconds + work / workers
-    return {"workers": workers, "makespan": end, "ideal": ideal, "efficiency": ideal / end if end > 0 else 1.0}
+
+
+def costs(log: distributed.RunLog, driver_cpu: float, workers_cpu: float) -> dict[str, float]:
+    """Ray's per-task costs in a run split by the tasks (CPU seconds, whatever else the machine
+    ran): the driver's per group it submitted, per wait that returned results (its CPU in all its
+    waits over those) and per result it took (the rest of its CPU beyond the seed, per task: the
+    receipt, the merge's share, its fixed costs), a worker's per task it submitted, and a worker's
+    per task it ran beyond its work and its submits (``overhead``)."""
+    tasks = len(log.shards) + len(log.groups)
+    submits = sum(s.submit_seconds for s in log.shards) + sum(c for _, c in log.groups)
+    work = sum(s.cpu_seconds for s in log.shards)
+    rest = driver_cpu - log.seed_cpu_seconds - log.group_submit_seconds - log.wait_cpu_seconds
+    return {
+        "driver_submit": log.group_submit_seconds / max(1, len(log.groups)),
+        "wake": log.wait_cpu_seconds / max(1, log.wakes),
+        "driver": rest / max(1, tasks),
+        "submit": submits / max(1, len(log.shards)),
+        "overhead": max(0.0, workers_cpu - work - submits) / max(1, tasks),
+    }
+
+
+def driver_costs(log: distributed.RunLog, driver_cpu: float, workers_cpu: float) -> dict[str, float]:
+    """The same for a run split by the driver: its CPU beyond the seed per task, and a worker's
+    per task beyond its work."""
+    tasks = max(1, len(log.shards))
+    work = sum(s.cpu_seconds for s in log.shards)
+    return {"driver_task": (driver_cpu - log.seed_cpu_seconds) / tasks,
+            "overhead": max(0.0, workers_cpu - work) / tasks}
 
 
 def run_eps(eps: float, a: argparse.Namespace) -> dict:
@@ -142,7 +242,8 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
             ray.shutdown()
         ray.init(num_cpus=w, include_dashboard=False, logging_level="warning", log_to_driver=False)
         solver.total_orientation(problem, eps=0.1, engine="ray")  # not timed: the workers start
-        times, cpus, per_task = [], [], []
+        idle = idle_workers_cpu()
+        times, cpus, per_task, per_driver_task = [], [], [], []
         for _ in range(a.runs):
             t0, c0 = time.perf_counter(), time.process_time()
             local = solver.total_orientation(problem, eps=eps)
@@ -157,8 +258,21 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
             shards = sum(s.cpu_seconds for s in distributed.LAST_RUN.shards)
             daemons = sum(v for k, v in used.items() if k != "workers")
             cpus.append((driver, shards, used.get("workers", 0.0), daemons))
+            per_driver_task.append(driver_costs(distributed.LAST_RUN, driver, used.get("workers", 0.0) - idle * times[-1]))
+            assert same_boxes(local, far)
+            # The tasks' way of splitting, which the engine takes on WORKER_SPLIT_CPUS or more
+            # (the simulated sizes) whatever this instance's size, run again: its costs, its tree.
+            split_cpus, distributed.WORKER_SPLIT_CPUS = distributed.WORKER_SPLIT_CPUS, 1
+            before = ray_cpu()
+            t0, c0 = time.perf_counter(), time.process_time()
+            try:
+                far = solver.total_orientation(problem, eps=eps, engine="ray")
+            finally:
+                distributed.WORKER_SPLIT_CPUS = split_cpus
+            driver, wall = time.process_time() - c0, time.perf_counter() - t0
+            used = {k: v - before.get(k, 0.0) for k, v in ray_cpu().items()}
             log = distributed.LAST_RUN
-            per_task.append((driver - log.seed_cpu_seconds) / max(1, len(log.shards)))
+            per_task.append(costs(log, driver, used.get("workers", 0.0) - idle * wall))
         boxes = log.seed_boxes + sum(s.boxes for s in log.shards)
         ray_rows[w] = {
             "workers": w,
@@ -167,18 +281,30 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
             "shards": len(log.shards),
             "largest_share": max((s.boxes for s in log.shards), default=0) / max(boxes, 1),
             "same_boxes": same_boxes(local, far),
-            "driver_per_task": statistics.median(per_task),
+            "costs": {k: statistics.median(c[k] for c in per_task) for k in per_task[0]},
+            "driver_costs": {k: statistics.median(c[k] for c in per_driver_task) for k in per_driver_task[0]},
             "log": log,
         }
     ray.shutdown()
     t_local = statistics.median(local_times)
     last = ray_rows[a.workers[-1]]["log"]
-    driver = a.driver if a.driver is not None else ray_rows[a.workers[-1]]["driver_per_task"]
-    sims = [simulate(last, w, a.overhead) | {
-        "by_boxes": simulate(last, w, a.overhead, by_boxes=True)["efficiency"],
-        "with_driver": simulate(last, w, a.overhead, driver=driver)["efficiency"],
-        "with_driver_by_boxes": simulate(last, w, a.overhead, by_boxes=True, driver=driver)["efficiency"],
-        "driver": driver,
+    cost = ray_rows[a.workers[-1]]["costs"] | {k: v for k, v in (("driver", a.driver), ("overhead", a.overhead))
+                                               if v is not None}
+    by_driver = ray_rows[a.workers[-1]]["driver_costs"]
+
+    def costs_at(w: int, drivers: bool = True) -> dict:
+        # The engine's way at that size, its costs as measured (without the driver's: zero).
+        if w < distributed.WORKER_SPLIT_CPUS:
+            return by_driver | ({} if drivers else {"driver_task": 0.0})
+        return cost | {"collect": distributed.COLLECT} | (
+            {} if drivers else {"driver": 0.0, "driver_submit": 0.0, "wake": 0.0})
+
+    sims = [simulate(last, w, **costs_at(w)) | {
+        "by_boxes": simulate(last, w, by="boxes", **costs_at(w))["efficiency"],
+        "by_work": simulate(last, w, by="work", **costs_at(w))["efficiency"],
+        "no_driver": simulate(last, w, **costs_at(w, False))["efficiency"],
+        "no_driver_by_boxes": simulate(last, w, by="boxes", **costs_at(w, False))["efficiency"],
+        "work_only": simulate(last, w)["efficiency"],
     } for w in a.simulate]
     v = local.volumes
     return {
@@ -188,6 +314,8 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
         "box_tests": local.stats.boxes,
         "volumes": [v.inside, v.outside, v.undecided],
         "ray": [{k: r[k] for k in r if k != "log"} | {"vs_local": r["seconds"] / t_local - 1} for r in ray_rows.values()],
+        "costs": cost,
+        "driver_costs": by_driver,
         "simulated": sims,
     }
 
@@ -198,9 +326,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=int, default=3)
     p.add_argument("--workers", default="1,2")
     p.add_argument("--simulate", default="8,64,512")
-    p.add_argument("--overhead", type=float, default=0.005, help="seconds added to each simulated task")
-    p.add_argument("--driver", type=float, help="the driver's seconds per simulated task (default: as measured "
-                   "in the last Ray run: its CPU seconds beyond the seed per task)")
+    p.add_argument("--overhead", type=float, help="a worker's seconds per simulated task beyond its work (default: "
+                   "as measured in the last Ray run)")
+    p.add_argument("--driver", type=float, help="the driver's seconds per result it takes (default: as measured "
+                   "in the last Ray run)")
     p.add_argument("--json", metavar="FILE")
     a = p.parse_args(argv)
     a.workers = [int(w) for w in a.workers.split(",")]
@@ -217,14 +346,20 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {r['eps']:g} | ray x{q['workers']} | {q['seconds']:.2f} | {q['vs_local']:+.1%} "
                   f"| {c['driver'] + c['workers'] + c['daemons']:.2f} | {c['driver']:.2f} | {c['shards']:.2f} "
                   f"| {c['workers']:.2f} | {c['daemons']:.2f} | {q['shards']} | {q['largest_share']:.1%} | {q['same_boxes']} |")
-    print("\n| eps | simulated workers | makespan s | ideal s | efficiency | by box tests "
-          "| with the driver's ms per task | by box tests |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("\nPer-task costs (ms of CPU): " + "; ".join(
+        f"eps {r['eps']:g}, split by the tasks: driver per group sent {r['costs']['driver_submit'] * 1e3:.2f}, "
+        f"per wait {r['costs']['wake'] * 1e3:.2f}, per result taken {r['costs']['driver'] * 1e3:.2f}; worker per "
+        f"task submitted {r['costs']['submit'] * 1e3:.2f}, per task run {r['costs']['overhead'] * 1e3:.2f}; split by "
+        f"the driver: driver per task {r['driver_costs']['driver_task'] * 1e3:.2f}, worker per task run "
+        f"{r['driver_costs']['overhead'] * 1e3:.2f}" for r in rows))
+    print("\n| eps | simulated workers | makespan s | ideal s | efficiency | by box tests | by work "
+          "| without the driver's costs | by box tests | work only |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         for s in r["simulated"]:
             print(f"| {r['eps']:g} | {s['workers']} | {s['makespan']:.2f} | {s['ideal']:.2f} | {s['efficiency']:.0%} "
-                  f"| {s['by_boxes']:.0%} | {s['with_driver']:.0%} ({s['driver'] * 1e3:.2f} ms) "
-                  f"| {s['with_driver_by_boxes']:.0%} |")
+                  f"| {s['by_boxes']:.0%} | {s['by_work']:.0%} | {s['no_driver']:.0%} | {s['no_driver_by_boxes']:.0%} "
+                  f"| {s['work_only']:.0%} |")
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=2))
     return 0

@@ -12,6 +12,8 @@ from typing import Any
 __version__: str
 #: The most cables the core holds (its fixed arrays); solver.problem refuses more at load.
 MAX_CABLES: int
+#: A box test's share of ``pave``'s ``max_work``, in LPs.
+BOX_WORK: int
 
 def wrench_matrix(
     problem: dict[str, Any], box_min: Sequence[float], box_max: Sequence[float], denominators: bool = True
@@ -43,6 +45,7 @@ def pave(
     keep_pending: bool = False,
     geometry_splits: int | None = None,
     batch: int | None = None,
+    max_work: int | None = None,
 ) -> dict[str, Any]:
     """Branch and prune over the workspace (or ``start`` boxes) at resolution ``eps`` (one value
     per pose coordinate). ``mode``: ``"verify"`` (the paper's Fig. 5: stops at the first box proven
@@ -60,6 +63,9 @@ def pave(
     ``batch``: boxes per round instead of the core's default (128; 512 in ``"orient"`` mode); the
     budget, time limit and ``progress`` are checked between rounds. No box's outcome depends on it,
     only which box a ``"verify"`` run names as witness (the first of its round).
+    ``max_work``: a budget kept like ``max_boxes`` (status ``"box_limit"``), of the core's units of
+    work: ``lps`` plus ``BOX_WORK`` per box test, which track CPU time where box tests do not (a
+    box test's LPs number from none to dozens).
 
     ``keep_pending``: the boxes still pending when the run stopped are not counted undecided but
     returned as ``pending``, a state of plain numpy arrays: ``boxes`` (k, 2, n), ``hints`` (k, 30:

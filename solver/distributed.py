@@ -3,12 +3,14 @@
 The local core runs first until enough boxes are pending, then the pending boxes, with what their
 parents handed them (the core's pending state: hints and unresolved orientation parts), are
 shipped as shards of plain arrays to Ray tasks. Each task runs the same core on its shard with its
-own budget of box tests and hands back its classified boxes and the boxes still pending, which the
-driver splits again into new shards: work keeps balancing without a task ever holding much.
+own budget of work (LPs and box tests: deterministic counts that track CPU time), splits the
+boxes still pending into new shards and submits them as tasks itself, and hands back its
+classified boxes: work keeps balancing without a task ever holding much, and the one driver only
+collects (it sends a handful of tasks, not one per shard).
 
 A box's outcome depends only on the box and its parent's hand-over, so the union of the shards'
 boxes is exactly the local run's. The driver's answer does not depend on timing or on the number
-of workers either: shards are cut by box budgets and named by their path in the split tree, and
+of workers either: shards are cut by budgets of work and named by their path in the split tree, and
 the merge reads them in path order (boxes and volume sums in that order; of several shards that
 prove a box outside, the first in path order gives the witness).
 
@@ -24,6 +26,7 @@ import re
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -38,26 +41,47 @@ ENGINES = ("local", "ray")
 SEED_STEP = 512
 SEED_PENDING = 512
 #: The initial pending list is cut into this many shards (fewer when fewer boxes are pending).
-#: Every task costs the one driver milliseconds of CPU (Ray's submit and receipt, 2 to 3 ms here),
-#: one task after another: with 1,040 tasks (512 seed shards, budgets of 2,048, re-splits into 8)
-#: the driver, not the workers, set the pace past a few workers (cube8's frame at eps 0.05,
-#: simulated with 1 ms of the driver's and 2.5 ms of the worker's per task: 81 % at 8 workers, 31 %
-#: at 64); this policy makes 328 tasks (93 %, 63 %), and fewer seed shards or pieces balance worse
-#: at 64 workers (docs/distributed.md, "Scale-up").
 SEED_SHARDS = 128
-#: Box tests per task (a total-orientation map counts the orientation parts it tests; see
-#: :func:`run_shard` for how the budget is kept): cube8's frame map at eps 0.05 tests a part in
-#: about 13 us of CPU, so a full task does about 50 ms of work against Ray's ~6 ms of CPU per task.
-TASK_BOXES = 4096
+#: The driver sends the seed shards in this many groups, one task each, which submits its group's
+#: shards: every task the driver submits costs it about 0.5 ms of CPU, one after another (128 of
+#: them would keep 64 workers waiting for 60 ms), a worker submits as fast and the groups' workers
+#: do it side by side.
+SEED_GROUPS = 8
+#: A task's budget, in the core's units of work (its LPs plus ``_core.BOX_WORK`` per box test:
+#: ``paver::work``), which track its CPU time; see :func:`run_shard` for how it is kept. A budget
+#: of box tests did not: a box test of cube8's frame at eps 0.05 costs 26 to 367 us from shard to
+#: shard, a unit of work 3.8 to 10 us, so a full task does 0.1 to 0.3 s of work. Smaller budgets
+#: balance the split tree better but make more tasks, each costing the one driver a receipt
+#: (docs/distributed.md, "Scale-up").
+TASK_WORK = 32768
 #: Position boxes per round of the core in a total-orientation shard (see :func:`run_shard`).
-#: Rounds of 4 or 8 stop nearer the budget but simulated no better (docs/distributed.md, "Scale-up").
+#: Rounds of 4 stop nearer the budget but simulated no better with this budget (docs/distributed.md,
+#: "Scale-up").
 ORIENT_ROUND = 16
-#: A shard handed back with pending boxes is split into this many new shards.
-RESPLIT = 4
+#: A shard handed back with pending boxes is split into this many new shards, which its task
+#: submits itself: the driver, which would pay milliseconds per task, one task after another, only
+#: collects the results. 8 rather than 4: a dear region's chain of re-splits is shorter
+#: (docs/distributed.md, "Scale-up").
+RESPLIT = 8
+#: Clusters of at least this many CPUs have their tasks submit their re-split shards; on smaller
+#: ones the driver does (it keeps up with a few workers, and a task that submits tasks owns them:
+#: its process takes part in their every step: 1.5 ms of CPU per task on the workers against 0.1 ms
+#: split by the driver, cube8's frame at eps 0.05). The split tree, so the result, is the same
+#: either way. At 8 workers the tasks' way simulates 95 % against the driver's 84 % (its 3.1 ms per
+#: task, one after another).
+WORKER_SPLIT_CPUS = 8
 #: Task retries when a worker process or node dies (Ray resubmits the same shard).
 RETRIES = 5
 #: Seconds between the driver's checks of cancel and progress while tasks run.
 POLL = 0.1
+#: Seconds the driver lets finished tasks gather after the first, when it has no shards of its own
+#: to submit: a wait costs it microseconds per task still running (about 2 ms with a few hundred),
+#: so waking for every finished task would cost more than the result itself (0.7 ms); polling on a
+#: clock instead costs it CPU for every second the run lasts. Workers never wait for the driver,
+#: but the run's end does: 10 ms simulated better than 20 or 40 at 64 workers.
+COLLECT = 0.01
+#: Seconds a stopped run waits for its cancelled tasks to end (each ends in well under a second).
+CANCEL_WAIT = 30.0
 
 PaveFn = Callable[..., dict]
 
@@ -108,37 +132,63 @@ def connect(address: str | None = None):
     return ray
 
 
-_SHARD_TASK = None
+_TASKS: dict[str, Any] = {}
 
 
-def _shard_task():
-    """The remote function, made on first use so that importing this module needs no Ray."""
-    global _SHARD_TASK
-    if _SHARD_TASK is None:
-        ray = _ray()
-        _SHARD_TASK = ray.remote(num_cpus=1, max_retries=RETRIES, retry_exceptions=False)(run_shard)
-    return _SHARD_TASK
+def _task(function: Callable) -> Any:
+    """``function`` as a Ray task of one CPU, made on first use in each process (the driver and
+    the workers that submit shards), so that importing this module needs no Ray."""
+    name = function.__name__
+    if name not in _TASKS:
+        _TASKS[name] = _ray().remote(num_cpus=1, max_retries=RETRIES, retry_exceptions=False)(function)
+    return _TASKS[name]
 
 
-def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: int, time_limit: float | None,
-              options: dict) -> dict:
+def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: int | None, max_work: int,
+              time_limit: float | None, options: dict, resplit: int = 0) -> dict:
     """One shard on one worker: the core from the shard's pending state, one thread (a task is
-    one CPU of the cluster), until ``max_boxes`` box tests, handing back what is still pending.
+    one CPU of the cluster), until ``max_work`` units of work (or ``max_boxes`` box tests: its share
+    of a run's box budget), handing back what is still pending.
 
     The core checks its budget between rounds, and a round of a total-orientation map is up to
     512 position boxes of hundreds of part tests each: one round would overshoot the budget many
     times over (cube8's frame map: one shard held 6 % of the work). So the shard's rounds are of
     ``ORIENT_ROUND`` position boxes there, in one call (the problem, the pending state and the
-    result are converted once: calls of one round each cost 0.3 ms apiece, a few per shard)."""
-    cpu0 = time.process_time()
+    result are converted once: calls of one round each cost 0.3 ms apiece, a few per shard).
+
+    With ``resplit`` (in a Ray task), the boxes still pending after the budget are split into that
+    many shards, submitted as tasks from here with the same arguments (``children``: their refs, in
+    the order of ``split_state(pending, resplit)``, which the driver can rebuild from ``pending``
+    should one be lost); the driver only collects them."""
+    t0, cpu0 = time.perf_counter(), time.process_time()
     r = _core.pave(
         args, eps, mode=mode, pending=state, keep_pending=True, check_corners=False, threads=1,
-        max_boxes=max_boxes, time_limit=time_limit, progress=None,
+        max_boxes=max_boxes, max_work=max_work, time_limit=time_limit, progress=None,
         batch=ORIENT_ROUND if mode == "orient" else None, **options,
     )
     # The work itself, whatever else the machine runs (bench/bench_scale.py simulates from it).
     r["cpu_seconds"] = time.process_time() - cpu0
+    if resplit and r["witness"] is None and r["status"] == "box_limit" and state_size(r["pending"]):
+        left = None if time_limit is None else max(1e-3, time_limit - (time.perf_counter() - t0))
+        r["children"] = _submit(args, eps, mode, split_state(r["pending"], resplit), max_boxes, max_work, left,
+                                options, resplit)
+        r["submit_seconds"] = time.process_time() - cpu0 - r["cpu_seconds"]
     return r
+
+
+def run_group(args: dict, eps: list[float], mode: str, shards: list[dict], max_boxes: int | None, max_work: int,
+              time_limit: float | None, options: dict, resplit: int) -> dict:
+    """A group of seed shards, submitted as tasks from a worker (see ``SEED_GROUPS``)."""
+    cpu0 = time.process_time()
+    refs = _submit(args, eps, mode, shards, max_boxes, max_work, time_limit, options, resplit)
+    return {"children": refs, "submit_seconds": time.process_time() - cpu0}
+
+
+def _submit(args, eps, mode, shards, max_boxes, max_work, time_limit, options, resplit) -> list:
+    # The problem (a few kB) goes inline with each task: as an object of the store (ray.put)
+    # every task fetched it through the raylet, about 1 ms of CPU per task.
+    task = _task(run_shard)
+    return [task.remote(args, eps, mode, s, max_boxes, max_work, time_limit, options, resplit) for s in shards]
 
 
 # --- pending states -------------------------------------------------------------------------------
@@ -159,10 +209,16 @@ def state_slice(state: dict, i: int, j: int) -> dict:
 
 def split_state(state: dict, pieces: int) -> list[dict]:
     """Contiguous pieces of nearly equal size, in the state's order (next box first)."""
-    k = state_size(state)
-    pieces = max(1, min(pieces, k))
-    cuts = [round(i * k / pieces) for i in range(pieces + 1)]
-    return [state_slice(state, a, b) for a, b in zip(cuts, cuts[1:]) if b > a]
+    cuts = _cuts(state_size(state), pieces)
+    return [state_slice(state, a, b) for a, b in pairwise(cuts)]
+
+
+def _cuts(k: int, pieces: int) -> list[int]:
+    """Where :func:`split_state` cuts ``k`` boxes: no empty piece (none at all of no box)."""
+    pieces = min(pieces, k)
+    if pieces < 1:
+        return [0]
+    return [round(i * k / pieces) for i in range(pieces + 1)]
 
 
 def _volume(boxes: np.ndarray, mode: str, npos: int) -> float:
@@ -186,6 +242,8 @@ class ShardRecord:
     seconds: float = 0.0
     parent: tuple[int, ...] | None = None
     cpu_seconds: float = 0.0
+    submit_seconds: float = 0.0  # the worker's CPU seconds submitting the shard's re-split shards
+    lps: int = 0
 
 
 @dataclass
@@ -196,6 +254,42 @@ class RunLog:
     seed_seconds: float = 0.0
     shards: list[ShardRecord] = field(default_factory=list)
     seed_cpu_seconds: float = 0.0  # the driver's, over all its threads
+    #: The groups of seed shards, in order: how many shards each, and its worker's CPU seconds
+    #: submitting them; and the driver's CPU seconds submitting the groups.
+    groups: list[tuple[int, float]] = field(default_factory=list)
+    group_submit_seconds: float = 0.0
+    #: The driver's waits for finished tasks that returned some, and its CPU seconds in all its
+    #: waits: a wait costs it in proportion to the tasks still running, not to those it returns.
+    wakes: int = 0
+    wait_cpu_seconds: float = 0.0
+
+
+@dataclass
+class _Shard:
+    """A shard the driver knows of: its state, or where to cut it from (its parent's pending
+    state, split as the parent's task split it), built only if the driver must submit it again."""
+
+    path: tuple[int, ...]
+    size: int
+    n: int | None = None  # its share of the run's box budget
+    state_: dict | None = None
+    source: tuple[dict, int, int] | None = None  # (pending state, piece, pieces)
+
+    @classmethod
+    def of(cls, path: tuple[int, ...], state: dict) -> _Shard:
+        return cls(path, state_size(state), state_=state)
+
+    @classmethod
+    def pieces(cls, path: tuple[int, ...], pending: dict, pieces: int) -> list[_Shard]:
+        cuts = _cuts(state_size(pending), pieces)
+        return [cls(path + (i,), b - a, source=(pending, i, pieces)) for i, (a, b) in enumerate(pairwise(cuts))]
+
+    def state(self) -> dict:
+        if self.state_ is None:
+            pending, i, pieces = self.source
+            a, b = _cuts(state_size(pending), pieces)[i : i + 2]
+            self.state_ = state_slice(pending, a, b)
+        return self.state_
 
 
 LAST_RUN = RunLog()
@@ -265,106 +359,152 @@ class _Run:
         return sum(r["boxes"] for _, r in self.parts)
 
     def distribute(self, ray, state: dict, deadline: float | None, progress, options: dict) -> dict:
-        task = _shard_task()
-        queue = [((1, i), s) for i, s in enumerate(split_state(state, SEED_SHARDS))]  # a heap by path
-        running: dict[Any, tuple[tuple[int, ...], dict, int]] = {}
+        # Without a box budget, on a cluster of WORKER_SPLIT_CPUS or more, the tasks submit their
+        # re-split shards themselves and the driver sends only the groups of seed shards; else
+        # (a budget is the driver's to share out) the driver submits every shard itself, a few per
+        # CPU in flight, in path order. The shards, their paths and budgets are the same.
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        resplit = RESPLIT if self.max_boxes is None and cpus >= WORKER_SPLIT_CPUS else 0
+        budget = None if self.max_boxes is None else self.max_boxes - self.boxes()
+        seeds = [_Shard.of((1, i), s) for i, s in enumerate(split_state(state, SEED_SHARDS))]
+        queue: list[tuple[tuple[int, ...], _Shard]] = []  # shards the driver submits: a heap by path
+        running: dict[Any, _Shard] = {}  # every task known to be submitted and not yet collected
+        groups: dict[Any, list[_Shard]] = {}
         attempts: dict[tuple[int, ...], int] = {}
         stopped: list[tuple[tuple[int, ...], dict]] = []  # shards stopped by the time limit or cancel
         witness_path: tuple[int, ...] | None = None
-        budget = None if self.max_boxes is None else self.max_boxes - self.boxes()
         stop = None  # why the run ends early: "cancelled", "time_limit" or "box_limit"
-        slots = 2 * max(1, int(ray.cluster_resources().get("CPU", 1)))
+        slots = 2 * max(1, cpus)
         last_report = 0.0
 
-        def launch(path: tuple[int, ...], s: dict, n: int) -> None:
-            # The problem (a few kB) goes inline with each task: as an object of the store
-            # (ray.put) every task fetched it through the raylet, about 1 ms of CPU per task.
-            ref = task.remote(self.problem, self.eps, self.mode, s, n, _left(deadline), options)
-            running[ref] = (path, s, n)
+        def launch(x: _Shard) -> None:
+            ref = _submit(self.problem, self.eps, self.mode, [x.state()], x.n, TASK_WORK, _left(deadline), options,
+                          resplit)[0]
+            running[ref] = x
 
+        def behind_witness(refs: list) -> None:
+            # Shards after the witness in path order do not count: stopped, with what they submitted.
+            late = [ref for ref in refs if running[ref].path > witness_path]
+            for ref in late:
+                running.pop(ref)
+            _cancel(ray, late)
+
+        if resplit:
+            cpu0 = time.process_time()
+            group = _task(run_group)
+            cuts = _cuts(len(seeds), SEED_GROUPS)
+            for a, b in pairwise(cuts):
+                ref = group.remote(self.problem, self.eps, self.mode, [x.state() for x in seeds[a:b]], None, TASK_WORK,
+                                   _left(deadline), options, resplit)
+                groups[ref] = seeds[a:b]
+            self.log.group_submit_seconds = time.process_time() - cpu0
+        else:
+            queue = [(x.path, x) for x in seeds]  # sorted by path: a heap
         try:
-            while queue or running:
-                # In path order, a few tasks per CPU in flight: a witness found early in path
-                # order spares the shards after it.
+            while queue or running or groups:
                 while queue and stop is None and len(running) < slots:
-                    path, s = heapq.heappop(queue)
+                    path, x = heapq.heappop(queue)
                     if witness_path is not None and path > witness_path:
                         continue
-                    n = TASK_BOXES if budget is None else min(TASK_BOXES, budget)
-                    if n <= 0:
-                        stop = "box_limit"
-                        heapq.heappush(queue, (path, s))
-                        break
                     if budget is not None:
-                        budget -= n
-                    launch(path, s, n)
-                if not running:
+                        # A task's box tests: at most its work over BOX_WORK (and one round more).
+                        x.n = min(TASK_WORK // _core.BOX_WORK, budget)
+                        if x.n <= 0:
+                            stop = "box_limit"
+                            heapq.heappush(queue, (path, x))
+                            break
+                        budget -= x.n
+                    launch(x)
+                if not running and not groups:
                     break
-                done, rest = ray.wait(list(running), num_returns=1, timeout=POLL)
+                cpu0 = time.process_time()
+                done, rest = ray.wait([*groups, *running], num_returns=1, timeout=POLL)
                 if done and rest:
+                    if resplit:
+                        time.sleep(COLLECT)  # no shard of the driver's waits: let results gather
                     done += ray.wait(rest, num_returns=len(rest), timeout=0)[0]
+                self.log.wakes += bool(done)
+                self.log.wait_cpu_seconds += time.process_time() - cpu0
                 for ref in done:
-                    if ref not in running:
+                    if ref in groups:
+                        g = groups.pop(ref)
+                        try:
+                            got = ray.get(ref)
+                        except ray.exceptions.RayTaskError:
+                            raise
+                        except ray.exceptions.RayError:
+                            for x in g:  # its worker is lost: the driver submits the shards itself
+                                launch(x)
+                            continue
+                        self.log.groups.append((len(g), got["submit_seconds"]))
+                        running.update(zip(got["children"], g))
+                        if witness_path is not None:
+                            behind_witness(got["children"])
+                        continue
+                    x = running.pop(ref, None)
+                    if x is None:
                         continue  # cancelled a moment ago, behind a witness earlier in path order
-                    path, s, n = running.pop(ref)
                     try:
                         r = ray.get(ref)
                     except ray.exceptions.RayTaskError:
                         raise  # the core itself failed: not a fault of the cluster
                     except ray.exceptions.RayError:
-                        # Ray's own retries are spent (a node lost): the driver submits it again.
-                        attempts[path] = attempts.get(path, 0) + 1
-                        if attempts[path] > RETRIES:
+                        # Ray's own retries are spent (a node lost), or the worker that submitted
+                        # the task is gone: the driver submits it again.
+                        attempts[x.path] = attempts.get(x.path, 0) + 1
+                        if attempts[x.path] > RETRIES:
                             raise
-                        launch(path, s, n)
+                        launch(x)
                         continue
+                    path = x.path
                     if budget is not None:
-                        budget += n - r["boxes"]
-                    self.log.shards.append(
-                        ShardRecord(path, state_size(s), r["boxes"], r["seconds"], path[:-1], r.get("cpu_seconds", 0.0))
-                    )
+                        budget += x.n - r["boxes"]
+                    self.log.shards.append(ShardRecord(path, x.size, r["boxes"], r["seconds"], path[:-1],
+                                                       r["cpu_seconds"], r.get("submit_seconds", 0.0), r["lps"]))
                     self.add(path, r)
+                    pending = r["pending"]
                     if r["witness"] is not None:
                         if witness_path is None or path < witness_path:
                             witness_path = path
-                        for other in [o for o, (p, _, _) in running.items() if p > witness_path]:
-                            ray.cancel(other, force=True)
-                            running.pop(other)
-                        continue
-                    pending = r["pending"]
-                    if state_size(pending):
+                        behind_witness(list(running))
+                    elif "children" in r:
+                        children = r.pop("children")  # the part keeps no ref: their results go once taken
+                        running.update(zip(children, _Shard.pieces(path, pending, resplit)))
+                        if witness_path is not None:
+                            behind_witness(children)
+                    elif state_size(pending):
                         if r["status"] in ("cancelled", "time_limit"):
                             stopped.append((path + (0,), pending))
                             stop = stop or r["status"]
                         else:
-                            for i, c in enumerate(split_state(pending, RESPLIT)):
-                                heapq.heappush(queue, (path + (i,), c))
+                            for c in _Shard.pieces(path, pending, RESPLIT):
+                                heapq.heappush(queue, (c.path, c))
                 secs = time.perf_counter() - self.t0
                 if deadline is not None and time.perf_counter() >= deadline:
                     stop = stop or "time_limit"
                 if progress is not None and stop is None and secs - last_report >= POLL:
                     last_report = secs
-                    if progress(self.report(queue, running, secs)):
+                    if progress(self.report(queue, running, groups, secs)):
                         stop = "cancelled"
                 if stop in ("cancelled", "time_limit"):
                     # A stopped task's shard is not lost: its start boxes count as undecided.
-                    for ref, (path, s, _) in running.items():
-                        ray.cancel(ref, force=True)
-                        stopped.append((path, s))
+                    stopped += [(x.path, x.state()) for x in running.values()]
+                    stopped += [(x.path, x.state()) for g in groups.values() for x in g]
+                    _cancel(ray, [*running, *groups])
                     running.clear()
+                    groups.clear()
         except BaseException:
-            for ref in running:
-                ray.cancel(ref, force=True)
+            _cancel(ray, [*running, *groups])
             raise
         if witness_path is not None:
             return self.merge(witness_path=witness_path)
-        leftover = [s for _, s in sorted(stopped + queue, key=lambda e: e[0])]
+        leftover = [s for _, s in sorted(stopped + [(p, x.state()) for p, x in queue], key=lambda e: e[0])]
         out = self.merge(leftover, stop or "complete")
         if progress is not None:
             progress(self.final_report(out))
         return out
 
-    def report(self, queue: list, running: dict, secs: float) -> dict:
+    def report(self, queue: list, running: dict, groups: dict, secs: float) -> dict:
         rs = [r for _, r in self.parts]
         total = self.volume_total()
         decided = sum(r["volume_inside"] + r["volume_outside"] for r in rs)
@@ -373,7 +513,8 @@ class _Run:
             "inside": sum(r["n_inside"] for r in rs),
             "outside": sum(r["n_outside"] for r in rs),
             "undecided": sum(len(r["undecided"]) for r in rs),
-            "pending": sum(state_size(s) for _, s in queue) + sum(state_size(s) for _, s, _ in running.values()),
+            "pending": sum(x.size for _, x in queue) + sum(x.size for x in running.values())
+            + sum(x.size for g in groups.values() for x in g),
             "volume_decided": min(1.0, decided / total) if total > 0 else 0.0,
             "seconds": secs,
         }
@@ -448,6 +589,22 @@ def _geometry_splits(values: list[dict[str, int]]) -> dict[str, int]:
         return (int(m[2]), m[1] == "attachments", m[3])
 
     return {k: total[k] for k in sorted(total, key=order)}
+
+
+def _cancel(ray, refs: list) -> None:
+    """Cancels tasks and what they submitted: Ray's cancel reaches the tasks a running task has
+    submitted, not those of a task already finished, whose result names them (``children``)."""
+    todo = list(refs)
+    end = time.perf_counter() + CANCEL_WAIT
+    while todo and time.perf_counter() < end:
+        for ref in todo:
+            ray.cancel(ref, force=True)
+        done, todo = ray.wait(todo, num_returns=len(todo), timeout=end - time.perf_counter())
+        for ref in done:
+            try:
+                todo += ray.get(ref).get("children", [])
+            except ray.exceptions.RayError:
+                pass  # cancelled before it finished, or lost
 
 
 def _left(deadline: float | None) -> float | None:

@@ -171,8 +171,10 @@ def fine_shards(monkeypatch):
     monkeypatch.setattr(distributed, "SEED_STEP", 64)
     monkeypatch.setattr(distributed, "SEED_PENDING", 8)
     monkeypatch.setattr(distributed, "SEED_SHARDS", 6)
-    monkeypatch.setattr(distributed, "TASK_BOXES", 300)
+    monkeypatch.setattr(distributed, "TASK_WORK", 2000)
     monkeypatch.setattr(distributed, "RESPLIT", 3)
+    monkeypatch.setattr(distributed, "SEED_GROUPS", 2)
+    monkeypatch.setattr(distributed, "WORKER_SPLIT_CPUS", 1)  # the tasks submit their re-split shards
 
 
 # --- cases ----------------------------------------------------------------------------------------
@@ -213,22 +215,26 @@ def assert_same_map(local, far) -> None:
 
 # --- the core's pending state (no Ray needed) ------------------------------------------------------
 @pytest.mark.parametrize(
-    "make, mode, eps, batch",
-    [(fig7, "map", 0.01, None), (fig8, "orient", 0.05, None), (fig8, "orient", 0.05, 4)],
-    ids=["map", "orient", "orient-rounds-of-4"],
+    "make, mode, eps, batch, budget",
+    [(fig7, "map", 0.01, None, "max_boxes"), (fig8, "orient", 0.05, None, "max_boxes"),
+     (fig8, "orient", 0.05, 4, "max_boxes"), (fig7, "map", 0.01, None, "max_work"),
+     (fig8, "orient", 0.05, 4, "max_work")],
+    ids=["map", "orient", "orient-rounds-of-4", "map-by-work", "orient-by-work"],
 )
-def test_a_run_cut_into_slices_of_its_pending_state_gives_the_boxes_of_one_run(make, mode, eps, batch):
+def test_a_run_cut_into_slices_of_its_pending_state_gives_the_boxes_of_one_run(make, mode, eps, batch, budget):
     problem = make()
     args = problem.core_args()
     ev, _, _ = resolution(problem, eps, None, None)
     whole = _core.pave(args, ev, mode=mode)
-    first = _core.pave(args, ev, mode=mode, max_boxes=100, keep_pending=True, batch=batch)
+    # A budget of work (LPs and box tests) stops slices as a budget of box tests does.
+    unit = 1 if budget == "max_boxes" else 2 * _core.BOX_WORK
+    first = _core.pave(args, ev, mode=mode, keep_pending=True, batch=batch, **{budget: 100 * unit})
     assert first["status"] == "box_limit" and distributed.state_size(first["pending"]) > 3
     got = {c: [first[c]] for c in ("inside", "outside", "undecided")}
     todo = distributed.split_state(first["pending"], 3)
     while todo:  # slices run in any order, each stopped and split again
-        r = _core.pave(args, ev, mode=mode, pending=todo.pop(), max_boxes=150, keep_pending=True, check_corners=False,
-                       batch=batch)
+        r = _core.pave(args, ev, mode=mode, pending=todo.pop(), keep_pending=True, check_corners=False,
+                       batch=batch, **{budget: 150 * unit})
         for c in got:
             got[c].append(r[c])
         todo += distributed.split_state(r["pending"], 2)
@@ -256,6 +262,36 @@ def test_small_rounds_keep_a_total_orientation_shard_near_its_budget():
         _core.pave(args, ev, mode="orient", batch=0)
 
 
+def test_a_work_budget_stops_a_shard_once_its_lps_and_box_tests_reach_it():
+    # solver/distributed.py's task budget (TASK_WORK): the core's LPs plus BOX_WORK per box test,
+    # checked between rounds, so a run stops in the round that reaches it. cube8's frame, where a
+    # box test's LPs number from none to dozens.
+    problem = cube8_frame()
+    args = problem.core_args()
+    ev, _, _ = resolution(problem, 0.05, None, None)
+    state = _core.pave(args, ev, mode="orient", max_boxes=5000, keep_pending=True)["pending"]
+
+    def work(r: dict) -> int:
+        return r["lps"] + _core.BOX_WORK * r["boxes"]
+
+    for budget in (2000, 20000):
+        r = _core.pave(args, ev, mode="orient", pending=state, max_work=budget, keep_pending=True,
+                       check_corners=False, batch=1)
+        assert r["status"] == "box_limit" and distributed.state_size(r["pending"])
+        assert budget <= work(r) < 2 * budget
+        # Checked between rounds: a budget of exactly that work ends after the same round, one
+        # unit more runs another.
+        same = _core.pave(args, ev, mode="orient", pending=state, max_work=work(r), keep_pending=True,
+                          check_corners=False, batch=1)
+        more = _core.pave(args, ev, mode="orient", pending=state, max_work=work(r) + 1, keep_pending=True,
+                          check_corners=False, batch=1)
+        assert same["boxes"] == r["boxes"] < more["boxes"]
+    # Both budgets: whichever is reached first.
+    both = _core.pave(args, ev, mode="orient", pending=state, max_work=20000, max_boxes=50, keep_pending=True,
+                      check_corners=False, batch=1)
+    assert both["status"] == "box_limit" and work(both) < 20000
+
+
 def test_a_pending_state_that_does_not_fit_is_refused():
     problem = fig7()
     args = problem.core_args()
@@ -265,19 +301,36 @@ def test_a_pending_state_that_does_not_fit_is_refused():
         _core.pave(args, ev, mode="map", pending={**state, "offsets": state["offsets"][:-1]})
 
 
-def test_the_simulated_scale_up_charges_the_driver_one_task_at_a_time():
-    # bench/bench_scale.py's model (docs/distributed.md, "Scale-up"): one driver sends every task,
-    # so 64 workers cannot start 128 tasks faster than it sends them.
+def test_the_simulated_scale_up_runs_the_engine_s_policy(monkeypatch):
+    # bench/bench_scale.py's model of solver/distributed.py (docs/distributed.md, "Scale-up"): on
+    # WORKER_SPLIT_CPUS workers or more the driver sends the groups of seed shards, each task submits
+    # its re-split shards itself, and the driver takes the results in batches; below, the driver
+    # submits every shard, one after another.
     from bench.bench_scale import simulate
 
-    log = distributed.RunLog(seed_seconds=0.5, shards=[
+    monkeypatch.setattr(distributed, "WORKER_SPLIT_CPUS", 2)
+    wide = distributed.RunLog(seed_cpu_seconds=0.5, groups=[(64, 0.0), (64, 0.0)], shards=[
         distributed.ShardRecord((1, i), 1, boxes=10, cpu_seconds=0.01) for i in range(128)])
-    free = simulate(log, 64)
-    assert free["makespan"] == pytest.approx(0.5 + 2 * 0.01)  # two rounds of 64 tasks
-    bound = simulate(log, 64, overhead=0.002, driver=0.001)
-    # The last task leaves the driver at 0.5 + 128 ms and then runs: 10 ms of work, 2 ms of overhead.
-    assert bound["makespan"] == pytest.approx(0.5 + 0.128 + 0.01 + 0.002)
-    assert bound["efficiency"] < free["efficiency"]
+    assert simulate(wide, 64)["makespan"] == pytest.approx(0.5 + 2 * 0.01)  # two rounds of 64 tasks
+    # One group of two shards, the first of which is split again, on two workers.
+    tree = distributed.RunLog(seed_cpu_seconds=0.5, groups=[(2, 0.0)], shards=[
+        distributed.ShardRecord(p, 1, boxes=10, cpu_seconds=0.01) for p in ((1, 0), (1, 1), (1, 0, 0))])
+    # The group is sent at 0.502 and submits (1, 0) and (1, 1), ready at 0.503 and 0.504; (1, 0)
+    # ends at 0.513 and submits (1, 0, 0), ready at 0.514 and done 10 ms later.
+    assert simulate(tree, 2, submit=0.001, driver_submit=0.002)["makespan"] == pytest.approx(0.524)
+    # A driver taking 20 ms per result ends last: results at 0.504 (the group), 0.514 (both seed
+    # shards: (1, 0) once it has submitted its child) and 0.524, taken one batch at a time.
+    assert simulate(tree, 2, submit=0.001, driver_submit=0.002, driver=0.02)["makespan"] == pytest.approx(0.584)
+    # Letting results gather 15 ms after each first one: at 0.519 it takes the group's and both
+    # seed shards' (+ 1 ms for the wait, 3 ms for the results), then wakes at 0.524 for the last.
+    gather = simulate(tree, 2, submit=0.001, driver_submit=0.002, driver=0.001, wake=0.001, collect=0.015)
+    assert gather["makespan"] == pytest.approx(0.524 + 0.001 + 0.001)
+    slow = simulate(tree, 2, overhead=0.003, submit=0.001, driver_submit=0.002)
+    assert slow["makespan"] == pytest.approx(0.524 + 3 * 0.003)  # the group and two tasks on the path
+    assert slow["efficiency"] < simulate(tree, 2)["efficiency"]
+    # Split by the driver (one worker, below WORKER_SPLIT_CPUS): 5 ms of the driver's before each
+    # task, 2 ms of the worker's in it, one task after another.
+    assert simulate(tree, 1, driver_task=0.005, overhead=0.002)["makespan"] == pytest.approx(0.5 + 3 * 0.017)
 
 
 # --- identical results ----------------------------------------------------------------------------
@@ -307,13 +360,25 @@ def test_map_on_ray_gives_the_local_boxes(cluster, fine_shards, make, eps):
 
 
 @pytest.mark.parametrize("make, eps", [(fig8, 0.05), (cube8_frame, 0.1)], ids=["planar", "cube8"])
-def test_orient_on_ray_gives_the_local_boxes(cluster, fine_shards, make, eps):
+def test_orient_on_ray_gives_the_local_boxes(cluster, fine_shards, monkeypatch, make, eps):
     problem = make()
     local = solver.total_orientation(problem, eps=eps)
     far = solver.total_orientation(problem, eps=eps, engine="ray", ray_address=cluster.address)
-    assert len(distributed.LAST_RUN.shards) > 1
-    assert any(len(s.path) > 2 for s in distributed.LAST_RUN.shards)  # shards were split again
+    log = distributed.LAST_RUN
+    assert len(log.shards) > 1
+    # The driver sent the seed shards in groups; the shards split again were submitted by the
+    # tasks that split them (docs/distributed.md, "How the work is split").
+    assert len(log.groups) == 2 and sum(k for k, _ in log.groups) == sum(len(s.path) == 2 for s in log.shards)
+    parents = {s.path[:-1] for s in log.shards if len(s.path) > 2}
+    assert parents and all(s.submit_seconds > 0 for s in log.shards if s.path in parents)
     assert_same_map(local, far)
+    # Split by the driver (a small cluster), the same shards: the same tree, paths and box tests.
+    monkeypatch.setattr(distributed, "WORKER_SPLIT_CPUS", 10**6)
+    again = solver.total_orientation(problem, eps=eps, engine="ray", ray_address=cluster.address)
+    assert not distributed.LAST_RUN.groups
+    assert sorted((s.path, s.size, s.boxes) for s in distributed.LAST_RUN.shards) == sorted(
+        (s.path, s.size, s.boxes) for s in log.shards)
+    assert_same_map(local, again)
 
 
 def test_a_false_verdict_on_ray_is_the_local_one_with_a_proven_witness_the_same_every_time(cluster, fine_shards):
@@ -403,7 +468,7 @@ def clearance_problem(base: str, workspace=None, **clearance) -> solver.Problem:
 )
 def test_verify_with_clearance_on_ray_gives_the_local_result(cluster, monkeypatch, problem, eps, verdict, clear):
     # A policy fine enough to spread even the 71 box tests of the true case.
-    for name, value in (("SEED_STEP", 8), ("SEED_PENDING", 4), ("SEED_SHARDS", 4), ("TASK_BOXES", 10), ("RESPLIT", 2)):
+    for name, value in (("SEED_STEP", 8), ("SEED_PENDING", 4), ("SEED_SHARDS", 4), ("TASK_WORK", 40), ("RESPLIT", 2)):
         monkeypatch.setattr(distributed, name, value)
     local = solver.verify(problem, eps=eps)
     far = solver.verify(problem, eps=eps, engine="ray", ray_address=cluster.address)
@@ -453,8 +518,11 @@ def head_node_held():
         ray.kill(holder)
 
 
-def test_a_worker_killed_mid_map_loses_nothing(cluster, monkeypatch):
-    monkeypatch.setattr(distributed, "TASK_BOXES", 500)
+@pytest.mark.parametrize("split_by", ["tasks", "driver"])
+def test_a_worker_killed_mid_map_loses_nothing(cluster, monkeypatch, split_by):
+    # Split by tasks, the killed process can own tasks it submitted: the driver submits them again.
+    monkeypatch.setattr(distributed, "TASK_WORK", 8000)
+    monkeypatch.setattr(distributed, "WORKER_SPLIT_CPUS", 1 if split_by == "tasks" else 10**6)
     problem = cube8_frame()
     local = solver.total_orientation(problem, eps=0.1)
     killed: list[int] = []
@@ -493,6 +561,20 @@ def test_a_cancelled_run_keeps_its_boxes_and_resumes_as_locally(cluster, fine_sh
     v = part.volumes
     assert v.inside + v.outside + v.undecided == pytest.approx(v.total, rel=1e-12)
     # Resumed from the same boxes, the Ray run and the local run agree.
+    local = solver.total_orientation(problem, eps=0.1, resume=part)
+    far = solver.total_orientation(problem, eps=0.1, resume=part, engine="ray", ray_address=cluster.address)
+    assert_same_map(local, far)
+
+
+def test_a_box_budget_on_ray_is_shared_out_by_the_driver(cluster, fine_shards):
+    # A budget is the driver's to share: it submits every shard itself, none split by a task.
+    problem = cube8_frame()
+    part = solver.total_orientation(problem, eps=0.1, max_boxes=2000, engine="ray", ray_address=cluster.address)
+    log = distributed.LAST_RUN
+    assert part.stats.status == "box_limit" and not log.groups and len(log.shards) > 1
+    assert all(s.submit_seconds == 0 for s in log.shards)
+    v = part.volumes
+    assert v.inside + v.outside + v.undecided == pytest.approx(v.total, rel=1e-12)
     local = solver.total_orientation(problem, eps=0.1, resume=part)
     far = solver.total_orientation(problem, eps=0.1, resume=part, engine="ray", ray_address=cluster.address)
     assert_same_map(local, far)

@@ -301,11 +301,12 @@ fn pending_dict<'py>(py: Python<'py>, pending: &[Pending], n: usize) -> PyResult
 /// `batch` replaces the core's boxes per round (`Config::batch`): the budget is checked between
 /// rounds, so a total-orientation shard of solver/distributed.py keeps to its budget with small
 /// rounds in one call. Outcomes do not depend on it (only which box a `false` names does).
+/// `max_work` is a budget of the core's `paver::work` (LPs and box tests), kept like `max_boxes`.
 #[pyfunction]
 #[pyo3(signature = (problem, eps, mode="verify", start=None, max_boxes=None, time_limit=None, threads=0,
                     bisection="largest", one_shot=true, check_corners=true, progress=None,
                     flip_rohn_for_testing=false, pending=None, keep_pending=false, geometry_splits=None,
-                    batch=None))]
+                    batch=None, max_work=None))]
 #[allow(clippy::too_many_arguments)]
 fn pave(
     py: Python<'_>,
@@ -325,6 +326,7 @@ fn pave(
     keep_pending: bool,
     geometry_splits: Option<u32>,
     batch: Option<usize>,
+    max_work: Option<u64>,
 ) -> PyResult<Py<PyDict>> {
     let p = problem_from(problem)?;
     let n = p.robot.n();
@@ -341,6 +343,7 @@ fn pave(
     e[..n].copy_from_slice(&eps);
     let mut cfg = Config::new(e, mode);
     cfg.max_boxes = max_boxes;
+    cfg.max_work = max_work;
     cfg.time_limit = time_limit;
     cfg.threads = threads;
     cfg.one_shot = one_shot;
@@ -425,5 +428,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     // Checked when a problem is loaded (solver.problem.MAX_CABLES), so a run never meets it.
     m.add("MAX_CABLES", wfw_core::robot::MAXM)?;
+    // A box test's share of `max_work`, in LPs (solver/distributed.py shares a box budget by it).
+    m.add("BOX_WORK", wfw_core::paver::BOX_WORK)?;
     Ok(())
 }

@@ -48,6 +48,9 @@ pub enum Status {
 pub struct Config {
     pub eps: [f64; MAXN],
     pub max_boxes: Option<u64>,
+    /// A budget of [`work`], checked between rounds like `max_boxes` (status `BoxLimit`): a
+    /// shard of solver/distributed.py stops after about the same CPU time whatever its boxes cost.
+    pub max_work: Option<u64>,
     pub time_limit: Option<f64>,
     pub threads: usize,
     pub bisection: Bisection,
@@ -71,6 +74,7 @@ impl Config {
         Config {
             eps,
             max_boxes: None,
+            max_work: None,
             time_limit: None,
             threads: 0,
             bisection: Bisection::LargestScaled,
@@ -89,6 +93,18 @@ impl Config {
             geometry_splits: DEFAULT_GEOMETRY_SPLITS,
         }
     }
+}
+
+/// Box tests' share of [`work`], in LPs.
+pub const BOX_WORK: u64 = 4;
+
+/// A deterministic measure of a run's CPU time: its LPs plus `BOX_WORK` per box test. A box test
+/// takes from no LP to dozens: cube8's frame at eps 0.05, 110 shards of a split tree over
+/// 20 ms of CPU each, CPU seconds against box tests correlate at 0.85 (CPU per test 26 to 367 us),
+/// against LPs at 0.97 (4.3 to 19.6 us per LP, the dearest being shards of few LPs per box test),
+/// against this at 0.99 (3.8 to 10.3 us per unit; 2 or 6 per box test: 4.1 to 11.8, 3.4 to 9.4).
+pub fn work(lps: u64, boxes: u64) -> u64 {
+    lps + BOX_WORK * boxes
 }
 
 /// The default budget of geometry splits per pose box (each split adds two inside tests). cube8
@@ -309,6 +325,10 @@ pub fn pave_pending(
                 break;
             }
             take = take.min((maxb - res.boxes) as usize);
+        }
+        if cfg.max_work.is_some_and(|w| work(res.lps, res.boxes) >= w) {
+            res.status = Status::BoxLimit;
+            break;
         }
         if secs - last_report >= cfg.report_every {
             last_report = secs;
