@@ -18,11 +18,11 @@ by the tasks, as on a cluster of ``WORKER_SPLIT_CPUS`` or more), the CPU seconds
 shards and Ray's per-task costs measured in both runs (:func:`costs`, :func:`driver_costs`: the
 worker processes' CPU while idle, :func:`idle_workers_cpu`, taken off first), the makespan the
 engine would have on W workers (:func:`simulate`: split by the driver below ``WORKER_SPLIT_CPUS``,
-else the driver sends the groups of seed shards, each task submits its re-split shards itself and
-the driver takes the results in batches), against the ideal (the seed's CPU seconds + total shard
-work / W), and the efficiency ideal / makespan: with every cost (each shard costing its CPU
-seconds, its box tests or its units of work at the run's mean), without the driver's, and with
-none (the tree alone).
+else the driver sends the groups of seed shards, each task submits its re-split shards but the
+first, which it runs itself, and the driver takes the results in batches), against the ideal (the
+seed's CPU seconds + total shard work / W), and the efficiency ideal / makespan: with every cost
+(each shard costing its CPU seconds, its box tests or its units of work at the run's mean),
+without the driver's, and with none (the tree alone).
 
 Targets (issue 16): Ray with 2 workers within 15 % of the local engine; simulated efficiency
 >= 80 % at 64 workers at eps 0.05 and 0.02.
@@ -114,12 +114,13 @@ def simulate(log: distributed.RunLog, workers: int, overhead: float = 0.0, by: s
 
     Split by the tasks: after the seed, the driver submits the groups of seed shards
     (``driver_submit`` seconds each, one after another); a group's task submits its shards and a
-    shard's task, once its work is done, its re-split shards (``submit`` seconds each, on that
-    task's worker: a shard is ready when its submit is done), tasks starting in the order they
-    became ready (path order among equals). The driver takes results as the engine does: it wakes
-    at the first finished task, lets others gather for ``collect`` seconds if any are still out,
-    and takes every one finished by then, ``wake`` seconds for the wait and ``driver`` seconds per
-    result, one batch after another; the run ends when it has the last one.
+    shard's task, once its work is done, all its re-split shards but the first (``submit`` seconds
+    each, on that task's worker: a shard is ready when its submit is done), then runs the first
+    itself, and so on down the chain; tasks start in the order they became ready (path order among
+    equals). The driver takes results as the engine does: it wakes at the first finished task, lets
+    others gather for ``collect`` seconds if any are still out, and takes every one finished by
+    then, ``wake`` seconds for the wait and ``driver`` seconds per result (a task's, its chain
+    included), one batch after another; the run ends when it has the last one.
 
     Split by the driver: it submits every shard and splits what comes back, ``driver_task``
     seconds per task one after another (submit, receipt and split), in path order among the
@@ -168,6 +169,12 @@ def _split_by_tasks(log, seeds, children, workers, t0, overhead, driver, submit,
             done, subs = start, item
         else:
             done, subs = start + item.cpu_seconds, children.get(item.path, [])
+            while subs:  # the task submits the others and runs the first piece itself
+                keep, subs = subs[0], subs[1:]
+                for j, c in enumerate(subs):
+                    heapq.heappush(ready, (done + (j + 1) * submit, c.path, c))
+                done += len(subs) * submit + keep.cpu_seconds
+                subs = children.get(keep.path, [])
         for j, c in enumerate(subs):
             heapq.heappush(ready, (done + (j + 1) * submit, c.path, c))
         end = done + len(subs) * submit
@@ -209,7 +216,8 @@ def costs(log: distributed.RunLog, driver_cpu: float, workers_cpu: float) -> dic
     waits over those) and per result it took (the rest of its CPU beyond the seed, per task: the
     receipt, the merge's share, its fixed costs), a worker's per task it submitted, and a worker's
     per task it ran beyond its work and its submits (``overhead``)."""
-    tasks = len(log.shards) + len(log.groups)
+    ran = log.results  # the shard tasks, fewer than the shards: each ran a chain of them
+    tasks = ran + len(log.groups)
     submits = sum(s.submit_seconds for s in log.shards) + sum(c for _, c in log.groups)
     work = sum(s.cpu_seconds for s in log.shards)
     rest = driver_cpu - log.seed_cpu_seconds - log.group_submit_seconds - log.wait_cpu_seconds
@@ -217,7 +225,7 @@ def costs(log: distributed.RunLog, driver_cpu: float, workers_cpu: float) -> dic
         "driver_submit": log.group_submit_seconds / max(1, len(log.groups)),
         "wake": log.wait_cpu_seconds / max(1, log.wakes),
         "driver": rest / max(1, tasks),
-        "submit": submits / max(1, len(log.shards)),
+        "submit": submits / max(1, ran),
         "overhead": max(0.0, workers_cpu - work - submits) / max(1, tasks),
     }
 

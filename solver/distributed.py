@@ -4,9 +4,9 @@ The local core runs first until enough boxes are pending, then the pending boxes
 parents handed them (the core's pending state: hints and unresolved orientation parts), are
 shipped as shards of plain arrays to Ray tasks. Each task runs the same core on its shard with its
 own budget of work (LPs and box tests: deterministic counts that track CPU time), splits the
-boxes still pending into new shards and submits them as tasks itself, and hands back its
-classified boxes: work keeps balancing without a task ever holding much, and the one driver only
-collects (it sends a handful of tasks, not one per shard).
+boxes still pending into new shards, submits them as tasks itself but the first, which it runs
+itself (and so on), and hands back its classified boxes: work keeps balancing without a task ever
+holding much, and the one driver only collects (it sends a handful of tasks, not one per shard).
 
 A box's outcome depends only on the box and its parent's hand-over, so the union of the shards'
 boxes is exactly the local run's. The driver's answer does not depend on timing or on the number
@@ -59,9 +59,9 @@ TASK_WORK = 32768
 #: "Scale-up").
 ORIENT_ROUND = 16
 #: A shard handed back with pending boxes is split into this many new shards, which its task
-#: submits itself: the driver, which would pay milliseconds per task, one task after another, only
-#: collects the results. 8 rather than 4: a dear region's chain of re-splits is shorter
-#: (docs/distributed.md, "Scale-up").
+#: submits itself but the first, which it runs itself (see :func:`run_shard`): the driver, which
+#: would pay milliseconds per task, one task after another, only collects the results. 8 rather
+#: than 4: a dear region's chain of re-splits is shorter (docs/distributed.md, "Scale-up").
 RESPLIT = 8
 #: Clusters of at least this many CPUs have their tasks submit their re-split shards; on smaller
 #: ones the driver does (it keeps up with a few workers, and a task that submits tasks owns them:
@@ -145,10 +145,11 @@ def _task(function: Callable) -> Any:
 
 
 def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: int | None, max_work: int,
-              time_limit: float | None, options: dict, resplit: int = 0) -> dict:
+              time_limit: float | None, options: dict, resplit: int = 0) -> list[dict]:
     """One shard on one worker: the core from the shard's pending state, one thread (a task is
     one CPU of the cluster), until ``max_work`` units of work (or ``max_boxes`` box tests: its share
-    of a run's box budget), handing back what is still pending.
+    of a run's box budget), handing back what is still pending: a list of one core result, or of
+    several with ``resplit`` (below).
 
     The core checks its budget between rounds, and a round of a total-orientation map is up to
     512 position boxes of hundreds of part tests each: one round would overshoot the budget many
@@ -157,23 +158,33 @@ def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: i
     result are converted once: calls of one round each cost 0.3 ms apiece, a few per shard).
 
     With ``resplit`` (in a Ray task), the boxes still pending after the budget are split into that
-    many shards, submitted as tasks from here with the same arguments (``children``: their refs, in
-    the order of ``split_state(pending, resplit)``, which the driver can rebuild from ``pending``
-    should one be lost); the driver only collects them."""
-    t0, cpu0 = time.perf_counter(), time.process_time()
-    r = _core.pave(
-        args, eps, mode=mode, pending=state, keep_pending=True, check_corners=False, threads=1,
-        max_boxes=max_boxes, max_work=max_work, time_limit=time_limit, progress=None,
-        batch=ORIENT_ROUND if mode == "orient" else None, **options,
-    )
-    # The work itself, whatever else the machine runs (bench/bench_scale.py simulates from it).
-    r["cpu_seconds"] = time.process_time() - cpu0
-    if resplit and r["witness"] is None and r["status"] == "box_limit" and state_size(r["pending"]):
-        left = None if time_limit is None else max(1e-3, time_limit - (time.perf_counter() - t0))
-        r["children"] = _submit(args, eps, mode, split_state(r["pending"], resplit), max_boxes, max_work, left,
-                                options, resplit)
+    many shards; all but the first are submitted as tasks from here with the same arguments
+    (``children``: their refs, in the order of ``split_state(pending, resplit)[1:]``, which the
+    driver can rebuild from ``pending`` should one be lost), and the task runs the first itself,
+    the same way, its result next in the list (its path the parent's + ``(0,)``): the same tree
+    of shards, with a task, a submit and a result fewer per re-split, each costing the one driver
+    a receipt (docs/distributed.md, "Scale-up")."""
+    t0 = time.perf_counter()
+
+    def left() -> float | None:
+        return None if time_limit is None else max(1e-3, time_limit - (time.perf_counter() - t0))
+
+    links = []
+    while True:
+        cpu0 = time.process_time()
+        r = _core.pave(
+            args, eps, mode=mode, pending=state, keep_pending=True, check_corners=False, threads=1,
+            max_boxes=max_boxes, max_work=max_work, time_limit=left(), progress=None,
+            batch=ORIENT_ROUND if mode == "orient" else None, **options,
+        )
+        # The work itself, whatever else the machine runs (bench/bench_scale.py simulates from it).
+        r["cpu_seconds"] = time.process_time() - cpu0
+        links.append(r)
+        if not (resplit and r["witness"] is None and r["status"] == "box_limit" and state_size(r["pending"])):
+            return links
+        state, *rest = split_state(r["pending"], resplit)
+        r["children"] = _submit(args, eps, mode, rest, max_boxes, max_work, left(), options, resplit)
         r["submit_seconds"] = time.process_time() - cpu0 - r["cpu_seconds"]
-    return r
 
 
 def run_group(args: dict, eps: list[float], mode: str, shards: list[dict], max_boxes: int | None, max_work: int,
@@ -262,6 +273,9 @@ class RunLog:
     #: waits: a wait costs it in proportion to the tasks still running, not to those it returns.
     wakes: int = 0
     wait_cpu_seconds: float = 0.0
+    #: The shard tasks whose results the driver took: fewer than the shards when tasks ran the
+    #: first piece of their re-splits themselves.
+    results: int = 0
 
 
 @dataclass
@@ -445,7 +459,7 @@ class _Run:
                     if x is None:
                         continue  # cancelled a moment ago, behind a witness earlier in path order
                     try:
-                        r = ray.get(ref)
+                        links = ray.get(ref)
                     except ray.exceptions.RayTaskError:
                         raise  # the core itself failed: not a fault of the cluster
                     except ray.exceptions.RayError:
@@ -456,22 +470,27 @@ class _Run:
                             raise
                         launch(x)
                         continue
-                    path = x.path
+                    self.log.results += 1
                     if budget is not None:
-                        budget += x.n - r["boxes"]
-                    self.log.shards.append(ShardRecord(path, x.size, r["boxes"], r["seconds"], path[:-1],
-                                                       r["cpu_seconds"], r.get("submit_seconds", 0.0), r["lps"]))
-                    self.add(path, r)
-                    pending = r["pending"]
+                        budget += x.n - sum(r["boxes"] for r in links)
+                    path, size = x.path, x.size
+                    for r in links:  # the shard, then the first piece of each re-split, run by the task
+                        self.log.shards.append(ShardRecord(path, size, r["boxes"], r["seconds"], path[:-1],
+                                                           r["cpu_seconds"], r.get("submit_seconds", 0.0), r["lps"]))
+                        self.add(path, r)
+                        pending = r["pending"]
+                        if "children" not in r:
+                            break
+                        children = r.pop("children")  # the part keeps no ref: their results go once taken
+                        first, *rest = _Shard.pieces(path, pending, resplit)
+                        running.update(zip(children, rest))
+                        if witness_path is not None:
+                            behind_witness(children)
+                        path, size = first.path, first.size
                     if r["witness"] is not None:
                         if witness_path is None or path < witness_path:
                             witness_path = path
                         behind_witness(list(running))
-                    elif "children" in r:
-                        children = r.pop("children")  # the part keeps no ref: their results go once taken
-                        running.update(zip(children, _Shard.pieces(path, pending, resplit)))
-                        if witness_path is not None:
-                            behind_witness(children)
                     elif state_size(pending):
                         if r["status"] in ("cancelled", "time_limit"):
                             stopped.append((path + (0,), pending))
@@ -602,7 +621,8 @@ def _cancel(ray, refs: list) -> None:
         done, todo = ray.wait(todo, num_returns=len(todo), timeout=end - time.perf_counter())
         for ref in done:
             try:
-                todo += ray.get(ref).get("children", [])
+                got = ray.get(ref)  # a shard's chain (a list), or a group's result
+                todo += [c for r in (got if isinstance(got, list) else [got]) for c in r.get("children", [])]
             except ray.exceptions.RayError:
                 pass  # cancelled before it finished, or lost
 

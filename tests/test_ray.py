@@ -312,25 +312,27 @@ def test_the_simulated_scale_up_runs_the_engine_s_policy(monkeypatch):
     wide = distributed.RunLog(seed_cpu_seconds=0.5, groups=[(64, 0.0), (64, 0.0)], shards=[
         distributed.ShardRecord((1, i), 1, boxes=10, cpu_seconds=0.01) for i in range(128)])
     assert simulate(wide, 64)["makespan"] == pytest.approx(0.5 + 2 * 0.01)  # two rounds of 64 tasks
-    # One group of two shards, the first of which is split again, on two workers.
+    # One group of two shards, the first of which is split again in two, on two workers.
     tree = distributed.RunLog(seed_cpu_seconds=0.5, groups=[(2, 0.0)], shards=[
-        distributed.ShardRecord(p, 1, boxes=10, cpu_seconds=0.01) for p in ((1, 0), (1, 1), (1, 0, 0))])
+        distributed.ShardRecord(p, 1, boxes=10, cpu_seconds=0.01) for p in ((1, 0), (1, 1), (1, 0, 0), (1, 0, 1))])
     # The group is sent at 0.502 and submits (1, 0) and (1, 1), ready at 0.503 and 0.504; (1, 0)
-    # ends at 0.513 and submits (1, 0, 0), ready at 0.514 and done 10 ms later.
+    # ends at 0.513, submits (1, 0, 1), ready at 0.514 (on the worker (1, 1) leaves then), and
+    # runs (1, 0, 0) itself, to 0.524.
     assert simulate(tree, 2, submit=0.001, driver_submit=0.002)["makespan"] == pytest.approx(0.524)
-    # A driver taking 20 ms per result ends last: results at 0.504 (the group), 0.514 (both seed
-    # shards: (1, 0) once it has submitted its child) and 0.524, taken one batch at a time.
+    # A driver taking 20 ms per result ends last: results at 0.504 (the group), 0.514 ((1, 1)) and
+    # 0.524 ((1, 0) with (1, 0, 0), and (1, 0, 1)), taken one batch at a time.
     assert simulate(tree, 2, submit=0.001, driver_submit=0.002, driver=0.02)["makespan"] == pytest.approx(0.584)
-    # Letting results gather 15 ms after each first one: at 0.519 it takes the group's and both
-    # seed shards' (+ 1 ms for the wait, 3 ms for the results), then wakes at 0.524 for the last.
+    # Letting results gather 15 ms after each first one: at 0.519 it takes the first two (+ 1 ms
+    # for the wait, 2 ms for the results), at 0.539 the last two.
     gather = simulate(tree, 2, submit=0.001, driver_submit=0.002, driver=0.001, wake=0.001, collect=0.015)
-    assert gather["makespan"] == pytest.approx(0.524 + 0.001 + 0.001)
+    assert gather["makespan"] == pytest.approx(0.539 + 0.001 + 0.002)
     slow = simulate(tree, 2, overhead=0.003, submit=0.001, driver_submit=0.002)
-    assert slow["makespan"] == pytest.approx(0.524 + 3 * 0.003)  # the group and two tasks on the path
+    # The group and two tasks on the path: (1, 0, 0), run by (1, 0)'s task, costs no task's overhead.
+    assert slow["makespan"] == pytest.approx(0.524 + 3 * 0.003)
     assert slow["efficiency"] < simulate(tree, 2)["efficiency"]
     # Split by the driver (one worker, below WORKER_SPLIT_CPUS): 5 ms of the driver's before each
     # task, 2 ms of the worker's in it, one task after another.
-    assert simulate(tree, 1, driver_task=0.005, overhead=0.002)["makespan"] == pytest.approx(0.5 + 3 * 0.017)
+    assert simulate(tree, 1, driver_task=0.005, overhead=0.002)["makespan"] == pytest.approx(0.5 + 4 * 0.017)
 
 
 # --- identical results ----------------------------------------------------------------------------
@@ -371,6 +373,8 @@ def test_orient_on_ray_gives_the_local_boxes(cluster, fine_shards, monkeypatch, 
     assert len(log.groups) == 2 and sum(k for k, _ in log.groups) == sum(len(s.path) == 2 for s in log.shards)
     parents = {s.path[:-1] for s in log.shards if len(s.path) > 2}
     assert parents and all(s.submit_seconds > 0 for s in log.shards if s.path in parents)
+    # Each of those tasks ran the first piece of its re-split itself: one result fewer per parent.
+    assert log.results == len(log.shards) - len(parents)
     assert_same_map(local, far)
     # Split by the driver (a small cluster), the same shards: the same tree, paths and box tests.
     monkeypatch.setattr(distributed, "WORKER_SPLIT_CPUS", 10**6)
