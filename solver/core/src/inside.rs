@@ -136,17 +136,20 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
     let pol = &guide.pol;
     let cor = correction(mv, pol);
     out.form_unusable = cor.is_none();
-    let margin: RefCell<Option<Option<MarginLp>>> = RefCell::new(None);
-    // After the largest-margin tensions proved a vertex, the next vertex tries them first: the
-    // same kind usually works for all vertices of a box (cube8's total-orientation map at eps
-    // 0.1: 432 k single-wrench certificates -> 283 k; its first 5,048 boxes 4.60 -> 4.17 G
-    // instructions; planar cases +0.5 to 1 %).
-    let mut margin_first = false;
+    let margin: MarginCell = RefCell::new(None);
+    // The kind of tensions and policy that proved the last vertex is tried first on the next one:
+    // the same kind usually works for all vertices of a box. Which kinds are tried does not
+    // depend on the order (a vertex is proven if any of them proves it), only what they cost
+    // (cube8's total-orientation map at eps 0.1: 432 k single-wrench certificates -> 283 k with
+    // the largest-margin tensions first after they worked; the frame's inner octant x, y, z <= 0
+    // at eps 0.05: 1,386,002 -> 1,014,750 certificates with the reused weighted policy first after
+    // it worked, the same boxes; its first 10,000 boxes 8.51 -> 7.44 G instructions).
+    let mut last = Kind::Centred;
     // Likewise the last weighted policy that proved a vertex, with its correction (the dear part):
-    // the next vertices try it with their own largest-margin tensions before making their own
-    // (the cube8 frame's inner octant x, y, z <= 0, its first 30,000 part tests: 98 % of those
-    // tries succeed, 18.71 -> 17.15 G instructions).
-    let mut weighted: Option<(Policy, Correction)> = None;
+    // the next vertices, and the parts of [f] (`cover`), try it with their own largest-margin
+    // tensions before making their own (the inner octant, its first 30,000 part tests: 98 % of
+    // those tries succeed, 18.71 -> 17.15 G instructions).
+    let weighted: WeightedCell = RefCell::new(None);
     let mut proves = |f: &[f64; MAXN], r: &[f64; MAXN]| -> bool {
         let centred = || cor.as_ref().is_some_and(|cor| certify(mv, cor, pol, f, r, tb, &pol.centred(mv, tb, f, ALPHA)));
         // The largest-margin tensions help single wrenches, rarely (measured: under 1 % of
@@ -154,21 +157,26 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
         if r.iter().any(|&x| x > 0.0) {
             return centred();
         }
-        if !margin_first && centred() {
+        // The centred tensions need no LP: first when they proved the last vertex.
+        if last == Kind::Centred && centred() {
             return true;
         }
         // Tensions with the most room, and a policy that loads the cables with room.
         let Some(t) = margin.borrow_mut().get_or_insert_with(|| MarginLp::new(mv, tb)).as_mut().and_then(|lp| lp.solve(f)) else { return false };
-        if cor.as_ref().is_some_and(|c| certify(mv, c, pol, f, r, tb, &t)) {
-            margin_first = true;
-            return true;
-        }
-        if margin_first && centred() {
-            margin_first = false;
-            return true;
-        }
-        if weighted.as_ref().is_some_and(|(p2, c2)| certify(mv, c2, p2, f, r, tb, &t)) {
-            return true;
+        let order = match last {
+            Kind::Weighted => [Kind::Weighted, Kind::Margin, Kind::Centred],
+            _ => [Kind::Margin, Kind::Weighted, Kind::Centred],
+        };
+        for kind in order {
+            let ok = match kind {
+                Kind::Centred => last != Kind::Centred && centred(),
+                Kind::Margin => cor.as_ref().is_some_and(|c| certify(mv, c, pol, f, r, tb, &t)),
+                Kind::Weighted => weighted.borrow().as_ref().is_some_and(|(p2, c2)| certify(mv, c2, p2, f, r, tb, &t)),
+            };
+            if ok {
+                last = kind;
+                return true;
+            }
         }
         let mut w = [0.0; MAXM];
         for j in 0..mv.a0.m {
@@ -178,7 +186,8 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
         let Some(c2) = correction(mv, &p2) else { return false };
         let ok = certify(mv, &c2, &p2, f, r, tb, &t);
         if ok {
-            weighted = Some((p2, c2));
+            *weighted.borrow_mut() = Some((p2, c2));
+            last = Kind::Weighted;
             return true;
         }
         // With tolerances, last: tensions with room where the geometry moves them (`robust`); only
@@ -216,7 +225,8 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
         let Some(t3) = c3.geo.as_deref().and_then(|gp| robust_tensions(mv, &p3, gp, tb, f, &t2, half(&c3, &p3, &t2).as_ref())) else { return false };
         let ok = certify(mv, &c3, &p3, f, r, tb, &t3);
         if ok {
-            weighted = Some((p3, c3));
+            *weighted.borrow_mut() = Some((p3, c3));
+            last = Kind::Weighted;
         }
         ok
     };
@@ -251,8 +261,8 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
         }
         covered |= 1 << y;
     }
-    // With many vertices, certifying them one by one is dear: parts of [f] are worth a second try
-    // with the largest-margin tensions at their centres (cube8's total-orientation map at eps 0.1,
+    // With many vertices, certifying them one by one is dear: parts of [f] are worth trying with
+    // the largest-margin tensions at their centres too (cube8's total-orientation map at eps 0.1,
     // first 5,048 boxes: 4.17 -> 3.25 G instructions; planar hp -0.1 +8 %). They are tried in
     // boxes that can still be split too: splitting instead a box that the whole-box certificate
     // missed only through its pose terms cost far more boxes than it saved (spatial-8 at +-0.1 rad
@@ -261,7 +271,7 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
     let many = req.distinct_vertex_count() > MANY_VERTICES;
     // Then parts of [f] at once, halving the component that spreads the tensions most, and the
     // vertices no certified part covers (each part's corners that are corners of [f]).
-    covered |= cover(mv, pol, tb, cor.as_ref(), req, &whole, many.then_some(&margin));
+    covered |= cover(mv, pol, tb, cor.as_ref(), req, &whole, many.then_some((&margin, &weighted)));
     for y in order {
         if (covered >> y) & 1 == 0 && !vertex(y, &mut out) {
             return out;
@@ -269,6 +279,20 @@ pub fn inside_mean_value(mv: &MeanValue, req: &Requirements, tb: &TensionBox, gu
     }
     out.proven = true;
     out
+}
+
+/// The box's margin LP, built when first needed (Some(None): its centre matrix has none).
+type MarginCell = RefCell<Option<Option<MarginLp>>>;
+/// The last weighted policy that proved a vertex, with its correction.
+type WeightedCell = RefCell<Option<(Policy, Correction)>>;
+
+/// The tensions and policy that proved a vertex: centred tensions, largest-margin ones, or those
+/// with the last weighted policy (see `inside_mean_value`).
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    Centred,
+    Margin,
+    Weighted,
 }
 
 /// Above this many vertices of [f], certifying them one by one is dear (see their use).
@@ -324,8 +348,16 @@ impl WrenchBox {
 }
 
 /// Certify parts of [f] depth first (each half of a failed part in turn, within `SPLIT_BUDGET`
-/// attempts); the mask of the vertices of [f] covered by certified parts. Given `margin`, a part
-/// the centred tensions miss is tried again with the largest-margin ones at its centre.
+/// attempts); the mask of the vertices of [f] covered by certified parts. Given `extra` (the
+/// margin LP and the last weighted policy), a part is tried with the largest-margin tensions at
+/// its centre, with the fixed policy and then the weighted one, before the centred tensions.
+///
+/// That order: the centred tensions prove few parts there (the frame's inner octant at eps 0.05:
+/// 1,704 of 132,929), and the LP is solved for most parts anyway (983,006 certificates against
+/// 1,014,750 centred first, the same boxes). The weighted policy: 509,389 certificates, 700,061
+/// -> 276,818 single vertices, its first 10,000 boxes 7.17 -> 5.05 G instructions; the octant
+/// 38,494 -> 38,495 box tests, the whole frame 196,727 -> 196,715, the same map (a part the
+/// weighted policy proves spares its vertices, and what they would have tried, the later ones).
 #[allow(clippy::too_many_arguments)]
 fn cover(
     mv: &MeanValue,
@@ -334,7 +366,7 @@ fn cover(
     cor: Option<&Correction>,
     req: &Requirements,
     whole: &WrenchBox,
-    margin: Option<&RefCell<Option<Option<MarginLp>>>>,
+    extra: Option<(&MarginCell, &WeightedCell)>,
 ) -> u64 {
     let Some(cor) = cor else { return 0 };
     let count = req.vertex_count();
@@ -359,15 +391,13 @@ fn cover(
             spent += 1;
             let (c, r) = h.centre_radius();
             let with_margin = || {
-                margin.is_some_and(|lp| {
-                    lp.borrow_mut()
-                        .get_or_insert_with(|| MarginLp::new(mv, tb))
-                        .as_mut()
-                        .and_then(|lp| lp.solve(&c))
-                        .is_some_and(|t| certify(mv, cor, pol, &c, &r, tb, &t))
+                extra.is_some_and(|(lp, weighted)| {
+                    lp.borrow_mut().get_or_insert_with(|| MarginLp::new(mv, tb)).as_mut().and_then(|lp| lp.solve(&c)).is_some_and(|t| {
+                        certify(mv, cor, pol, &c, &r, tb, &t) || weighted.borrow().as_ref().is_some_and(|(p2, c2)| certify(mv, c2, p2, &c, &r, tb, &t))
+                    })
                 })
             };
-            if certify(mv, cor, pol, &c, &r, tb, &pol.centred(mv, tb, &c, ALPHA)) || with_margin() {
+            if with_margin() || certify(mv, cor, pol, &c, &r, tb, &pol.centred(mv, tb, &c, ALPHA)) {
                 covered |= mask;
             } else {
                 stack.push(h);

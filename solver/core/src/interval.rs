@@ -64,6 +64,19 @@ pub const fn gamma(k: usize) -> f64 {
     k as f64 * f64::EPSILON
 }
 
+/// The float sum of term(0) + ... + term(len - 1) in that order, bit for bit what
+/// `(0..len).map(term).sum::<f64>()` gives (`Sum` starts at -0.0), as a plain loop: inside the
+/// AVX2 kernels (`wide`) the iterator's fold stayed a call per sum (cube8's frame map at eps
+/// 0.05, the inner octant x, y, z <= 0, its first 10,000 boxes: 7.44 -> 7.30 G instructions).
+#[inline(always)]
+pub fn sum_of(len: usize, term: impl Fn(usize) -> f64) -> f64 {
+    let mut s = -0.0f64;
+    for i in 0..len {
+        s += term(i);
+    }
+    s
+}
+
 /// An upper bound of an exact sum of nonnegative terms from its float evaluation `sum`, inflated
 /// once: `sum_up(sum, gamma(k))` when every term reached `sum` through at most k float
 /// operations (products and sums, in any order), with g = `gamma(k)` or more.

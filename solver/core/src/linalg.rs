@@ -2,7 +2,7 @@
 //! interval linear system [A] x = [b] (Krawczyk's operator with a midpoint inverse; Rump's
 //! verifylss and Neumaier 1990, ch. 4), n <= MAXN.
 
-use crate::interval::{gamma, sum_up, Outward, I};
+use crate::interval::{gamma, sum_of, sum_up, Outward, I};
 use crate::robot::MAXN;
 
 pub type FMat = [[f64; MAXN]; MAXN];
@@ -125,7 +125,8 @@ pub fn verified_solve_with(a: &[[I; MAXN]; MAXN], b: &IVec, n: usize, r: &FMat) 
 
 /// The enclosure of e = z + C e given |C_ij| <= cmag_ij with row sums of cmag at most q < 1: the
 /// ball ||e|| <= ||z|| / (1 - q), refined twice by e_i := e_i meet (z_i +- sum_j cmag_ij |e_j|).
-/// None when the bound overflows.
+/// None when the bound overflows. (Inlined: it runs inside the certificate's AVX2 kernel.)
+#[inline(always)]
 pub fn krawczyk_error(z: &IVec, cmag: &FMat, q: f64, n: usize) -> Option<IVec> {
     let zn = (0..n).fold(0.0f64, |m, i| m.max(z[i].mag()));
     // beta = ||z|| / (1 - q), rounded up: the denominator rounded down.
@@ -139,7 +140,7 @@ pub fn krawczyk_error(z: &IVec, cmag: &FMat, q: f64, n: usize) -> Option<IVec> {
     for _ in 0..2 {
         let mut ne = [I::ZERO; MAXN];
         for i in 0..n {
-            let t = sum_up((0..n).map(|j| cmag[i][j] * e[j].mag()).sum::<f64>(), g);
+            let t = sum_up(sum_of(n, |j| cmag[i][j] * e[j].mag()), g);
             ne[i] = I::new((z[i].lo - t).dn(), (z[i].hi + t).up()).meet(e[i]);
         }
         e = ne;

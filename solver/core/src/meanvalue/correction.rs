@@ -25,8 +25,12 @@ pub struct Correction {
 /// dp_k = mid(D_k) P and G_k = P dp_k, in floats (G_k defines P(x); it need not be exact).
 #[inline(always)]
 pub fn inverse_update(mv: &MeanValue, pol: &Policy, k: usize) -> ([[f64; MAXN]; MAXN], [[f64; MAXN]; MAXM]) {
-    let n = mv.a0.n;
-    let m = mv.a0.m;
+    inverse_update_in(mv, pol, k, mv.a0.n, mv.a0.m)
+}
+
+/// `inverse_update` with the robot's n and m given (constants in `correction_in`'s copies).
+#[inline(always)]
+fn inverse_update_in(mv: &MeanValue, pol: &Policy, k: usize, n: usize, m: usize) -> ([[f64; MAXN]; MAXN], [[f64; MAXN]; MAXM]) {
     // Column-major inner loops of fixed width (the columns past n are zero): vectorised.
     let mut dp = [[0.0f64; MAXN]; MAXN];
     for r in 0..n {
@@ -50,14 +54,26 @@ pub fn inverse_update(mv: &MeanValue, pol: &Policy, k: usize) -> ([[f64; MAXN]; 
 }
 
 avx2_dispatch! {
-    /// The correction operator C = I - W(x) P(x) bounded over the box (see `correction_of`).
+    /// The correction operator C = I - W(x) P(x) bounded over the box (see `correction_in`).
     pub fn correction(mv: &MeanValue, pol: &Policy) -> Option<Correction> = correction_of
 }
 
+/// `correction_in` with n and m as constants for cube8 (6 x 8) and the planar robots (3 x 4), as
+/// in `enclosure_fixed`.
 #[inline(always)]
-pub(super) fn correction_of(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
-    let n = mv.a0.n;
-    let m = mv.a0.m;
+fn correction_of(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
+    match (mv.a0.n, mv.a0.m) {
+        (6, 8) => correction_in::<6, 8>(mv, pol),
+        (3, 4) => correction_in::<3, 4>(mv, pol),
+        _ => correction_in::<0, 0>(mv, pol),
+    }
+}
+
+/// The correction for a robot of N rows and M cables (0: any, read from the form).
+#[inline(always)]
+pub(super) fn correction_in<const N: usize, const M: usize>(mv: &MeanValue, pol: &Policy) -> Option<Correction> {
+    let n = if N > 0 { N } else { mv.a0.n };
+    let m = if M > 0 { M } else { mv.a0.m };
     let g = dot_gamma(m);
     // With tolerances the geometry is a parameter (`geometry`): the centre matrix is the nominal
     // one, and the geometry's terms are added below.
@@ -102,7 +118,7 @@ pub(super) fn correction_of(mv: &MeanValue, pol: &Policy) -> Option<Correction> 
     for k in 0..mv.k {
         let d = &mv.df[k];
         let rk = mv.r[k];
-        let (dp, gk) = inverse_update(mv, pol, k);
+        let (dp, gk) = inverse_update_in(mv, pol, k, n, m);
         let mut gabs = [[0.0f64; MAXN]; MAXM];
         for j in 0..m {
             for col in 0..MAXN {

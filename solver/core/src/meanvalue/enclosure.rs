@@ -4,7 +4,7 @@
 use super::products::product_image;
 use super::residual::{residual_bounds, Lanes};
 use super::{dot_bound, dot_gamma, Correction, MeanValue, Policy};
-use crate::interval::{gamma, sum_up, Outward, I};
+use crate::interval::{gamma, sum_of, sum_up, Outward, I};
 use crate::linalg::krawczyk_error;
 use crate::robot::{MAXM, MAXN};
 use crate::tensions::TensionBox;
@@ -33,7 +33,8 @@ avx2_dispatch! {
 
 #[inline(always)]
 fn certify_of(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tb: &TensionBox, tau: &[f64; MAXM]) -> bool {
-    enclosure(mv, cor, pol, f_c, f_r, tau, Some(tb)).is_some_and(|enc| (0..mv.a0.m).all(|j| tb.lo[j] <= enc.tension[j].lo && enc.tension[j].hi <= tb.hi[j]))
+    enclosure_fixed(mv, cor, pol, f_c, f_r, tau, Some(tb))
+        .is_some_and(|enc| (0..mv.a0.m).all(|j| tb.lo[j] <= enc.tension[j].lo && enc.tension[j].hi <= tb.hi[j]))
 }
 
 /// What the certificate encloses, for all poses of the box and all f in f_c +- f_r: the
@@ -60,11 +61,15 @@ avx2_dispatch! {
         f_r: &[f64; MAXN],
         tau: &[f64; MAXM],
         reject: Option<&TensionBox>,
-    ) -> Option<Enclosure> = enclosure
+    ) -> Option<Enclosure> = enclosure_fixed
 }
 
+/// `enclosure` with the robot's n and m as constants for cube8 (6 x 8) and the planar robots
+/// (3 x 4): their loops unrolled and vectorised, the same operations in the same order (the
+/// frame's inner octant at eps 0.05, its first 3,000 boxes: 1.51 -> 1.25 G instructions, with
+/// `correction` likewise 1.19 G).
 #[inline(always)]
-fn enclosure(
+fn enclosure_fixed(
     mv: &MeanValue,
     cor: &Correction,
     pol: &Policy,
@@ -73,8 +78,26 @@ fn enclosure(
     tau: &[f64; MAXM],
     reject: Option<&TensionBox>,
 ) -> Option<Enclosure> {
-    let n = mv.a0.n;
-    let m = mv.a0.m;
+    match (mv.a0.n, mv.a0.m) {
+        (6, 8) => enclosure::<6, 8>(mv, cor, pol, f_c, f_r, tau, reject),
+        (3, 4) => enclosure::<3, 4>(mv, cor, pol, f_c, f_r, tau, reject),
+        _ => enclosure::<0, 0>(mv, cor, pol, f_c, f_r, tau, reject),
+    }
+}
+
+/// The enclosures for a robot of N rows and M cables (0: any, read from the form).
+#[inline(always)]
+fn enclosure<const N: usize, const M: usize>(
+    mv: &MeanValue,
+    cor: &Correction,
+    pol: &Policy,
+    f_c: &[f64; MAXN],
+    f_r: &[f64; MAXN],
+    tau: &[f64; MAXM],
+    reject: Option<&TensionBox>,
+) -> Option<Enclosure> {
+    let n = if N > 0 { N } else { mv.a0.n };
+    let m = if M > 0 { M } else { mv.a0.m };
     let kx = mv.k;
     // Parameters: kx pose coordinates, then the wrench components with positive radius.
     let mut rad = [0.0; NPAR];
@@ -89,7 +112,7 @@ fn enclosure(
     let mut dtv = [[0.0; MAXN]; MAXN];
     for k in 0..kx {
         for r in 0..n {
-            dtv[k][r] = -(0..m).map(|j| dlin[k].mid[r][j] * tau[j]).sum::<f64>();
+            dtv[k][r] = -sum_of(m, |j| dlin[k].mid[r][j] * tau[j]);
         }
         pol.apply(m, n, &dtv[k], &mut dtau[np]);
         rad[np] = mv.r[k];
@@ -110,7 +133,7 @@ fn enclosure(
     let inflate = |sum: f64, terms: usize| sum_up(sum, gamma(terms + 2));
     let mut lin = [0.0f64; MAXM];
     for j in 0..m {
-        lin[j] = inflate((0..np).map(|q| dtau[q][j].abs() * rad[q]).sum::<f64>(), np);
+        lin[j] = inflate(sum_of(np, |q| dtau[q][j].abs() * rad[q]), np);
         // The first-order response alone leaves the tension box: nothing more can help.
         if reject.is_some_and(|tb| tau[j] - lin[j] < tb.lo[j] || tau[j] + lin[j] > tb.hi[j]) {
             return None;
@@ -124,8 +147,8 @@ fn enclosure(
     let a0 = if gp.is_some() { &mv.geo.a0nomf } else { &mv.a0f };
     let mut z = [I::ZERO; MAXN];
     for r in 0..n {
-        let s = f_c[r] - (0..m).map(|j| a0.mid[r][j] * tau[j]).sum::<f64>();
-        let d = dot_bound(0.0, (0..m).map(|j| a0.err[r][j] * tau[j].abs()).sum::<f64>(), f_c[r], g);
+        let s = f_c[r] - sum_of(m, |j| a0.mid[r][j] * tau[j]);
+        let d = dot_bound(0.0, sum_of(m, |j| a0.err[r][j] * tau[j].abs()), f_c[r], g);
         z[r] = I::new((s - d).dn(), (s + d).up());
     }
     // Single wrenches have only pose parameters (at most MAXN): narrower lanes for them.
@@ -133,11 +156,11 @@ fn enclosure(
     let (acc, prod) = if np <= MAXN {
         let mut lanes = Lanes::<MAXN>::ZERO;
         lanes.fill(mv, &dtau, &rad, np);
-        (residual_bounds(mv, a0, dlin, tau, &lanes, &dtv, &fidx, gp.is_none()), gp.map(|_| product_image(mv, pol, &lanes)))
+        (residual_bounds::<_, N, M>(mv, a0, dlin, tau, &lanes, &dtv, &fidx, gp.is_none()), gp.map(|_| product_image(mv, pol, &lanes)))
     } else {
         let mut lanes = Lanes::<NPAR>::ZERO;
         lanes.fill(mv, &dtau, &rad, np);
-        (residual_bounds(mv, a0, dlin, tau, &lanes, &dtv, &fidx, gp.is_none()), gp.map(|_| product_image(mv, pol, &lanes)))
+        (residual_bounds::<_, N, M>(mv, a0, dlin, tau, &lanes, &dtv, &fidx, gp.is_none()), gp.map(|_| product_image(mv, pol, &lanes)))
     };
     for r in 0..n {
         z[r] = z[r] + I::new(-acc[r], acc[r]);
@@ -184,8 +207,8 @@ fn enclosure(
     let gc = gamma(n + 2);
     let mut tension = [I::ZERO; MAXM];
     for j in 0..m {
-        let t = tau[j] + (0..n).map(|c| pol.p[j][c] * em[c]).sum::<f64>();
-        let spread = (0..n).map(|c| cor.gs[j][c] * e1[c].mag() + pol.p[j][c].abs() * (er[c] + gc * em[c].abs())).sum::<f64>();
+        let t = tau[j] + sum_of(n, |c| pol.p[j][c] * em[c]);
+        let spread = sum_of(n, |c| cor.gs[j][c] * e1[c].mag() + pol.p[j][c].abs() * (er[c] + gc * em[c].abs()));
         let mut r = inflate(lin[j] + spread + gc * tau[j].abs(), 3 * n + 3);
         if let Some(gp) = gp {
             r = (r + lin_geo[j]).up();
@@ -213,8 +236,9 @@ mod tests {
     use super::*;
     use crate::meanvalue::testkit::*;
 
-    /// The AVX2 copies of the kernels (chosen at run time where the CPU has AVX2) give the same
-    /// bits as the baseline ones, called here directly.
+    /// The AVX2 copies of the kernels (chosen at run time where the CPU has AVX2), with n and m
+    /// fixed for cube8 and the planar robots, give the same bits as the baseline generic ones,
+    /// called here directly.
     #[test]
     fn wide_kernels_match_the_baseline_bit_for_bit() {
         let mut seed = 5u64;
@@ -223,8 +247,8 @@ mod tests {
             for trial in 0..60 {
                 let (bx, _, _) = random_box(&p, Width::Random(0.05), &mut seed);
                 let Some((_, mv, tb, pol)) = policy_on(&p, &bx) else { continue };
-                let (Some(a), Some(b)) = (correction(&mv, &pol), correction_of(&mv, &pol)) else {
-                    assert_eq!(correction(&mv, &pol).is_some(), correction_of(&mv, &pol).is_some());
+                let (Some(a), Some(b)) = (correction(&mv, &pol), correction_in::<0, 0>(&mv, &pol)) else {
+                    assert_eq!(correction(&mv, &pol).is_some(), correction_in::<0, 0>(&mv, &pol).is_some());
                     continue;
                 };
                 let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
@@ -233,7 +257,7 @@ mod tests {
                 assert_eq!(bits(a.gs.as_flattened()), bits(b.gs.as_flattened()));
                 let (fc, fr) = wrench_of_trial(&p, trial, &mut seed);
                 let tau0 = pol.centred(&mv, &tb, &fc, 0.5);
-                let (x, y) = (enclose(&mv, &a, &pol, &fc, &fr, &tau0, None), enclosure(&mv, &a, &pol, &fc, &fr, &tau0, None));
+                let (x, y) = (enclose(&mv, &a, &pol, &fc, &fr, &tau0, None), enclosure::<0, 0>(&mv, &a, &pol, &fc, &fr, &tau0, None));
                 assert_eq!(x.is_some(), y.is_some());
                 if let (Some(x), Some(y)) = (x, y) {
                     let ends = |e: &[I]| e.iter().flat_map(|i| [i.lo.to_bits(), i.hi.to_bits()]).collect::<Vec<_>>();

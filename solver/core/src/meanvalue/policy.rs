@@ -2,6 +2,7 @@
 //! change of the wrench or of the matrix.
 
 use super::MeanValue;
+use crate::interval::sum_of;
 use crate::linalg::{invert, FMat};
 use crate::robot::{MAXM, MAXN};
 use crate::tensions::TensionBox;
@@ -63,9 +64,10 @@ impl Policy {
         self.apply(m, n, &res, &mut c);
         c
     }
+    #[inline(always)]
     pub(super) fn apply(&self, m: usize, n: usize, v: &[f64; MAXN], out: &mut [f64; MAXM]) {
         for j in 0..m {
-            out[j] += (0..n).map(|c| self.p[j][c] * v[c]).sum::<f64>();
+            out[j] += sum_of(n, |c| self.p[j][c] * v[c]);
         }
     }
 }

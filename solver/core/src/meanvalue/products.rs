@@ -17,7 +17,7 @@ pub(super) fn product_image<const W: usize>(mv: &MeanValue, pol: &Policy, lanes:
     let n = mv.a0.n;
     let m = mv.a0.m;
     let kx = mv.k;
-    let Lanes { dt, adt, radv, np, g, h } = lanes;
+    let Lanes { dt, adt, radv, np, g, h, .. } = lanes;
     let (np, g, h) = (*np, *g, *h);
     let mut rows = [0.0f64; MAXN];
     let mut image = [0.0f64; MAXM];

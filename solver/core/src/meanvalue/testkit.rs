@@ -1,7 +1,7 @@
 //! What the tests of the mean-value modules share: random samples, sampled geometries, and the
 //! exact quantities (moved policy, correction, tensions) the certificate's enclosures claim.
 
-pub(super) use super::correction::correction_of;
+pub(super) use super::correction::correction_in;
 pub(super) use super::*;
 pub(super) use crate::examples::{cube8, planar};
 pub(super) use crate::robot::{PoseBox, Problem, Robot, MAXM, MAXN};
