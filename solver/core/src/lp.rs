@@ -182,15 +182,10 @@ impl Lp {
             0.0
         }
     }
-    /// Column j of [A, -I] into out.
+    /// Column j < nc of A into out.
     fn column(a: &[f64], nr: usize, nc: usize, j: usize, out: &mut [f64]) {
-        if j < nc {
-            for r in 0..nr {
-                out[r] = a[r * nc + j];
-            }
-        } else {
-            out.iter_mut().for_each(|v| *v = 0.0);
-            out[j - nc] = -1.0;
+        for r in 0..nr {
+            out[r] = a[r * nc + j];
         }
     }
 
@@ -370,12 +365,16 @@ impl Lp {
                     cb[k] = self.cost(self.basis[k]);
                 }
             }
-            for r in 0..nr {
-                let mut s = 0.0;
-                for k in 0..nr {
-                    s += cb[k] * self.binv[k * nr + r];
+            // y = cb B^-1, row by row of B^-1 (each y_r still sums over k in order), skipping
+            // the zero costs, most of them in phase 1: a term 0 b adds +-0 to a sum that starts
+            // at +0 and so is never -0, which leaves it bit for bit as it is (B^-1 is finite).
+            // With alpha and the pivot below: cube8's frame octant at eps 0.05, 8,591 -> 7,635 M
+            // instructions (the Oettli-Prager LPs were a quarter of them), the same LPs.
+            self.y.iter_mut().for_each(|v| *v = 0.0);
+            for (&c, row) in cb.iter().zip(self.binv.chunks_exact(nr)) {
+                if c != 0.0 {
+                    self.y.iter_mut().zip(row).for_each(|(y, b)| *y += c * b);
                 }
-                self.y[r] = s;
             }
             // Pricing.
             let bland = degenerate_run > 2 * total;
@@ -428,14 +427,22 @@ impl Lp {
                 return LpStatus::IterationLimit;
             }
             self.iterations += 1;
-            // alpha = B^-1 a_q ; basics move by -alpha * dir * t.
-            Self::column(&self.a, nr, self.nc, enter, col);
-            for k in 0..nr {
-                let mut s = 0.0;
-                for r in 0..nr {
-                    s += self.binv[k * nr + r] * col[r];
+            // alpha = B^-1 a_q ; basics move by -alpha * dir * t. A logical's column is -e_r:
+            // its sum is that of one nonzero term, 0 - B^-1_kr bit for bit (as for y above).
+            if enter < self.nc {
+                Self::column(&self.a, nr, self.nc, enter, col);
+                for (a, row) in alpha.iter_mut().zip(self.binv.chunks_exact(nr)) {
+                    let mut s = 0.0;
+                    for (b, c) in row.iter().zip(&col[..nr]) {
+                        s += b * c;
+                    }
+                    *a = s;
                 }
-                alpha[k] = s;
+            } else {
+                let r = enter - self.nc;
+                for (a, row) in alpha.iter_mut().zip(self.binv.chunks_exact(nr)) {
+                    *a = 0.0 - row[r];
+                }
             }
             let mut t = self.upper(enter) - self.lower(enter); // bound flip distance
             let mut leave = usize::MAX;
@@ -512,15 +519,13 @@ impl Lp {
             self.basis[leave] = enter;
             // Update B^-1 with the eta of the pivot.
             let p = alpha[leave];
-            for r in 0..nr {
-                self.binv[leave * nr + r] /= p;
-            }
-            for k in 0..nr {
-                if k != leave && alpha[k] != 0.0 {
-                    let f = alpha[k];
-                    for r in 0..nr {
-                        self.binv[k * nr + r] -= f * self.binv[leave * nr + r];
-                    }
+            let (above, rest) = self.binv.split_at_mut(leave * nr);
+            let (pivot, below) = rest.split_at_mut(nr);
+            pivot.iter_mut().for_each(|v| *v /= p);
+            let others = above.chunks_exact_mut(nr).zip(&alpha[..leave]).chain(below.chunks_exact_mut(nr).zip(&alpha[leave + 1..nr]));
+            for (row, &f) in others {
+                if f != 0.0 {
+                    row.iter_mut().zip(&*pivot).for_each(|(x, y)| *x -= f * y);
                 }
             }
             // Refactor now and then to keep B^-1 accurate.
@@ -669,5 +674,74 @@ mod tests {
                 s => panic!("unexpected {s:?}"),
             }
         }
+    }
+
+    /// The multipliers a solve leaves (Farkas candidates when infeasible) are cb B^-1 of its last
+    /// basis bit for bit, summed densely over every k as before the zero costs were skipped; the
+    /// Oettli-Prager LPs' shape (2n rows, m columns, one side of each row infinite), feasible and
+    /// not, warm started from one another, so that logicals leave and re-enter the basis (their
+    /// alpha in closed form).
+    #[test]
+    fn multipliers_are_the_dense_product_bit_for_bit() {
+        let mut seed = 777u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (n, m) = (6, 8);
+        let mut lp = Lp::new(2 * n, m);
+        let (mut infeasible, mut structural_basics) = (0, 0);
+        for trial in 0..500 {
+            for j in 0..m {
+                lp.xl[j] = rnd();
+                lp.xu[j] = lp.xl[j] + rnd();
+            }
+            // Every other system feasible by construction: f_i = A_lo tau for tensions in bounds.
+            let tau: Vec<f64> = (0..m).map(|j| lp.xl[j] + rnd() * (lp.xu[j] - lp.xl[j])).collect();
+            for i in 0..n {
+                let mut planted = 0.0;
+                for j in 0..m {
+                    let lo = 2.0 * rnd() - 1.0;
+                    lp.set(i, j, lo);
+                    lp.set(n + i, j, lo + 0.2 * rnd());
+                    planted += lo * tau[j];
+                }
+                let v = if trial % 2 == 0 { planted } else { 2.0 * rnd() - 1.0 };
+                (lp.rl[i], lp.ru[i]) = (f64::NEG_INFINITY, v);
+                (lp.rl[n + i], lp.ru[n + i]) = (v, f64::INFINITY);
+            }
+            let st = lp.solve();
+            assert!(matches!(st, LpStatus::Optimal | LpStatus::Infeasible), "{st:?}");
+            infeasible += usize::from(st == LpStatus::Infeasible);
+            structural_basics += lp.basis.iter().filter(|&&j| j < lp.nc).count();
+            let nr = lp.nr;
+            let cb: Vec<f64> = lp
+                .basis
+                .iter()
+                .map(|&j| {
+                    let v = lp.z[j];
+                    if st == LpStatus::Optimal {
+                        lp.cost(j)
+                    } else if v < lp.lower(j) - PRIMAL_TOL {
+                        -1.0
+                    } else if v > lp.upper(j) + PRIMAL_TOL {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            for r in 0..nr {
+                let mut s = 0.0;
+                for k in 0..nr {
+                    s += cb[k] * lp.binv[k * nr + r];
+                }
+                assert_eq!(s.to_bits(), lp.y[r].to_bits(), "row {r}: dense {s} against {}", lp.y[r]);
+            }
+        }
+        assert!(infeasible > 50 && infeasible < 450, "{infeasible} of 500 infeasible");
+        assert!(structural_basics > 500, "{structural_basics} structural basics: too few pivots");
     }
 }

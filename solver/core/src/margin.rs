@@ -96,14 +96,13 @@ impl MarginLp {
     pub fn new(mv: &MeanValue, tb: &TensionBox) -> Option<MarginLp> {
         let n = mv.a0.n;
         let m = mv.a0.m;
-        let mut out =
-            MarginLp { lp: None, ginv: [[0.0; MAXN]; MAXM], null: [[0.0; MAXM]; MAXM], d: 0, centre: [0.0; MAXM], half: [0.0; MAXM], a: mv.a0f.mid, n, m };
+        let (mut centre, mut half) = ([0.0; MAXM], [0.0; MAXM]);
         for j in 0..m {
-            out.centre[j] = 0.5 * (tb.lo[j] + tb.hi[j]);
-            out.half[j] = 0.5 * (tb.hi[j] - tb.lo[j]);
+            centre[j] = 0.5 * (tb.lo[j] + tb.hi[j]);
+            half[j] = 0.5 * (tb.hi[j] - tb.lo[j]);
         }
         // B = A H, G = B B^T, ginv = B^T G^-1.
-        let b = |r: usize, j: usize| mv.a0f.mid[r][j] * out.half[j];
+        let b = |r: usize, j: usize| mv.a0f.mid[r][j] * half[j];
         let mut g: FMat = [[0.0; MAXN]; MAXN];
         for r in 0..n {
             for s in 0..n {
@@ -111,47 +110,56 @@ impl MarginLp {
             }
         }
         let gi = invert(&g, n)?;
+        let mut ginv = [[0.0; MAXN]; MAXM];
         for j in 0..m {
             for c in 0..n {
-                out.ginv[j][c] = (0..n).map(|r| b(r, j) * gi[r][c]).sum();
+                ginv[j][c] = (0..n).map(|r| b(r, j) * gi[r][c]).sum();
             }
         }
-        // Null-space basis: Gram-Schmidt on the columns of I - ginv B, largest first.
-        let mut proj = [[0.0; MAXM]; MAXM];
-        for i in 0..m {
-            for k in 0..m {
-                proj[k][i] = if i == k { 1.0 } else { 0.0 } - (0..n).map(|r| out.ginv[k][r] * b(r, i)).sum::<f64>();
+        // Null-space basis: Gram-Schmidt on the rows of I - ginv B (symmetric: its columns),
+        // largest first. Each row is computed where it is needed, not stored: a 16 x 16 matrix
+        // to zero and copy for the few rows that are used (Fig. 8 at eps 0.005: 2,844 -> 2,775 M
+        // instructions).
+        let row = |k: usize| {
+            let mut v = [0.0; MAXM];
+            for (i, x) in v.iter_mut().enumerate().take(m) {
+                *x = if i == k { 1.0 } else { 0.0 } - (0..n).map(|r| ginv[k][r] * b(r, i)).sum::<f64>();
             }
-        }
+            v
+        };
         let norm = |v: &[f64; MAXM]| v[..m].iter().map(|x| x * x).sum::<f64>().sqrt();
+        let mut norms = [0.0; MAXM];
         let mut order = [0usize; MAXM];
-        for (i, o) in order.iter_mut().enumerate() {
-            *o = i;
+        for i in 0..m {
+            norms[i] = norm(&row(i));
+            order[i] = i;
         }
-        order[..m].sort_by(|&x, &y| norm(&proj[y]).total_cmp(&norm(&proj[x])));
+        order[..m].sort_by(|&x, &y| norms[y].total_cmp(&norms[x]));
+        let mut null = [[0.0; MAXM]; MAXM];
+        let mut d = 0;
         for &i in &order[..m] {
-            if out.d == m - n {
+            if d == m - n {
                 break;
             }
-            let mut v = proj[i];
-            for k in 0..out.d {
-                let dot: f64 = (0..m).map(|j| v[j] * out.null[k][j]).sum();
+            let mut v = row(i);
+            for k in 0..d {
+                let dot: f64 = (0..m).map(|j| v[j] * null[k][j]).sum();
                 for j in 0..m {
-                    v[j] -= dot * out.null[k][j];
+                    v[j] -= dot * null[k][j];
                 }
             }
             let nv = norm(&v);
             if nv > 1e-8 {
                 for j in 0..m {
-                    out.null[out.d][j] = v[j] / nv;
+                    null[d][j] = v[j] / nv;
                 }
-                out.d += 1;
+                d += 1;
             }
         }
         // One null direction (planar robots with four cables): solved in closed form, see
         // `least_max_along`.
-        if out.d > 1 {
-            let d = out.d;
+        let mut out = MarginLp { lp: None, ginv, null, d, centre, half, a: mv.a0f.mid, n, m };
+        if d > 1 {
             let mut lp = Lp::new(d + 1, 2 * m);
             lp.rl[0] = 1.0;
             lp.ru[0] = 1.0;

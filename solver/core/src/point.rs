@@ -210,7 +210,13 @@ impl NullSpace {
             (above[lines], below[lines]) = if c1 > 0.0 { ((s, eb), (s, ea)) } else { ((s, ea), (s, eb)) };
             lines += 1;
         }
+        // lo0 only grows and hi0 only shrinks (f64::max and min pass over a NaN quotient): once
+        // they cross, the answer is false whatever the pairs left would add (cube8's frame octant
+        // at eps 0.05: 7,574 -> 7,553 M instructions).
         for &(si, ei) in &above[..lines] {
+            if lo0 > hi0 {
+                return false;
+            }
             for &(sk, ek) in &below[..lines] {
                 // ek - sk t0 <= ei - si t0
                 let (ds, de) = (si - sk, ei - ek);

@@ -32,7 +32,10 @@ pub struct BoxMatrices {
 
 pub type V3 = [I; 3];
 
-#[inline]
+// Always: left to itself the compiler kept it a call (from the mean-value form, the matrices),
+// its 48-byte result through memory. cube8's frame octant at eps 0.05: 7,635 -> 7,574 M
+// instructions.
+#[inline(always)]
 pub fn cross(a: &V3, b: &V3) -> V3 {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
