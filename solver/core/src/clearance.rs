@@ -554,12 +554,7 @@ pub(crate) mod tests {
         let p = cube8(0.3, 0.002);
         let clr = Clearance::new(&p.robot, &spec(0.01, Some(0.01)));
         let mut seed = 7u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = || crate::testrng::uniform(&mut seed);
         let mut proven = 0;
         for _ in 0..40 {
             let mut lo = [0.0; 6];

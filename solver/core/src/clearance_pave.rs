@@ -317,12 +317,7 @@ mod tests {
         let r = pave(&p, &clr, vec![ws], &Config::new([0.04; MAXN], Mode::Map), &mut |_| false);
         assert!(r.n_clear > 20 && r.n_violated > 20, "clear {} violated {}", r.n_clear, r.n_violated);
         let mut seed = 99u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = || crate::testrng::uniform(&mut seed);
         for k in 0..r.clear.len() * 4 {
             let b = r.clear[k % r.clear.len()];
             let x: Vec<f64> = (0..3).map(|d| b.lo[d] + (b.hi[d] - b.lo[d]) * rnd()).collect();

@@ -28,3 +28,14 @@ pub mod wrench;
 
 pub mod examples;
 pub mod geosplit;
+
+#[cfg(test)]
+pub(crate) mod testrng {
+    /// A uniform draw in [0, 1) from a xorshift state: the tests' reproducible random numbers.
+    pub fn uniform(seed: &mut u64) -> f64 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}

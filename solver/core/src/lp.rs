@@ -647,12 +647,7 @@ mod tests {
     fn random_systems_agree_with_brute_force_feasibility() {
         // Random 2 x 3 systems with an interior point planted or not; check claimed solutions.
         let mut seed = 12345u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = || crate::testrng::uniform(&mut seed);
         let mut lp = Lp::new(3, 5);
         for _ in 0..2000 {
             for v in lp.a.iter_mut() {
@@ -684,12 +679,7 @@ mod tests {
     #[test]
     fn multipliers_are_the_dense_product_bit_for_bit() {
         let mut seed = 777u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = || crate::testrng::uniform(&mut seed);
         let (n, m) = (6, 8);
         let mut lp = Lp::new(2 * n, m);
         let (mut infeasible, mut structural_basics) = (0, 0);

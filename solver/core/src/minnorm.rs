@@ -187,12 +187,7 @@ mod tests {
     #[test]
     fn min_norm_point_beats_sampled_combinations() {
         let mut seed = 12345u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = || crate::testrng::uniform(&mut seed) * 2.0 - 1.0;
         for case in 0..300 {
             let k = 1 + case % 9;
             let off = [rnd() * 2.0, rnd() * 2.0, if case % 3 == 0 { 0.0 } else { rnd() * 2.0 }];

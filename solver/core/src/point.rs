@@ -278,12 +278,7 @@ mod tests {
     #[test]
     fn the_null_space_basis_and_right_inverse_are_ws() {
         let mut seed = 5u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = || crate::testrng::uniform(&mut seed);
         for p in [planar(0.2, -0.2, 0.0), planar(0.2, 0.2, 0.0), cube8(0.2, 0.0)] {
             let (n, m) = (p.robot.n(), p.robot.m());
             for _ in 0..100 {
@@ -322,12 +317,7 @@ mod tests {
     #[test]
     fn the_null_space_closed_form_agrees_with_the_lp() {
         let mut seed = 11u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = || crate::testrng::uniform(&mut seed);
         let problems = [planar(0.2, -0.2, 0.0), planar(0.2, 0.1, 0.0), planar(0.2, 0.2, 0.0), cube8(0.2, 0.0), cube8(0.4, 0.0)];
         for p in problems {
             let (n, m) = (p.robot.n(), p.robot.m());

@@ -11,10 +11,7 @@ pub(super) use crate::wrench::box_matrices;
 use crate::linalg::{invert, FMat};
 
 pub(super) fn rnd(seed: &mut u64) -> f64 {
-    *seed ^= *seed << 13;
-    *seed ^= *seed >> 7;
-    *seed ^= *seed << 17;
-    (*seed >> 11) as f64 / (1u64 << 53) as f64
+    crate::testrng::uniform(seed)
 }
 
 /// How wide `random_box` makes a box in each coordinate, about a uniformly drawn centre: a
