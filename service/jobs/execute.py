@@ -267,7 +267,10 @@ def execute_job(
             finish_with_result(job_id, worker, state, outcome, row.attempts, job, store, results, settings)
     finally:
         running.pop(job_id, None)
-        if row.kind in SLICED_KINDS and not job.lease_lost:
+        # Not skipped when the lease looks lost: the keeper's last beat, after the job's final
+        # state, finds the job no longer running and says so. Dropping is safe either way, since
+        # it leaves the checkpoint the row names and every later attempt's.
+        if row.kind in SLICED_KINDS:
             drop_checkpoints(job_id, row.attempts, store, results)
 
 

@@ -497,3 +497,49 @@ def test_a_result_that_cannot_be_stored_fails_the_job_with_the_reason(
     row = store.get(job)
     assert row.state == "failed" and row.error["type"] == "result_store" and "No space left" in row.error["message"]
     assert not any((settings.data_dir / "tmp").iterdir())  # the half-written file is gone
+
+
+def test_a_heartbeat_after_the_final_state_does_not_keep_the_jobs_checkpoints(
+    store: JobStore, settings: Settings, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The lease keeper can beat once more between the job's final state and its own stop; that
+    beat finds the job no longer running. The attempt must still delete its checkpoints (CI found
+    one left behind by a resumed orient job)."""
+    import threading
+
+    import numpy as np
+
+    from service.jobs.execute import checkpoint_ref
+    from service.jobs.results import FileResultStore, temp_path, write_npz
+
+    results = FileResultStore(settings.data_dir / "r")
+    job = new_job(store, kind="map")
+
+    def script(doc: Mapping[str, Any], options: Mapping[str, Any], hooks: runners.Hooks) -> runners.Outcome:
+        tmp = temp_path(settings)  # a checkpoint stored, then the worker killed before recording it
+        write_npz(tmp, {"inside_min": np.zeros((1, 2))})
+        results.put(checkpoint_ref(job, 1, 3), tmp)
+        return runners.Outcome({"verdict": "true"})
+
+    late_beat = threading.Event()
+    finish, heartbeat = store.finish, store.heartbeat
+
+    def beat(job_id: str, worker: str) -> bool:
+        owned = heartbeat(job_id, worker)
+        if store.get(job_id).state == "succeeded":
+            late_beat.set()
+        return owned
+
+    def finish_then_wait_for_a_beat(*args: Any, **kw: Any) -> bool:
+        done = finish(*args, **kw)
+        assert late_beat.wait(30), "the lease keeper never beat after the final state"
+        return done
+
+    monkeypatch.setattr(store, "heartbeat", beat)
+    monkeypatch.setattr(store, "finish", finish_then_wait_for_a_beat)
+    monkeypatch.setitem(
+        runners.REGISTRY, "map", runners.Runner("map", "service.jobs.runners:register", runners.prepare_problem, script)
+    )
+    execute_job(job, worker="w", store=store, settings=settings, running={}, results=results)
+    assert store.get(job).state == "succeeded"
+    assert results.refs(f"{job}.ckpt.") == []
