@@ -3,7 +3,7 @@ the local engine and with Ray on this machine at 1 and 2 worker processes, and a
 scale-up from the recorded per-shard costs.
 
     python bench/bench_scale.py [--eps 0.05[,0.02]] [--runs 3] [--workers 1,2] [--simulate 8,64,512]
-                                [--json FILE]
+                                [--record] [--json FILE]
 
 For each eps: the local engine's time (all cores), then for each Ray size (a Ray instance started
 here with that many CPUs, one worker process per CPU; its start is not timed) the time, the number
@@ -22,7 +22,8 @@ else the driver sends the groups of seed shards, each task submits its re-split 
 first, which it runs itself, and the driver takes the results in batches), against the ideal (the
 seed's CPU seconds + total shard work / W), and the efficiency ideal / makespan: with every cost
 (each shard costing its CPU seconds, its box tests or its units of work at the run's mean),
-without the driver's, and with none (the tree alone).
+without the driver's, and with none (the tree alone). With ``--record``, the same for the tree
+recorded in this process (:func:`record`), with the same costs.
 
 Targets (issue 16): Ray with 2 workers within 15 % of the local engine; simulated efficiency
 >= 80 % at 64 workers at eps 0.05 and 0.02.
@@ -41,6 +42,7 @@ import platform
 import statistics
 import sys
 import time
+from itertools import pairwise
 from pathlib import Path
 
 if __package__ in (None, ""):  # ``python bench/bench_scale.py``: make ``bench`` importable
@@ -210,6 +212,42 @@ def _split_by_driver(seeds, children, workers, t0, overhead, driver_task):
             heapq.heappush(ready, (c.path, c))
 
 
+def record(problem: solver.Problem, eps: float) -> distributed.RunLog:
+    """The engine's split tree at ``eps`` (without a box budget, split by the tasks), every shard
+    run in this process one after another as its task runs it (:func:`solver.distributed.run_shard`,
+    one thread): a tree does not depend on where its shards run, and their CPU seconds here are not
+    a Ray run's under load. The seed as :func:`solver.distributed.ray_pave` runs it."""
+    from solver.api import resolution
+
+    args = problem.core_args()
+    ev, _, _ = resolution(problem, eps, None, None)
+    log = distributed.RunLog()
+    cpu0 = time.process_time()
+    kwargs: dict = {"check_corners": True}
+    while True:
+        r = _core.pave(args, ev, mode="orient", max_boxes=distributed.SEED_STEP, keep_pending=True, **kwargs)
+        log.seed_boxes += r["boxes"]
+        state = r["pending"]
+        kwargs = {"pending": state, "check_corners": False}
+        if distributed.state_size(state) >= distributed.SEED_PENDING or not distributed.state_size(state):
+            break
+    log.seed_cpu_seconds = time.process_time() - cpu0
+    seeds = distributed.split_state(state, distributed.SEED_SHARDS)
+    cuts = distributed._cuts(len(seeds), distributed.SEED_GROUPS)
+    log.groups = [(b - a, 0.0) for a, b in pairwise(cuts)]
+    todo = [((1, i), s) for i, s in reversed(list(enumerate(seeds)))]
+    while todo:
+        path, st = todo.pop()
+        r = distributed.run_shard(args, ev, "orient", st, None, distributed.TASK_WORK, None, {})[0]
+        log.shards.append(distributed.ShardRecord(path, distributed.state_size(st), r["boxes"], r["seconds"],
+                                                  path[:-1], r["cpu_seconds"], 0.0, r["lps"]))
+        if r["status"] == "box_limit" and distributed.state_size(r["pending"]):
+            pieces = distributed.split_state(r["pending"], distributed.RESPLIT)
+            todo += [(path + (i,), c) for i, c in reversed(list(enumerate(pieces)))]
+    log.results = len(log.shards)
+    return log
+
+
 def costs(log: distributed.RunLog, driver_cpu: float, workers_cpu: float) -> dict[str, float]:
     """Ray's per-task costs in a run split by the tasks (CPU seconds, whatever else the machine
     ran): the driver's per group it submitted, per wait that returned results (its CPU in all its
@@ -307,13 +345,20 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
         return cost | {"collect": distributed.COLLECT} | (
             {} if drivers else {"driver": 0.0, "driver_submit": 0.0, "wake": 0.0})
 
-    sims = [simulate(last, w, **costs_at(w)) | {
-        "by_boxes": simulate(last, w, by="boxes", **costs_at(w))["efficiency"],
-        "by_work": simulate(last, w, by="work", **costs_at(w))["efficiency"],
-        "no_driver": simulate(last, w, **costs_at(w, False))["efficiency"],
-        "no_driver_by_boxes": simulate(last, w, by="boxes", **costs_at(w, False))["efficiency"],
-        "work_only": simulate(last, w)["efficiency"],
-    } for w in a.simulate]
+    def sims(log: distributed.RunLog, tree: str) -> list[dict]:
+        return [simulate(log, w, **costs_at(w)) | {
+            "tree": tree,
+            "shards": len(log.shards),
+            "by_boxes": simulate(log, w, by="boxes", **costs_at(w))["efficiency"],
+            "by_work": simulate(log, w, by="work", **costs_at(w))["efficiency"],
+            "no_driver": simulate(log, w, **costs_at(w, False))["efficiency"],
+            "no_driver_by_boxes": simulate(log, w, by="boxes", **costs_at(w, False))["efficiency"],
+            "work_only": simulate(log, w)["efficiency"],
+        } for w in a.simulate]
+
+    # The same tree recorded in one process: its shards' CPU seconds without Ray's processes
+    # beside them (on a loaded machine a shard's CPU seconds still vary by 10 % and more).
+    simulated = sims(last, "ray") + (sims(record(problem, eps), "in process") if a.record else [])
     v = local.volumes
     return {
         "eps": eps,
@@ -324,7 +369,7 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
         "ray": [{k: r[k] for k in r if k != "log"} | {"vs_local": r["seconds"] / t_local - 1} for r in ray_rows.values()],
         "costs": cost,
         "driver_costs": by_driver,
-        "simulated": sims,
+        "simulated": simulated,
     }
 
 
@@ -338,6 +383,8 @@ def main(argv: list[str] | None = None) -> int:
                    "as measured in the last Ray run)")
     p.add_argument("--driver", type=float, help="the driver's seconds per result it takes (default: as measured "
                    "in the last Ray run)")
+    p.add_argument("--record", action="store_true", help="also simulate the tree recorded in this process "
+                   "(bench_scale.record), with the same costs")
     p.add_argument("--json", metavar="FILE")
     a = p.parse_args(argv)
     a.workers = [int(w) for w in a.workers.split(",")]
@@ -360,12 +407,13 @@ def main(argv: list[str] | None = None) -> int:
         f"task submitted {r['costs']['submit'] * 1e3:.2f}, per task run {r['costs']['overhead'] * 1e3:.2f}; split by "
         f"the driver: driver per task {r['driver_costs']['driver_task'] * 1e3:.2f}, worker per task run "
         f"{r['driver_costs']['overhead'] * 1e3:.2f}" for r in rows))
-    print("\n| eps | simulated workers | makespan s | ideal s | efficiency | by box tests | by work "
+    print("\n| eps | tree | shards | simulated workers | makespan s | ideal s | efficiency | by box tests | by work "
           "| without the driver's costs | by box tests | work only |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         for s in r["simulated"]:
-            print(f"| {r['eps']:g} | {s['workers']} | {s['makespan']:.2f} | {s['ideal']:.2f} | {s['efficiency']:.0%} "
+            print(f"| {r['eps']:g} | {s['tree']} | {s['shards']} | {s['workers']} | {s['makespan']:.2f} | {s['ideal']:.2f} "
+                  f"| {s['efficiency']:.0%} "
                   f"| {s['by_boxes']:.0%} | {s['by_work']:.0%} | {s['no_driver']:.0%} | {s['no_driver_by_boxes']:.0%} "
                   f"| {s['work_only']:.0%} |")
     if a.json:

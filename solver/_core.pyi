@@ -65,11 +65,17 @@ def pave(
     only which box a ``"verify"`` run names as witness (the first of its round).
     ``max_work``: a budget kept like ``max_boxes`` (status ``"box_limit"``), of the core's units of
     work: ``lps`` plus ``BOX_WORK`` per box test, which track CPU time where box tests do not (a
-    box test's LPs number from none to dozens).
+    box test's LPs number from none to dozens). In ``"orient"`` mode it is also checked within a
+    position box's orientation search, before each part test (each box of a round gets an equal
+    share of what is left): a search that uses up its share stops there, its box pending with the
+    parts still to prove, so a run ends within a part test per box of its last round of its budget.
 
     ``keep_pending``: the boxes still pending when the run stopped are not counted undecided but
     returned as ``pending``, a state of plain numpy arrays: ``boxes`` (k, 2, n), ``hints`` (k, 30:
     what each box's parent handed it), ``offsets`` (k + 1) into ``part_boxes`` (P, 2, n) and
-    ``part_hints`` (P, 30), the orientation parts each box's parent left unresolved. Passed back
-    as ``pending`` (instead of ``start``), a run continues exactly as if never stopped: slices of
+    ``part_hints`` (P, 30), the orientation parts each box's parent left unresolved, and
+    ``searching`` (k: 1.0 for a box whose orientation search ``max_work`` or the time limit
+    stopped midway; its parts are then its own still to prove, and its hint its first part
+    test's; a state without it has none such). Passed back as ``pending`` (instead of
+    ``start``), a run continues exactly as if never stopped: slices of
     a state run anywhere give the boxes of one run together (solver/distributed.py)."""

@@ -54,10 +54,11 @@ SEED_GROUPS = 8
 #: balance the split tree better but make more tasks, each costing the one driver a receipt
 #: (docs/distributed.md, "Scale-up").
 TASK_WORK = 32768
-#: Position boxes per round of the core in a total-orientation shard (see :func:`run_shard`).
-#: Rounds of 4 stop nearer the budget but simulated no better with this budget (docs/distributed.md,
-#: "Scale-up").
-ORIENT_ROUND = 16
+#: Position boxes per round of the core in a total-orientation shard (see :func:`run_shard`): one,
+#: so that a box's orientation search gets all the work left and the shard ends within a part test
+#: of its budget (in rounds of 16 each box gets a sixteenth, and the last round's boxes all stop
+#: midway: cube8's frame at eps 0.1, budgets of 3,000 units overshot by up to 2,159 instead of 244).
+ORIENT_ROUND = 1
 #: A shard handed back with pending boxes is split into this many new shards, which its task
 #: submits itself but the first, which it runs itself (see :func:`run_shard`): the driver, which
 #: would pay milliseconds per task, one task after another, only collects the results. 8 rather
@@ -151,11 +152,13 @@ def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: i
     of a run's box budget), handing back what is still pending: a list of one core result, or of
     several with ``resplit`` (below).
 
-    The core checks its budget between rounds, and a round of a total-orientation map is up to
-    512 position boxes of hundreds of part tests each: one round would overshoot the budget many
-    times over (cube8's frame map: one shard held 6 % of the work). So the shard's rounds are of
-    ``ORIENT_ROUND`` position boxes there, in one call (the problem, the pending state and the
-    result are converted once: calls of one round each cost 0.3 ms apiece, a few per shard).
+    The core checks its budget between rounds and, in a total-orientation map, before each part
+    test of a position box's orientation search, which stops there when the box's share of the
+    budget is spent: the box stays pending with its parts still to prove (``searching`` in the
+    pending state) and the next shard goes on with it, so a shard ends within a part test of its
+    budget however long one box's search is (cube8's frame at eps 0.05: one position box takes
+    27,000 LPs). Its rounds are of ``ORIENT_ROUND`` position boxes, in one call (the problem, the
+    pending state and the result are converted once: calls of one round each cost 0.3 ms apiece).
 
     With ``resplit`` (in a Ray task), the boxes still pending after the budget are split into that
     many shards; all but the first are submitted as tasks from here with the same arguments
@@ -215,6 +218,7 @@ def state_slice(state: dict, i: int, j: int) -> dict:
         "offsets": (o[i : j + 1] - o[i]).astype(np.float64),
         "part_boxes": state["part_boxes"][o[i] : o[j]],
         "part_hints": state["part_hints"][o[i] : o[j]],
+        "searching": state["searching"][i:j],
     }
 
 

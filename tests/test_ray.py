@@ -262,25 +262,27 @@ def test_small_rounds_keep_a_total_orientation_shard_near_its_budget():
         _core.pave(args, ev, mode="orient", batch=0)
 
 
+def work(r: dict) -> int:
+    """A core result's units of work (``paver::work``), what ``max_work`` counts."""
+    return r["lps"] + _core.BOX_WORK * r["boxes"]
+
+
 def test_a_work_budget_stops_a_shard_once_its_lps_and_box_tests_reach_it():
     # solver/distributed.py's task budget (TASK_WORK): the core's LPs plus BOX_WORK per box test,
-    # checked between rounds, so a run stops in the round that reaches it. cube8's frame, where a
-    # box test's LPs number from none to dozens.
+    # checked between rounds and before each part test of a position box's orientation search, so
+    # a run in rounds of one box stops within a part test of it. cube8's frame, where a box test's
+    # LPs number from none to dozens and one position box's search up to tens of thousands.
     problem = cube8_frame()
     args = problem.core_args()
     ev, _, _ = resolution(problem, 0.05, None, None)
     state = _core.pave(args, ev, mode="orient", max_boxes=5000, keep_pending=True)["pending"]
 
-    def work(r: dict) -> int:
-        return r["lps"] + _core.BOX_WORK * r["boxes"]
-
     for budget in (2000, 20000):
         r = _core.pave(args, ev, mode="orient", pending=state, max_work=budget, keep_pending=True,
                        check_corners=False, batch=1)
         assert r["status"] == "box_limit" and distributed.state_size(r["pending"])
-        assert budget <= work(r) < 2 * budget
-        # Checked between rounds: a budget of exactly that work ends after the same round, one
-        # unit more runs another.
+        assert budget <= work(r) < budget + 500  # one part test: a few hundred units at most
+        # A budget of exactly that work ends at the same part test, one unit more runs another.
         same = _core.pave(args, ev, mode="orient", pending=state, max_work=work(r), keep_pending=True,
                           check_corners=False, batch=1)
         more = _core.pave(args, ev, mode="orient", pending=state, max_work=work(r) + 1, keep_pending=True,
@@ -290,6 +292,91 @@ def test_a_work_budget_stops_a_shard_once_its_lps_and_box_tests_reach_it():
     both = _core.pave(args, ev, mode="orient", pending=state, max_work=20000, max_boxes=50, keep_pending=True,
                       check_corners=False, batch=1)
     assert both["status"] == "box_limit" and work(both) < 20000
+
+
+def test_a_map_cut_by_its_work_budget_mid_search_and_resumed_gives_the_boxes_of_one_run():
+    # The budget stops a position box's orientation search between two part tests: the box stays
+    # pending with its parts still to prove (``searching``), and a run from that state goes on
+    # where the search stopped, so the slices, run in any order, split again, test exactly the
+    # boxes and parts of one uncut run (the same LPs and box tests), whatever the round size.
+    problem = cube8_frame()
+    args = problem.core_args()
+    ev, _, _ = resolution(problem, 0.1, None, None)
+    whole = _core.pave(args, ev, mode="orient")
+    for batch in (1, 16):
+        got = {c: [] for c in ("inside", "outside", "undecided")}
+        todo, lps, boxes, stopped = [None], 0, 0, 0
+        while todo:
+            state = todo.pop()
+            more = {} if state is None else {"pending": state, "check_corners": False}
+            r = _core.pave(args, ev, mode="orient", keep_pending=True, max_work=3000, batch=batch, **more)
+            assert r["status"] in ("complete", "box_limit")
+            lps, boxes = lps + r["lps"], boxes + r["boxes"]
+            for c in got:
+                got[c].append(r[c])
+            stopped += int(r["pending"]["searching"].sum())
+            todo += distributed.split_state(r["pending"], 3)
+        assert stopped > 10, "no search was stopped midway"
+        assert (lps, boxes) == (whole["lps"], whole["boxes"])
+        for c in got:
+            parts = np.concatenate(got[c]).reshape(-1, 2 * problem.n)
+            mine = whole[c].reshape(-1, 2 * problem.n)
+            assert np.array_equal(parts[np.lexsort(parts.T[::-1])], mine[np.lexsort(mine.T[::-1])]), c
+
+
+def test_a_map_cut_by_time_limits_and_resumed_gives_the_boxes_of_one_run():
+    # A time limit stops a position box's search as the work budget does (the box stays pending,
+    # in mid-search): wherever the clock cuts them, slices resumed from their pending states test
+    # the boxes of one uncut run, with its LPs and box tests.
+    problem = cube8_frame()
+    args = problem.core_args()
+    ev, _, _ = resolution(problem, 0.1, None, None)
+    whole = _core.pave(args, ev, mode="orient", threads=1)
+    got = {c: [] for c in ("inside", "outside", "undecided")}
+    state, lps, boxes, slices = None, 0, 0, 0
+    while state is None or distributed.state_size(state):
+        more = {} if state is None else {"pending": state, "check_corners": False}
+        r = _core.pave(args, ev, mode="orient", keep_pending=True, time_limit=0.05, threads=1, **more)
+        lps, boxes, slices, state = lps + r["lps"], boxes + r["boxes"], slices + 1, r["pending"]
+        for c in got:
+            got[c].append(r[c])
+    assert slices > 3
+    assert (lps, boxes) == (whole["lps"], whole["boxes"])
+    for c in got:
+        parts = np.concatenate(got[c]).reshape(-1, 2 * problem.n)
+        mine = whole[c].reshape(-1, 2 * problem.n)
+        assert np.array_equal(parts[np.lexsort(parts.T[::-1])], mine[np.lexsort(mine.T[::-1])]), c
+
+
+def test_a_search_stopped_midway_resumes_from_a_saved_state():
+    # The state of a search stopped midway, saved as a service checkpoint stores it (its arrays,
+    # STATE_ARRAYS) and loaded back, goes on as the state itself does; a state saved before
+    # searches could stop midway (no ``searching``) has none stopped.
+    from service.jobs.checkpoint import STATE_ARRAYS, state_digest
+
+    problem = cube8_frame()
+    args = problem.core_args()
+    ev, _, _ = resolution(problem, 0.1, None, None)
+    state = _core.pave(args, ev, mode="orient", max_work=12000, keep_pending=True, batch=1)["pending"]
+    assert state["searching"][0] == 1.0
+    saved = {name: np.array(state[name]) for name in STATE_ARRAYS}
+    assert set(saved) == set(state)
+    a = _core.pave(args, ev, mode="orient", pending=state, check_corners=False)
+    b = _core.pave(args, ev, mode="orient", pending=saved, check_corners=False)
+    for c in ("inside", "outside", "undecided"):
+        assert np.array_equal(a[c], b[c]), c
+    assert (a["boxes"], a["lps"]) == (b["boxes"], b["lps"])
+    old = _core.pave(args, ev, mode="orient", max_boxes=300, keep_pending=True)["pending"]
+    digest = state_digest(old)
+    del old["searching"]
+    assert state_digest(old) != digest  # a checkpoint's digest covers the arrays it stored
+    assert _core.pave(args, ev, mode="orient", pending=old, check_corners=False)["status"] == "complete"
+    # A box in mid-search carries its own parts: one without any does not fit.
+    k = len(old["boxes"])
+    bare = {**old, "offsets": np.zeros(k + 1), "part_boxes": old["part_boxes"][:0], "part_hints": old["part_hints"][:0]}
+    _core.pave(args, ev, mode="orient", pending=bare, max_boxes=1)
+    with pytest.raises(ValueError, match="searching"):
+        _core.pave(args, ev, mode="orient", pending={**bare, "searching": np.ones(k)})
 
 
 def test_a_pending_state_that_does_not_fit_is_refused():
@@ -333,6 +420,24 @@ def test_the_simulated_scale_up_runs_the_engine_s_policy(monkeypatch):
     # Split by the driver (one worker, below WORKER_SPLIT_CPUS): 5 ms of the driver's before each
     # task, 2 ms of the worker's in it, one task after another.
     assert simulate(tree, 1, driver_task=0.005, overhead=0.002)["makespan"] == pytest.approx(0.5 + 4 * 0.017)
+
+
+def test_a_split_tree_recorded_in_one_process_is_the_engine_s(monkeypatch):
+    # bench/bench_scale.py's record: the seed and every shard as the engine runs them, one after
+    # another here: the seed's box tests and the shards' add up to the local run's, each shard's
+    # parent is in the tree (re-split into RESPLIT pieces at most), and the groups hold the seeds.
+    from bench.bench_scale import record
+
+    monkeypatch.setattr(distributed, "TASK_WORK", 3000)
+    problem = cube8_frame()
+    log = record(problem, 0.1)
+    local = _core.pave(problem.core_args(), resolution(problem, 0.1, None, None)[0], mode="orient")
+    assert log.seed_boxes + sum(s.boxes for s in log.shards) == local["boxes"]
+    paths = {s.path for s in log.shards}
+    seeds = [p for p in paths if len(p) == 2]
+    assert sum(k for k, _ in log.groups) == len(seeds) and len(paths) > len(seeds)
+    assert all(p[:-1] in paths and p[-1] < distributed.RESPLIT for p in paths if len(p) > 2)
+    assert all(s.lps + _core.BOX_WORK * s.boxes < distributed.TASK_WORK + 500 for s in log.shards)
 
 
 # --- identical results ----------------------------------------------------------------------------

@@ -40,8 +40,9 @@ log = logging.getLogger("wfw.worker")
 
 #: Job kinds that run in slices.
 SLICED_KINDS = ("verify", "map", "orient")
-#: The arrays of a pending state (``solver._core.pave``), stored as ``pending_{name}``.
-STATE_ARRAYS = ("boxes", "hints", "offsets", "part_boxes", "part_hints")
+#: The arrays of a pending state (``solver._core.pave``), stored as ``pending_{name}``. A checkpoint
+#: stored before ``searching`` existed has none (the core then has no search stopped midway).
+STATE_ARRAYS = ("boxes", "hints", "offsets", "part_boxes", "part_hints", "searching")
 
 
 @dataclass(frozen=True)
@@ -81,7 +82,8 @@ class Checkpoint:
 
         summary, arrays, _ = split(self.result)
         for name in STATE_ARRAYS:
-            arrays[f"pending_{name}"] = self.state[name]
+            if name in self.state:
+                arrays[f"pending_{name}"] = self.state[name]
         return summary, arrays
 
 
@@ -95,7 +97,7 @@ def state_digest(state: Mapping[str, Any]) -> str:
     import numpy as np
 
     h = hashlib.sha256()
-    for name in STATE_ARRAYS:
+    for name in (n for n in STATE_ARRAYS if n in state):
         a = np.ascontiguousarray(state[name], dtype="<f8")
         h.update(f"{name}{a.shape}".encode())
         h.update(a.tobytes())
@@ -126,7 +128,7 @@ def rebuild(kind: str, summary: Mapping[str, Any], arrays: Mapping[str, Any], in
     for name in type(result)._box_fields:
         if f"{name}_min" in arrays:  # a newer field without boxes is not stored
             setattr(result, name, Boxes(arrays[f"{name}_min"], arrays[f"{name}_max"]))
-    state = {name: arrays[f"pending_{name}"] for name in STATE_ARRAYS}
+    state = {name: arrays[f"pending_{name}"] for name in STATE_ARRAYS if f"pending_{name}" in arrays}
     checkpoint = Checkpoint(result, state=state, slices=int(info["slices"]), options=str(info["options"]))
     if state_digest(state) != info["state"]:
         raise ValueError("the checkpoint's pending boxes do not match their digest")

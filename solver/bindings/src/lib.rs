@@ -244,10 +244,14 @@ fn pending_from(d: &Bound<'_, PyDict>, n: usize) -> PyResult<Vec<Pending>> {
     };
     let (boxes, hints, offsets, part_boxes, part_hints) = (get("boxes")?, get("hints")?, get("offsets")?, get("part_boxes")?, get("part_hints")?);
     let k = boxes.len() / (2 * n);
+    // A state saved before searches could stop midway has none stopped.
+    let searching = if d.contains("searching")? { get("searching")? } else { vec![0.0; k] };
     let parts_n = part_boxes.len() / (2 * n);
     let bad = boxes.len() != k * 2 * n
         || hints.len() != k * HINT_LEN
         || offsets.len() != k + 1
+        || searching.len() != k
+        || searching.iter().any(|&s| s != 0.0 && s != 1.0)
         || part_hints.len() != parts_n * HINT_LEN
         || offsets.first().is_some_and(|&o| o != 0.0)
         || offsets.windows(2).any(|w| !(w[0] <= w[1]))
@@ -257,22 +261,29 @@ fn pending_from(d: &Bound<'_, PyDict>, n: usize) -> PyResult<Vec<Pending>> {
         return Err(PyValueError::new_err(format!("pending state: inconsistent arrays for {n} coordinates")));
     }
     let part = |j: usize| (pose_box(&part_boxes[j * 2 * n..(j + 1) * 2 * n], n), hint_decode(&part_hints[j * HINT_LEN..(j + 1) * HINT_LEN]));
+    if (0..k).any(|i| searching[i] != 0.0 && offsets[i + 1] <= offsets[i]) {
+        return Err(PyValueError::new_err("pending state: a box in mid-search (searching) has no orientation parts"));
+    }
     Ok((0..k)
         .map(|i| {
             let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
             let parts: Option<Arc<Parts>> = (b > a).then(|| Arc::new((a..b).map(part).collect()));
-            (pose_box(&boxes[i * 2 * n..(i + 1) * 2 * n], n), hint_decode(&hints[i * HINT_LEN..(i + 1) * HINT_LEN]), parts)
+            (pose_box(&boxes[i * 2 * n..(i + 1) * 2 * n], n), hint_decode(&hints[i * HINT_LEN..(i + 1) * HINT_LEN]), parts, searching[i] != 0.0)
         })
         .collect())
 }
 
 /// Pending boxes as plain arrays: ``boxes`` (k, 2, n), ``hints`` (k, HINT_LEN), ``offsets``
 /// (k + 1: box i's orientation parts are rows offsets[i]..offsets[i+1] of) ``part_boxes``
-/// (P, 2, n) and ``part_hints`` (P, HINT_LEN).
+/// (P, 2, n) and ``part_hints`` (P, HINT_LEN); ``searching`` (k: 1.0 for a box whose orientation
+/// search the work budget or the time limit stopped midway, its parts then its own, next first:
+/// `paver::Pending`).
 fn pending_dict<'py>(py: Python<'py>, pending: &[Pending], n: usize) -> PyResult<Bound<'py, PyDict>> {
     let (mut boxes, mut hints, mut offsets, mut part_boxes, mut part_hints) = (vec![], vec![], vec![0.0], vec![], vec![]);
+    let mut searching = vec![];
     let mut count = 0usize;
-    for (b, h, parts) in pending {
+    for (b, h, parts, s) in pending {
+        searching.push(*s as u8 as f64);
         boxes.extend_from_slice(&b.lo[..n]);
         boxes.extend_from_slice(&b.hi[..n]);
         hint_encode(h, &mut hints);
@@ -290,6 +301,7 @@ fn pending_dict<'py>(py: Python<'py>, pending: &[Pending], n: usize) -> PyResult
     d.set_item("offsets", f64_array(py, &offsets, vec![pending.len() + 1])?)?;
     d.set_item("part_boxes", f64_array(py, &part_boxes, vec![count, 2, n])?)?;
     d.set_item("part_hints", f64_array(py, &part_hints, vec![count, HINT_LEN])?)?;
+    d.set_item("searching", f64_array(py, &searching, vec![pending.len()])?)?;
     Ok(d)
 }
 
@@ -298,10 +310,10 @@ fn pending_dict<'py>(py: Python<'py>, pending: &[Pending], n: usize) -> PyResult
 /// `progress(dict) -> bool` is called between batches with the GIL held; True stops the run.
 /// `pending` (a state from an earlier run's result) replaces `start`; `keep_pending` returns the
 /// boxes still pending when the run stopped as `pending` instead of counting them undecided.
-/// `batch` replaces the core's boxes per round (`Config::batch`): the budget is checked between
-/// rounds, so a total-orientation shard of solver/distributed.py keeps to its budget with small
-/// rounds in one call. Outcomes do not depend on it (only which box a `false` names does).
-/// `max_work` is a budget of the core's `paver::work` (LPs and box tests), kept like `max_boxes`.
+/// `batch` replaces the core's boxes per round (`Config::batch`): the box budget is checked
+/// between rounds. Outcomes do not depend on it (only which box a `false` names does).
+/// `max_work` is a budget of the core's `paver::work` (LPs and box tests), checked between rounds
+/// and within a position box's orientation search (`Config::max_work`).
 #[pyfunction]
 #[pyo3(signature = (problem, eps, mode="verify", start=None, max_boxes=None, time_limit=None, threads=0,
                     bisection="largest", one_shot=true, check_corners=true, progress=None,
@@ -361,7 +373,7 @@ fn pave(
     cfg.bisection = bisection_of(bisection)?;
     let start: Vec<Pending> = match pending {
         Some(d) => pending_from(&d, n)?,
-        None => boxes_from(start, n)?.unwrap_or_else(|| vec![p.workspace]).into_iter().map(|b| (b, Hint::default(), None)).collect(),
+        None => boxes_from(start, n)?.unwrap_or_else(|| vec![p.workspace]).into_iter().map(|b| (b, Hint::default(), None, false)).collect(),
     };
     let mut callback_error: Option<PyErr> = None;
     let r = py.detach(|| {

@@ -48,8 +48,12 @@ pub enum Status {
 pub struct Config {
     pub eps: [f64; MAXN],
     pub max_boxes: Option<u64>,
-    /// A budget of [`work`], checked between rounds like `max_boxes` (status `BoxLimit`): a
-    /// shard of solver/distributed.py stops after about the same CPU time whatever its boxes cost.
+    /// A budget of [`work`] (status `BoxLimit`): a shard of solver/distributed.py stops after
+    /// about the same CPU time whatever its boxes cost. Checked between rounds like `max_boxes`
+    /// and, in total-orientation maps, within a position box's orientation search too, before each
+    /// part test: each box of a round gets an equal share of what is left, and a box whose search
+    /// uses up its share stops there and stays pending with its parts still to prove (see
+    /// [`Pending`]), so a run overshoots its budget by at most a part test per box of its last round.
     pub max_work: Option<u64>,
     pub time_limit: Option<f64>,
     pub threads: usize,
@@ -224,10 +228,14 @@ pub type Parts = Vec<(PoseBox, Hint)>;
 /// parts (None: the whole orientation range). Both halves of a box share them, and each cuts
 /// them down to its own positions when tested, in parallel (cutting them here, for each half,
 /// was 4 % of Fig. 8's map at eps 0.05, all in the sequential step between rounds).
-pub type Pending = (PoseBox, Hint, Option<Arc<Parts>>);
+/// The flag: the box's own orientation search was stopped by the work budget (or the time limit)
+/// after at least one part test. Its parts are then the parts still to prove, at its positions, next first, as its
+/// search left them (midpoints scanned), and its hint is its first part test's (the one its
+/// halves get), its `last_dim` its parent's: the search goes on exactly where it stopped.
+pub type Pending = (PoseBox, Hint, Option<Arc<Parts>>, bool);
 
 pub fn pave(p: &Problem, start: Vec<PoseBox>, cfg: &Config, progress: &mut dyn FnMut(&Progress) -> bool) -> PaveResult {
-    let start = start.into_iter().map(|b| (b, Hint::default(), None)).collect();
+    let start = start.into_iter().map(|b| (b, Hint::default(), None, false)).collect();
     pave_pending(p, start, cfg, progress, false).0
 }
 
@@ -255,7 +263,7 @@ pub fn pave_pending(
             b.volume()
         }
     };
-    let volume_total: f64 = start.iter().map(|(b, _, _)| vol(b)).sum();
+    let volume_total: f64 = start.iter().map(|(b, ..)| vol(b)).sum();
     let mut res = PaveResult {
         status: Status::Complete,
         inside: vec![],
@@ -278,7 +286,7 @@ pub fn pave_pending(
     };
     let verify = cfg.mode == Mode::Verify;
     if verify && cfg.check_corners {
-        let found = map_round(&pool, &start, |(b, _, _)| {
+        let found = map_round(&pool, &start, |(b, ..)| {
             let mut lps = 0;
             (corner_witness(p, b, &mut lps), lps)
         });
@@ -334,9 +342,16 @@ pub fn pave_pending(
             }
             take = take.min((maxb - res.boxes) as usize);
         }
-        if cfg.max_work.is_some_and(|w| work(res.lps, res.boxes) >= w) {
-            res.status = Status::BoxLimit;
-            break;
+        // Each box of the round gets an equal share of the work left (at least one unit): the
+        // shares, so where a search stops, do not depend on the threads.
+        let mut share = None;
+        if let Some(w) = cfg.max_work {
+            let done = work(res.lps, res.boxes);
+            if done >= w {
+                res.status = Status::BoxLimit;
+                break;
+            }
+            share = Some((w - done).div_ceil(take as u64));
         }
         if secs - last_report >= cfg.report_every {
             last_report = secs;
@@ -346,10 +361,11 @@ pub fn pave_pending(
             }
         }
         let batch: Vec<Pending> = stack.split_off(stack.len() - take);
-        let outcomes: Vec<(BoxOutcome, Parts, Option<SplitOutcome>)> = map_round(&pool, &batch, |(b, h, parts)| {
+        let outcomes: Vec<(BoxOutcome, Parts, Option<SplitOutcome>, bool)> = map_round(&pool, &batch, |(b, h, parts, searching)| {
             if cfg.mode == Mode::Orient {
-                let (o, parts) = orientation_test(p, b, h, parts.as_deref().map_or(&[], |v| &v[..]), &opt, cfg, inner_mask, deadline);
-                return (o, parts, None);
+                let parts = parts.as_deref().map_or(&[][..], |v| &v[..]);
+                let (o, parts, stopped) = orientation_test(p, b, h, parts, *searching, &opt, cfg, inner_mask, deadline, share);
+                return (o, parts, None, stopped);
             }
             let mut o = test_box(p, b, h, &opt);
             // Undecided at the resolution, with no failing midpoint to show that it holds
@@ -360,14 +376,19 @@ pub fn pave_pending(
                 if s.proven {
                     o.class = Class::Inside;
                 }
-                return (o, vec![], Some(s));
+                return (o, vec![], Some(s), false);
             }
-            (o, vec![], None)
+            (o, vec![], None, false)
         });
         let mut children: Vec<Pending> = Vec::with_capacity(2 * batch.len());
-        for ((b, h, _), (o, parts, split)) in batch.iter().zip(outcomes) {
+        for ((b, h, ..), (o, parts, split, stopped)) in batch.iter().zip(outcomes) {
             res.boxes += o.boxes;
             res.lps += o.lps as u64;
+            if stopped {
+                // Back on the stack where its halves would go, to go on with its parts.
+                children.push((*b, Hint { last_dim: h.last_dim, ..o.hint }, Some(Arc::new(parts)), true));
+                continue;
+            }
             if let Some(s) = split {
                 res.boxes += s.tests;
                 res.lps += s.lps as u64;
@@ -416,8 +437,8 @@ pub fn pave_pending(
                             // proven inside for this box are inside for both).
                             let parts = (!parts.is_empty()).then(|| Arc::new(parts));
                             // The right half goes below the left one: left is processed first.
-                            children.push((r, hint, parts.clone()));
-                            children.push((l, hint, parts));
+                            children.push((r, hint, parts.clone(), false));
+                            children.push((l, hint, parts, false));
                         }
                     }
                 }
@@ -433,7 +454,7 @@ pub fn pave_pending(
         if keep_pending {
             kept = stack.into_iter().rev().collect();
         } else {
-            for (b, _, _) in stack.into_iter().rev() {
+            for (b, ..) in stack.into_iter().rev() {
                 res.volume_undecided += vol(&b);
                 res.undecided.push(b);
             }
@@ -499,40 +520,54 @@ fn scan_midpoints(p: &Problem, stack: &mut Parts, lps: &mut usize) {
 /// first sub-box that cannot be split further or whose midpoint fails. Sub-boxes are halved in
 /// every orientation coordinate at once, whatever the bisection rule (which applies to
 /// positions). `parts`, when not empty, are the orientation sub-boxes still to prove (the
-/// parent's unresolved ones, at the parent's positions); an undecided outcome returns those
-/// left, the failed one first, for the children.
+/// parent's unresolved ones, at the parent's positions; with `searching`, this box's own, where
+/// its search stopped: see [`Pending`]); an undecided outcome returns those left, the failed one
+/// first, for the children. With a `budget` of [`work`], a search that has used it up stops
+/// before its next part test (after one at least), and so does one past the `deadline`: the
+/// outcome is then undecided and its hint the first part test's, the parts those still to prove,
+/// next first, and the flag is set.
 #[allow(clippy::too_many_arguments)]
 fn orientation_test(
     p: &Problem,
     bx: &PoseBox,
     hint: &Hint,
     parts: &[(PoseBox, Hint)],
+    searching: bool,
     opt: &TestOptions,
     cfg: &Config,
     mask: u32,
     deadline: Option<Instant>,
-) -> (BoxOutcome, Parts) {
-    // The parent's parts cut down to this box's positions (a midpoint failure or pass known for a
-    // part was at the parent's positions).
+    budget: Option<u64>,
+) -> (BoxOutcome, Parts, bool) {
     let npos = p.robot.kind.npos();
-    let mut stack: Parts = if parts.is_empty() {
+    let mut lps = 0;
+    let mut first_hint = None;
+    let mut stack: Parts = if searching {
+        first_hint = Some(*hint);
+        parts.iter().rev().copied().collect()
+    } else if parts.is_empty() {
         vec![(*bx, *hint)]
     } else {
+        // The parent's parts cut down to this box's positions (a midpoint failure or pass known
+        // for a part was at the parent's positions).
         parts.iter().rev().map(|(ob, oh)| (ob.with_position_of(bx, npos), Hint { midpoint_fails: false, midpoint_passes: false, ..*oh })).collect()
     };
-    let mut lps = 0;
-    scan_midpoints(p, &mut stack, &mut lps);
+    if !searching {
+        scan_midpoints(p, &mut stack, &mut lps);
+    }
     let mut boxes = 0;
-    let mut first_hint = None;
     let undecided = |b: PoseBox, h: Hint, mut rest: Parts, first_hint: Option<Hint>, lps, boxes| {
         rest.reverse();
         rest.insert(0, (b, h));
         (BoxOutcome { class: Class::Undecided, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes, midpoint_fails: false }, rest)
     };
     while let Some((b, h)) = stack.pop() {
-        // A long inner run must not overshoot the time limit: past it, the box stays undecided.
-        if boxes % 64 == 63 && deadline.is_some_and(|d| Instant::now() >= d) {
-            return undecided(b, h, stack, first_hint, lps, boxes);
+        // A long inner run must not overshoot the time limit either: past it, the search stops
+        // the same way, and the run, past its time limit too, ends with the box pending.
+        let spent = budget.is_some_and(|w| work(lps as u64, boxes) >= w);
+        if boxes > 0 && (spent || boxes % 64 == 63 && deadline.is_some_and(|d| Instant::now() >= d)) {
+            let (o, rest) = undecided(b, h, stack, first_hint, lps, boxes);
+            return (o, rest, true);
         }
         boxes += 1;
         let o = test_box(p, &b, &h, opt);
@@ -540,7 +575,7 @@ fn orientation_test(
         let child = *first_hint.get_or_insert(o.hint);
         match o.class {
             Class::Inside => {}
-            Class::Outside { .. } => return (BoxOutcome { class: o.class, hint: child, lps, witness: None, boxes, midpoint_fails: false }, vec![]),
+            Class::Outside { .. } => return (BoxOutcome { class: o.class, hint: child, lps, witness: None, boxes, midpoint_fails: false }, vec![], false),
             // The part's midpoint misses a wrench, so the position box cannot be inside; its outside
             // proof (at the part's mid-orientation) failed. Going down into the part would only
             // prove more of its sub-boxes inside: the position box is split instead.
@@ -559,9 +594,10 @@ fn orientation_test(
                     None
                 };
                 if let Some((g, vertex)) = proof {
-                    return (BoxOutcome { class: Class::Outside { g, vertex }, hint: child, lps, witness: None, boxes, midpoint_fails: false }, vec![]);
+                    return (BoxOutcome { class: Class::Outside { g, vertex }, hint: child, lps, witness: None, boxes, midpoint_fails: false }, vec![], false);
                 }
-                return undecided(b, o.hint, stack, first_hint, lps, boxes);
+                let (o, rest) = undecided(b, o.hint, stack, first_hint, lps, boxes);
+                return (o, rest, false);
             }
             Class::Undecided => {
                 // Every orientation coordinate still wider than its resolution is halved at once:
@@ -569,7 +605,8 @@ fn orientation_test(
                 // (cube8's frame map: 657,114 -> 535,593 box tests, the same volumes).
                 let cut = (0..b.n).filter(|&k| (mask >> k) & 1 == 1 && b.width(k) > cfg.eps[k]).fold(0u32, |c, k| c | 1 << k);
                 if cut == 0 {
-                    return undecided(b, o.hint, stack, first_hint, lps, boxes);
+                    let (o, rest) = undecided(b, o.hint, stack, first_hint, lps, boxes);
+                    return (o, rest, false);
                 }
                 let hh = o.hint;
                 let pieces = halves(&b, cut);
@@ -577,7 +614,7 @@ fn orientation_test(
             }
         }
     }
-    (BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes, midpoint_fails: false }, vec![])
+    (BoxOutcome { class: Class::Inside, hint: first_hint.unwrap_or(*hint), lps, witness: None, boxes, midpoint_fails: false }, vec![], false)
 }
 
 /// How many pieces a position box at the resolution may be cut into (halving it in every position
@@ -750,6 +787,46 @@ mod tests {
             assert!(o[i + 1..].iter().all(|y| y != x));
         }
         assert!(o.iter().any(|x| (x[3] - 0.15).abs() < 1e-15 && x[4] == 0.0));
+    }
+
+    /// A total-orientation map cut by a budget of work, in rounds of one position box and of four,
+    /// every slice's pending state run again: searches stopped midway go on where they stopped,
+    /// so the slices test the boxes and parts of one uncut run, with its LPs and box tests.
+    #[test]
+    fn a_map_cut_by_its_work_budget_mid_search_is_the_uncut_map() {
+        let mut p = crate::examples::cube8(1.0, 0.0);
+        let a = std::f64::consts::PI / 12.0;
+        p.workspace = PoseBox::new(&[0.0, 0.0, 0.0, -a, -a, 0.0], &[0.5, 0.5, 0.5, a, a, 0.0]);
+        let mut cfg = Config::new([0.1; MAXN], Mode::Orient);
+        cfg.threads = 1;
+        let whole = pave(&p, vec![p.workspace], &cfg, &mut |_| false);
+        let sorted = |mut v: Vec<PoseBox>| {
+            v.sort_by(|x, y| x.lo.partial_cmp(&y.lo).unwrap().then(x.hi.partial_cmp(&y.hi).unwrap()));
+            v
+        };
+        for batch in [1, 4] {
+            cfg.batch = batch;
+            cfg.max_work = Some(2000);
+            let mut todo: Vec<Pending> = vec![(p.workspace, Hint::default(), None, false)];
+            let (mut boxes, mut lps, mut stopped) = (0, 0, 0);
+            let (mut inside, mut outside, mut undecided) = (vec![], vec![], vec![]);
+            while !todo.is_empty() {
+                let (r, kept) = pave_pending(&p, std::mem::take(&mut todo), &cfg, &mut |_| false, true);
+                // Each box of a round overshoots its share by a part test at most.
+                assert!(r.status == Status::Complete || work(r.lps, r.boxes) < 2000 + 500 * batch as u64, "rounds of {batch}: {} units", work(r.lps, r.boxes));
+                (boxes, lps) = (boxes + r.boxes, lps + r.lps);
+                stopped += kept.iter().filter(|k| k.3).count();
+                inside.extend(r.inside);
+                outside.extend(r.outside);
+                undecided.extend(r.undecided);
+                todo = kept;
+            }
+            assert!(stopped > 0, "rounds of {batch}: no search stopped midway");
+            assert_eq!((boxes, lps), (whole.boxes, whole.lps), "rounds of {batch}");
+            assert_eq!(sorted(inside), sorted(whole.inside.clone()));
+            assert_eq!(sorted(outside), sorted(whole.outside.clone()));
+            assert_eq!(sorted(undecided), sorted(whole.undecided.clone()));
+        }
     }
 
     /// Halving in several coordinates at once partitions the box: 2^d pieces, each of half the
