@@ -23,7 +23,7 @@ use crate::margin::Guide;
 use crate::meanvalue::{mean_value_rotated, MeanValue};
 use crate::outside::{op_lp_proof, point_candidates, proves_outside, vertex_for};
 use crate::point::{gray, NullSpace};
-use crate::robot::{PoseBox, Problem, MAXN};
+use crate::robot::{PoseBox, Problem, MAXM, MAXN};
 use crate::rotations;
 use crate::tensions::TensionBox;
 use crate::wrench::{box_matrices, point_matrix, star_matrix_rotated, unit_matrix, IMat};
@@ -136,6 +136,24 @@ fn prove_outside<'a>(
 /// (bit y: vertex y is known to be feasible at x); on the first failure, the vertex and the Farkas
 /// candidates of its LP.
 pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: bool, known: u64, lps: &mut usize) -> Option<(usize, [[f64; MAXN]; 2])> {
+    match (p.robot.n(), p.robot.m()) {
+        (3, 4) => first_failure_in::<3, 4>(p, x, first, only_first, known, lps),
+        (6, 7) => first_failure_in::<6, 7>(p, x, first, only_first, known, lps),
+        (6, 8) => first_failure_in::<6, 8>(p, x, first, only_first, known, lps),
+        _ => first_failure_in::<MAXN, MAXM>(p, x, first, only_first, known, lps),
+    }
+}
+
+/// `first_failure` with the closed form sized N x M (`NullSpace`).
+#[inline(always)]
+fn first_failure_in<const N: usize, const M: usize>(
+    p: &Problem,
+    x: &[f64],
+    first: Option<usize>,
+    only_first: bool,
+    known: u64,
+    lps: &mut usize,
+) -> Option<(usize, [[f64; MAXN]; 2])> {
     let n = p.robot.n();
     let m = p.robot.m();
     let (mut w, _) = point_matrix(&p.robot, x);
@@ -144,7 +162,7 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
     let mut lp_cell = None;
     // One or two null directions (planar robots with four cables, spatial ones with seven or
     // eight): clear cases in closed form, the LP for the others.
-    let closed = NullSpace::new(&w, n, m);
+    let closed = NullSpace::<N, M>::new(&w, n, m);
     let room = 1e-6 * p.req.tau_max.iter().fold(1.0f64, |a, t| a.max(t.abs()));
     let mut fs = [0.0; MAXN];
     let count = p.req.vertex_count();
@@ -163,7 +181,7 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
         if closed.as_ref().is_some_and(|o| o.clearly_feasible(&fs[..n], &p.req.tau_min, &p.req.tau_max, room)) {
             continue;
         }
-        let lp = lp_cell.get_or_insert_with(|| crate::point::equality_lp(&w, n, m, &p.req));
+        let lp = lp_cell.get_or_insert_with(|| crate::point::equality_lp_reused(&w, n, m, &p.req));
         for r in 0..n {
             lp.rl[r] = fs[r];
             lp.ru[r] = fs[r];
@@ -171,10 +189,19 @@ pub fn first_failure(p: &Problem, x: &[f64], first: Option<usize>, only_first: b
         *lps += 1;
         match lp.solve() {
             LpStatus::Optimal => {}
-            LpStatus::Infeasible => return Some((y, point_candidates(&lp.y, &scale, n))),
+            LpStatus::Infeasible => {
+                let cands = point_candidates(&lp.y, &scale, n);
+                if let Some(lp) = lp_cell {
+                    crate::point::give_back(lp);
+                }
+                return Some((y, cands));
+            }
             // Undetermined at this point: not a failure we can build on.
             _ => {}
         }
+    }
+    if let Some(lp) = lp_cell {
+        crate::point::give_back(lp);
     }
     None
 }

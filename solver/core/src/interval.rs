@@ -30,13 +30,42 @@ const PHI: f64 = 1.1102230246251568e-16;
 /// no quantity of this solver is near 1e-154.
 const FLOOR: f64 = 1.4916681462400413e-154;
 
+/// The larger of a and b when neither is NaN (the second when they are equal, +0 and -0
+/// included): one instruction where `f64::max`, which also passes over a NaN, takes about
+/// eight. Interval products took six of those each (Fig. 8 at eps 0.05: 203.3 -> 195.3 M
+/// instructions, Fig. 7's map 130.3 -> 125.4 M, the same bits).
+#[inline(always)]
+fn max_num(a: f64, b: f64) -> f64 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// The smaller of a and b when neither is NaN (see `max_num`).
+#[inline(always)]
+fn min_num(a: f64, b: f64) -> f64 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
 /// A float at or above the successor of x (x itself when x = +inf; NaN stays NaN).
 #[inline(always)]
 pub fn up(x: f64) -> f64 {
-    if x.is_finite() {
-        x + (PHI * x.abs()).max(FLOOR)
-    } else {
+    // The step as for a finite x, checked after: its result is NaN exactly when x is -inf
+    // (-inf + inf) or NaN, where next_up gives the answer; for x = +inf it is +inf, next_up's
+    // answer too. (One test where x.is_finite() took four instructions: Fig. 8 at eps 0.05
+    // 195.3 -> 188.1 M, Fig. 7 125.4 -> 120.7 M. max_num: PHI |x| is NaN only for a NaN x,
+    // whose result is NaN whatever the step.)
+    let r = x + max_num(PHI * x.abs(), FLOOR);
+    if r.is_nan() {
         x.next_up()
+    } else {
+        r
     }
 }
 /// Directed rounding steps as methods, for bounds computed outside interval arithmetic.
@@ -95,10 +124,12 @@ pub fn sum_up(sum: f64, g: f64) -> f64 {
 /// A float at or below the predecessor of x.
 #[inline(always)]
 pub fn dn(x: f64) -> f64 {
-    if x.is_finite() {
-        x - (PHI * x.abs()).max(FLOOR)
-    } else {
+    // As in `up`: NaN exactly for x = +inf (inf - inf) or NaN; -inf - inf = -inf = next_down.
+    let r = x - max_num(PHI * x.abs(), FLOOR);
+    if r.is_nan() {
         x.next_down()
+    } else {
+        r
     }
 }
 
@@ -118,6 +149,13 @@ impl I {
     #[inline(always)]
     pub const fn point(x: f64) -> I {
         I { lo: x, hi: x }
+    }
+    /// The product of two floats, rounded outward: `I::point(a) * I::point(b)` bit for bit (the
+    /// four products are one; a NaN one gives NaN bounds either way), without its min and max.
+    #[inline(always)]
+    pub fn times(a: f64, b: f64) -> I {
+        let p = a * b;
+        I { lo: dn(p), hi: up(p) }
     }
     /// x +- r, rounded outward.
     #[inline(always)]
@@ -267,9 +305,22 @@ impl Mul for I {
         let p2 = self.lo * o.hi;
         let p3 = self.hi * o.lo;
         let p4 = self.hi * o.hi;
-        I { lo: dn(p1.min(p2).min(p3.min(p4))), hi: up(p1.max(p2).max(p3.max(p4))) }
+        extremes(p1, p2, p3, p4)
     }
 }
+
+/// [dn(min), up(max)] of four products or quotients. Their sum is NaN when one of them is (0 inf,
+/// inf / inf), or when infinities of both signs meet: only then are `f64::min` and `max`, which
+/// pass over a NaN, needed. Otherwise `min_num` and `max_num` give the same extremes, but for the
+/// sign of a zero, which `dn` and `up` do not see (both map -0 and +0 to -FLOOR, resp. FLOOR).
+#[inline(always)]
+fn extremes(p1: f64, p2: f64, p3: f64, p4: f64) -> I {
+    if ((p1 + p2) + (p3 + p4)).is_nan() {
+        return I { lo: dn(p1.min(p2).min(p3.min(p4))), hi: up(p1.max(p2).max(p3.max(p4))) };
+    }
+    I { lo: dn(min_num(min_num(p1, p2), min_num(p3, p4))), hi: up(max_num(max_num(p1, p2), max_num(p3, p4))) }
+}
+
 impl Div for I {
     type Output = I;
     /// Division by an interval containing zero is a caller bug; it yields the unbounded interval
@@ -283,7 +334,7 @@ impl Div for I {
         let p2 = self.lo / o.hi;
         let p3 = self.hi / o.lo;
         let p4 = self.hi / o.hi;
-        I { lo: dn(p1.min(p2).min(p3.min(p4))), hi: up(p1.max(p2).max(p3.max(p4))) }
+        extremes(p1, p2, p3, p4)
     }
 }
 
@@ -440,6 +491,80 @@ mod tests {
         assert_eq!(dn(f64::NEG_INFINITY), f64::NEG_INFINITY);
         assert_eq!(up(f64::NEG_INFINITY), -f64::MAX);
         assert_eq!(dn(f64::INFINITY), f64::MAX);
+        assert!(up(f64::NAN).is_nan() && dn(f64::NAN).is_nan());
+    }
+
+    /// Floats where the fast steps and extremes could part from the careful ones: zeros of both
+    /// signs, infinities, NaN, the edges of the range and of the subnormals, and random bits.
+    fn edge_floats() -> Vec<f64> {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            5e-324,
+            -5e-324,
+            FLOOR,
+            -FLOOR,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            -f64::MAX,
+            1.0,
+            -1.0,
+            0.5,
+            -3.0,
+        ];
+        let mut seed = 0x2545f4914f6cdd1du64;
+        for _ in 0..40 {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            xs.push(f64::from_bits(seed));
+            xs.push((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
+        }
+        xs
+    }
+
+    /// `up` and `dn` are, bit for bit, the steps as first written (a finite x stepped by
+    /// max(PHI |x|, FLOOR) with f64::max, any other x by next_up / next_down).
+    #[test]
+    fn rounding_steps_are_the_careful_ones_bit_for_bit() {
+        let careful_up = |x: f64| if x.is_finite() { x + (PHI * x.abs()).max(FLOOR) } else { x.next_up() };
+        let careful_dn = |x: f64| if x.is_finite() { x - (PHI * x.abs()).max(FLOOR) } else { x.next_down() };
+        for x in edge_floats() {
+            assert_eq!(up(x).to_bits(), careful_up(x).to_bits(), "up({x:e})");
+            assert_eq!(dn(x).to_bits(), careful_dn(x).to_bits(), "dn({x:e})");
+        }
+    }
+
+    /// Products and quotients of intervals are, bit for bit, [dn(min), up(max)] of the four
+    /// bound products with f64::min and max (which pass over a NaN), for bounds among zeros of
+    /// both signs, infinities (0 inf and inf / inf make NaN) and other edge values.
+    #[test]
+    fn products_and_quotients_are_the_careful_ones_bit_for_bit() {
+        let careful = |p: [f64; 4]| I { lo: dn(p[0].min(p[1]).min(p[2].min(p[3]))), hi: up(p[0].max(p[1]).max(p[2].max(p[3]))) };
+        let xs: Vec<f64> = edge_floats().into_iter().filter(|x| !x.is_nan()).collect();
+        let ivs: Vec<I> = xs.iter().flat_map(|&a| xs.iter().map(move |&b| I::new(a.min(b), a.max(b)))).step_by(7).collect();
+        let bits = |i: I| (i.lo.to_bits(), i.hi.to_bits());
+        let mut nan_cases = 0;
+        for &a in &ivs {
+            for &b in &ivs {
+                let p = [a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi];
+                nan_cases += p.iter().any(|x| x.is_nan()) as usize;
+                assert_eq!(bits(a * b), bits(careful(p)), "{a:?} * {b:?}");
+                if !b.contains_zero() {
+                    let q = [a.lo / b.lo, a.lo / b.hi, a.hi / b.lo, a.hi / b.hi];
+                    assert_eq!(bits(a / b), bits(careful(q)), "{a:?} / {b:?}");
+                }
+            }
+        }
+        assert!(nan_cases > 100, "only {nan_cases} products with a NaN among the bound products");
+        for &a in &xs {
+            for &b in &xs {
+                assert_eq!(bits(I::times(a, b)), bits(I::point(a) * I::point(b)), "{a:e} times {b:e}");
+            }
+        }
     }
 
     use super::*;

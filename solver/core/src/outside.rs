@@ -26,12 +26,13 @@ pub fn proves_outside(g: &[f64; MAXN], a: &IMat, tb: &TensionBox, req: &Requirem
     if g[..n].iter().all(|&x| x == 0.0) || g[..n].iter().any(|x| !x.is_finite()) {
         return false;
     }
-    // Left: support of [f] in direction g, rounded down.
+    // Left: support of [f] in direction g, rounded down. Products of two floats: `I::times` is
+    // the interval product of the two points, bit for bit, without its min and max of four
+    // (Fig. 7's map: proves_outside 8.4 -> 7.1 M instructions).
     let mut left = I::ZERO;
     for i in 0..n {
-        let gi = I::point(g[i]);
-        let a1 = gi * I::point(req.f_min[i]);
-        let a2 = gi * I::point(req.f_max[i]);
+        let a1 = I::times(g[i], req.f_min[i]);
+        let a2 = I::times(g[i], req.f_max[i]);
         left = left + if a1.lo > a2.lo { a1 } else { a2 };
     }
     // Right: S(g) rounded up.
@@ -40,18 +41,18 @@ pub fn proves_outside(g: &[f64; MAXN], a: &IMat, tb: &TensionBox, req: &Requirem
         let mut s = 0.0f64;
         for i in 0..n {
             let w = a.w[i][j];
-            let p1 = (I::point(g[i]) * I::point(w.lo)).hi;
-            let p2 = (I::point(g[i]) * I::point(w.hi)).hi;
+            let p1 = I::times(g[i], w.lo).hi;
+            let p2 = I::times(g[i], w.hi).hi;
             s = (s + p1.max(p2)).up();
         }
         let term = if s > 0.0 {
             if tb.hi[j].is_finite() {
-                (I::point(tb.hi[j]) * I::point(s)).hi
+                I::times(tb.hi[j], s).hi
             } else {
                 return false;
             }
         } else if s < 0.0 {
-            (I::point(tb.lo[j]) * I::point(s)).hi
+            I::times(tb.lo[j], s).hi
         } else {
             0.0
         };

@@ -12,6 +12,7 @@
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
+use std::rc::Rc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::robot::{Kind, PoseBox, Robot};
@@ -57,7 +58,9 @@ impl Hasher for Fx {
     }
 }
 
-type Memo = HashMap<Key, Rotated, BuildHasherDefault<Fx>>;
+/// Entries shared, not copied out: a `Rotated` is 1 to 2.5 KB (Fig. 8 at eps 0.05: 185.4 ->
+/// 184.1 M instructions; Fig. 7 118.0 -> 117.0 M).
+type Memo = HashMap<Key, Rc<Rotated>, BuildHasherDefault<Fx>>;
 
 thread_local! {
     static MEMO: RefCell<(u64, Memo)> = RefCell::new((0, Memo::default()));
@@ -72,9 +75,9 @@ fn key(kind: Kind, bx: &PoseBox, at_mid: bool) -> Key {
     Key { at_mid, bits }
 }
 
-fn memoised(run: u64, key: Key, compute: impl FnOnce() -> Rotated) -> Rotated {
+fn memoised(run: u64, key: Key, compute: impl FnOnce() -> Rotated) -> Rc<Rotated> {
     if run == 0 {
-        return compute();
+        return Rc::new(compute());
     }
     MEMO.with(|memo| {
         let mut memo = memo.borrow_mut();
@@ -82,17 +85,17 @@ fn memoised(run: u64, key: Key, compute: impl FnOnce() -> Rotated) -> Rotated {
             memo.1.clear();
             memo.0 = run;
         }
-        *memo.1.entry(key).or_insert_with(compute)
+        Rc::clone(memo.1.entry(key).or_insert_with(|| Rc::new(compute())))
     })
 }
 
 /// `Rotated::of(robot, bx)`, memoised for run `run`.
-pub fn of(robot: &Robot, bx: &PoseBox, run: u64) -> Rotated {
+pub fn of(robot: &Robot, bx: &PoseBox, run: u64) -> Rc<Rotated> {
     memoised(run, key(robot.kind, bx, false), || Rotated::of(robot, bx))
 }
 
 /// `rot.at_mid_orientation(robot, bx)` for `rot = of(robot, bx, run)`, memoised for run `run`.
-pub fn at_mid_orientation(robot: &Robot, bx: &PoseBox, rot: &Rotated, run: u64) -> Rotated {
+pub fn at_mid_orientation(robot: &Robot, bx: &PoseBox, rot: &Rotated, run: u64) -> Rc<Rotated> {
     memoised(run, key(robot.kind, bx, true), || rot.at_mid_orientation(robot, bx))
 }
 

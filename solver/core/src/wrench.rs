@@ -143,10 +143,16 @@ pub(crate) fn unit_component(x: I, others: I) -> I {
 /// orientations, b within the attachment tolerance. The mean-value form of the same box uses them
 /// too, and its centre matrix (and a total-orientation map's thin outside box) those of
 /// `at_mid_orientation`.
+///
+/// With them, each cable's a and b within their tolerances (or nominal, as rb): the same for
+/// every box of the robot, computed where the memo (`rotations`) computes rb, instead of for
+/// every matrix (Fig. 7's map 115.8 -> 113.6 M instructions, Fig. 8 at eps 0.05 181.8 -> 179.0 M).
 #[derive(Clone, Copy, Debug)]
 pub struct Rotated {
     pub trig: [Trig; 3],
     pub rb: [V3; MAXM],
+    pub a: [V3; MAXM],
+    pub b: [V3; MAXM],
 }
 
 impl Rotated {
@@ -154,18 +160,19 @@ impl Rotated {
         Rotated::with(robot, pose, trig_of(robot.kind, pose), true)
     }
 
-    /// `tolerant`: b within the attachment tolerances, else the nominal b.
+    /// `tolerant`: a and b within their tolerances, else the nominal ones.
     fn with(robot: &Robot, pose: &PoseBox, trig: [Trig; 3], tolerant: bool) -> Rotated {
         let kind = robot.kind;
-        let mut rb = [[I::ZERO; 3]; MAXM];
-        for (i, b) in robot.attachments.iter().enumerate() {
-            let mut bi: V3 = [I::ZERO; 3];
+        let mut rot = Rotated { trig, rb: [[I::ZERO; 3]; MAXM], a: [[I::ZERO; 3]; MAXM], b: [[I::ZERO; 3]; MAXM] };
+        for i in 0..robot.m() {
+            let (ta, tb) = if tolerant { (robot.tol_anchors[i], robot.tol_attachments[i]) } else { ([0.0; 3], [0.0; 3]) };
             for k in 0..kind.npos() {
-                bi[k] = I::around(b[k], if tolerant { robot.tol_attachments[i][k] } else { 0.0 });
+                rot.a[i][k] = I::around(robot.anchors[i][k], ta[k]);
+                rot.b[i][k] = I::around(robot.attachments[i][k], tb[k]);
             }
-            rb[i] = rotated_attachment(kind, &bi, pose, &trig);
+            rot.rb[i] = rotated_attachment(kind, &rot.b[i], pose, &trig);
         }
-        Rotated { trig, rb }
+        rot
     }
 
     /// The same at the midpoint orientation of `pose` (the box these rotations are of), for any
@@ -205,19 +212,30 @@ pub fn star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
 
 /// [W*] from the box's rotations (`Rotated::of` the same box).
 pub fn star_matrix_rotated(robot: &Robot, pose: &PoseBox, rot: &Rotated) -> IMat {
-    matrices(robot, pose, rot, true)
+    matrices(robot, pose, rot)
 }
 
 /// [W*] for the nominal geometry (the tolerances ignored).
 pub fn nominal_star_matrix(robot: &Robot, pose: &PoseBox) -> IMat {
     let rot = Rotated::with(robot, pose, trig_of(robot.kind, pose), false);
-    matrices(robot, pose, &rot, false)
+    matrices(robot, pose, &rot)
 }
 
-/// [W*]; `tolerant`: the anchors' and attachments' tolerances enclosed, else the nominal geometry
-/// (`rot` made alike).
-fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated, tolerant: bool) -> IMat {
-    let kind = robot.kind;
+/// [W*] for the geometry of `rot`: the anchors and attachments within their tolerances, or the
+/// nominal ones (`Rotated::with`).
+fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated) -> IMat {
+    // One copy per kind, its shape (np, the moment rows, the zero third coordinate of a planar
+    // robot's l and its square) constants: the same operations and bits, fewer instructions
+    // (with `unit_matrix` alike, Fig. 8 at eps 0.05: 188.1 -> 186.5 M; Fig. 7 120.7 -> 119.2 M).
+    match robot.kind {
+        Kind::Planar => matrices_of(Kind::Planar, robot, pose, rot),
+        Kind::Spatial => matrices_of(Kind::Spatial, robot, pose, rot),
+        kind => matrices_of(kind, robot, pose, rot),
+    }
+}
+
+#[inline(always)]
+fn matrices_of(kind: Kind, robot: &Robot, pose: &PoseBox, rot: &Rotated) -> IMat {
     let n = kind.n();
     let m = robot.m();
     let np = kind.npos();
@@ -228,15 +246,7 @@ fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated, tolerant: bool) -> IMa
         p[k] = I::new(pose.lo[k], pose.hi[k]);
     }
     for i in 0..m {
-        let a = robot.anchors[i];
-        let b = robot.attachments[i];
-        let (ta, tb) = if tolerant { (robot.tol_anchors[i], robot.tol_attachments[i]) } else { ([0.0; 3], [0.0; 3]) };
-        let mut ai: V3 = [I::ZERO; 3];
-        let mut bi: V3 = [I::ZERO; 3];
-        for k in 0..np {
-            ai[k] = I::around(a[k], ta[k]);
-            bi[k] = I::around(b[k], tb[k]);
-        }
+        let (ai, bi) = (rot.a[i], rot.b[i]);
         let rb = rot.rb[i];
         let mut q: V3 = [I::ZERO; 3];
         let mut l: V3 = [I::ZERO; 3];
@@ -275,7 +285,16 @@ fn matrices(robot: &Robot, pose: &PoseBox, rot: &Rotated, tolerant: bool) -> IMa
 /// each as two enclosures intersected (componentwise exact ranges of l / |l| over the box of l,
 /// and the quotients by rho where rho > 0).
 pub fn unit_matrix(robot: &Robot, star: &IMat, rot: &Rotated) -> IMat {
-    let kind = robot.kind;
+    // One copy per kind, as `matrices`.
+    match robot.kind {
+        Kind::Planar => unit_matrix_of(Kind::Planar, star, rot),
+        Kind::Spatial => unit_matrix_of(Kind::Spatial, star, rot),
+        kind => unit_matrix_of(kind, star, rot),
+    }
+}
+
+#[inline(always)]
+fn unit_matrix_of(kind: Kind, star: &IMat, rot: &Rotated) -> IMat {
     let np = kind.npos();
     let mut unit = IMat::zeros(star.n, star.m);
     for i in 0..star.m {
@@ -313,6 +332,9 @@ pub fn unit_matrix(robot: &Robot, star: &IMat, rot: &Rotated) -> IMat {
 
 /// The float wrench matrix W(x) (n x m, row-major in `w[row][col]`) and the cable lengths at one
 /// pose for the nominal geometry. Used by the point test, which is a float computation.
+/// (Inlined: called, its 0.9 KB result was copied out for every point test; Fig. 8 at eps
+/// 0.05: 203.6 -> 203.3 M instructions.)
+#[inline(always)]
 pub fn point_matrix(robot: &Robot, x: &[f64]) -> ([[f64; MAXM]; MAXN], [f64; MAXM]) {
     let kind = robot.kind;
     let m = robot.m();

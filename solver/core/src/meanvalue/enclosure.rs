@@ -31,10 +31,18 @@ avx2_dispatch! {
     fn certify_in(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tb: &TensionBox, tau: &[f64; MAXM]) -> bool = certify_of
 }
 
+/// With the robot's n and m as constants for cube8 (6 x 8) and the planar robots (3 x 4): their
+/// loops unrolled and vectorised, the same operations in the same order (the frame's inner octant
+/// at eps 0.05, its first 3,000 boxes: 1.51 -> 1.25 G instructions, with `correction` likewise
+/// 1.19 G); dtau and the lanes with m rows there (`Lanes`).
 #[inline(always)]
 fn certify_of(mv: &MeanValue, cor: &Correction, pol: &Policy, f_c: &[f64; MAXN], f_r: &[f64; MAXN], tb: &TensionBox, tau: &[f64; MAXM]) -> bool {
-    enclosure_fixed(mv, cor, pol, f_c, f_r, tau, Some(tb))
-        .is_some_and(|enc| (0..mv.a0.m).all(|j| tb.lo[j] <= enc.tension[j].lo && enc.tension[j].hi <= tb.hi[j]))
+    let bounds = match (mv.a0.n, mv.a0.m) {
+        (6, 8) => enclosure::<6, 8, 8>(mv, cor, pol, f_c, f_r, tau, Some(tb), &mut [[0.0; 8]; NPAR]),
+        (3, 4) => enclosure::<3, 4, 4>(mv, cor, pol, f_c, f_r, tau, Some(tb), &mut [[0.0; 4]; NPAR]),
+        _ => enclosure::<0, 0, MAXM>(mv, cor, pol, f_c, f_r, tau, Some(tb), &mut [[0.0; MAXM]; NPAR]),
+    };
+    bounds.is_some_and(|enc| (0..mv.a0.m).all(|j| tb.lo[j] <= enc.tension[j].lo && enc.tension[j].hi <= tb.hi[j]))
 }
 
 /// What the certificate encloses, for all poses of the box and all f in f_c +- f_r: the
@@ -50,6 +58,24 @@ pub struct Enclosure {
     pub np: usize,
 }
 
+/// An `Enclosure` but its dtau, which `enclosure` writes into its caller's array: the
+/// certificate needs only the tensions, and the 1.5 KB of dtau returned with them were copied
+/// out on every call (2.9 M of Fig. 8's 215 M instructions at eps 0.05).
+struct Bounds {
+    z: [I; MAXN],
+    e: [I; MAXN],
+    tension: [I; MAXM],
+    fidx: [usize; NPAR],
+    np: usize,
+}
+
+impl Bounds {
+    fn with(self, dtau: [[f64; MAXM]; NPAR]) -> Enclosure {
+        let Bounds { z, e, tension, fidx, np } = self;
+        Enclosure { z, e, tension, dtau, fidx, np }
+    }
+}
+
 avx2_dispatch! {
     /// The enclosures behind `certify`; None when Krawczyk's operator does not contract, or,
     /// given `reject`, as soon as the first-order response alone leaves that tension box.
@@ -61,15 +87,12 @@ avx2_dispatch! {
         f_r: &[f64; MAXN],
         tau: &[f64; MAXM],
         reject: Option<&TensionBox>,
-    ) -> Option<Enclosure> = enclosure_fixed
+    ) -> Option<Enclosure> = enclose_of
 }
 
-/// `enclosure` with the robot's n and m as constants for cube8 (6 x 8) and the planar robots
-/// (3 x 4): their loops unrolled and vectorised, the same operations in the same order (the
-/// frame's inner octant at eps 0.05, its first 3,000 boxes: 1.51 -> 1.25 G instructions, with
-/// `correction` likewise 1.19 G).
+/// Dispatched as `certify_of`, but for dtau, which the enclosure returns with MAXM columns.
 #[inline(always)]
-fn enclosure_fixed(
+fn enclose_of(
     mv: &MeanValue,
     cor: &Correction,
     pol: &Policy,
@@ -78,16 +101,20 @@ fn enclosure_fixed(
     tau: &[f64; MAXM],
     reject: Option<&TensionBox>,
 ) -> Option<Enclosure> {
-    match (mv.a0.n, mv.a0.m) {
-        (6, 8) => enclosure::<6, 8>(mv, cor, pol, f_c, f_r, tau, reject),
-        (3, 4) => enclosure::<3, 4>(mv, cor, pol, f_c, f_r, tau, reject),
-        _ => enclosure::<0, 0>(mv, cor, pol, f_c, f_r, tau, reject),
-    }
+    let mut dtau = [[0.0; MAXM]; NPAR];
+    let bounds = match (mv.a0.n, mv.a0.m) {
+        (6, 8) => enclosure::<6, 8, MAXM>(mv, cor, pol, f_c, f_r, tau, reject, &mut dtau),
+        (3, 4) => enclosure::<3, 4, MAXM>(mv, cor, pol, f_c, f_r, tau, reject, &mut dtau),
+        _ => enclosure::<0, 0, MAXM>(mv, cor, pol, f_c, f_r, tau, reject, &mut dtau),
+    };
+    bounds.map(|b| b.with(dtau))
 }
 
-/// The enclosures for a robot of N rows and M cables (0: any, read from the form).
+/// The enclosures for a robot of N rows and M cables (0: any, read from the form), with dtau and
+/// the lanes of R >= m cables (`Lanes`); dtau (zero on entry) receives the parameters' responses.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn enclosure<const N: usize, const M: usize>(
+fn enclosure<const N: usize, const M: usize, const R: usize>(
     mv: &MeanValue,
     cor: &Correction,
     pol: &Policy,
@@ -95,13 +122,13 @@ fn enclosure<const N: usize, const M: usize>(
     f_r: &[f64; MAXN],
     tau: &[f64; MAXM],
     reject: Option<&TensionBox>,
-) -> Option<Enclosure> {
+    dtau: &mut [[f64; R]; NPAR],
+) -> Option<Bounds> {
     let n = if N > 0 { N } else { mv.a0.n };
     let m = if M > 0 { M } else { mv.a0.m };
     let kx = mv.k;
     // Parameters: kx pose coordinates, then the wrench components with positive radius.
     let mut rad = [0.0; NPAR];
-    let mut dtau = [[0.0; MAXM]; NPAR];
     let mut fidx = [0usize; NPAR];
     let mut np = 0;
     // dtv_k = -mid(D_k) tau~ (in floats) and dtau_k = P dtv_k. With tolerances D_k is taken at
@@ -154,13 +181,13 @@ fn enclosure<const N: usize, const M: usize>(
     // Single wrenches have only pose parameters (at most MAXN): narrower lanes for them.
     // With tolerances the products of two parameters join z2 (below), through their image.
     let (acc, prod) = if np <= MAXN {
-        let mut lanes = Lanes::<MAXN>::ZERO;
-        lanes.fill(mv, &dtau, &rad, np);
-        (residual_bounds::<_, N, M>(mv, a0, dlin, tau, &lanes, &dtv, &fidx, gp.is_none()), gp.map(|_| product_image(mv, pol, &lanes)))
+        let mut lanes = Lanes::<MAXN, R>::ZERO;
+        lanes.fill(mv, dtau, &rad, np);
+        (residual_bounds::<_, _, N, M>(mv, a0, dlin, tau, &lanes, &dtv, &fidx, gp.is_none()), gp.map(|_| product_image(mv, pol, &lanes)))
     } else {
-        let mut lanes = Lanes::<NPAR>::ZERO;
-        lanes.fill(mv, &dtau, &rad, np);
-        (residual_bounds::<_, N, M>(mv, a0, dlin, tau, &lanes, &dtv, &fidx, gp.is_none()), gp.map(|_| product_image(mv, pol, &lanes)))
+        let mut lanes = Lanes::<NPAR, R>::ZERO;
+        lanes.fill(mv, dtau, &rad, np);
+        (residual_bounds::<_, _, N, M>(mv, a0, dlin, tau, &lanes, &dtv, &fidx, gp.is_none()), gp.map(|_| product_image(mv, pol, &lanes)))
     };
     for r in 0..n {
         z[r] = z[r] + I::new(-acc[r], acc[r]);
@@ -228,7 +255,7 @@ fn enclosure<const N: usize, const M: usize>(
             e[c] = e[c] + I::new(-ew[c], ew[c]);
         }
     }
-    Some(Enclosure { z, e, tension, dtau, fidx, np })
+    Some(Bounds { z, e, tension, fidx, np })
 }
 
 #[cfg(test)]
@@ -257,8 +284,15 @@ mod tests {
                 assert_eq!(bits(a.gs.as_flattened()), bits(b.gs.as_flattened()));
                 let (fc, fr) = wrench_of_trial(&p, trial, &mut seed);
                 let tau0 = pol.centred(&mv, &tb, &fc, 0.5);
-                let (x, y) = (enclose(&mv, &a, &pol, &fc, &fr, &tau0, None), enclosure::<0, 0>(&mv, &a, &pol, &fc, &fr, &tau0, None));
+                let (x, y) = (enclose(&mv, &a, &pol, &fc, &fr, &tau0, None), {
+                    let mut dtau = [[0.0; MAXM]; NPAR];
+                    enclosure::<0, 0, MAXM>(&mv, &a, &pol, &fc, &fr, &tau0, None, &mut dtau).map(|b| b.with(dtau))
+                });
                 assert_eq!(x.is_some(), y.is_some());
+                // The certificate, with its dtau and lanes sized by the robot, says what the
+                // baseline's tensions say.
+                let within = |e: &Enclosure| (0..mv.a0.m).all(|j| tb.lo[j] <= e.tension[j].lo && e.tension[j].hi <= tb.hi[j]);
+                assert_eq!(certify(&mv, &a, &pol, &fc, &fr, &tb, &tau0), y.as_ref().is_some_and(within));
                 if let (Some(x), Some(y)) = (x, y) {
                     let ends = |e: &[I]| e.iter().flat_map(|i| [i.lo.to_bits(), i.hi.to_bits()]).collect::<Vec<_>>();
                     assert_eq!(ends(&x.e), ends(&y.e));

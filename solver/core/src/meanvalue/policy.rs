@@ -65,7 +65,7 @@ impl Policy {
         c
     }
     #[inline(always)]
-    pub(super) fn apply(&self, m: usize, n: usize, v: &[f64; MAXN], out: &mut [f64; MAXM]) {
+    pub(super) fn apply<const L: usize>(&self, m: usize, n: usize, v: &[f64; MAXN], out: &mut [f64; L]) {
         for j in 0..m {
             out[j] += sum_of(n, |c| self.p[j][c] * v[c]);
         }

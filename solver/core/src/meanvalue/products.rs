@@ -13,7 +13,7 @@ use crate::robot::{MAXM, MAXN};
 /// up to `dot_bound`'s factor; the sums over k and q of nonnegative terms are inflated once, as
 /// in `residual_bounds`. (cube8 s = 0.3 with +-1 mm: the image is about half of |P| times the rows.)
 #[inline(always)]
-pub(super) fn product_image<const W: usize>(mv: &MeanValue, pol: &Policy, lanes: &Lanes<W>) -> ([f64; MAXN], [f64; MAXM]) {
+pub(super) fn product_image<const W: usize, const R: usize>(mv: &MeanValue, pol: &Policy, lanes: &Lanes<W, R>) -> ([f64; MAXN], [f64; MAXM]) {
     let n = mv.a0.n;
     let m = mv.a0.m;
     let kx = mv.k;
