@@ -213,6 +213,15 @@ def assert_same_map(local, far) -> None:
     assert far.volumes.total == local.volumes.total
 
 
+def assert_slices_are_the_whole(got: dict, whole: dict, n: int) -> None:
+    """The boxes of the slices (per class, a list of the core results' arrays) are, as a set, the
+    uncut run's."""
+    for c in got:
+        parts = np.concatenate(got[c]).reshape(-1, 2 * n)
+        mine = whole[c].reshape(-1, 2 * n)
+        assert np.array_equal(parts[np.lexsort(parts.T[::-1])], mine[np.lexsort(mine.T[::-1])]), c
+
+
 # --- the core's pending state (no Ray needed) ------------------------------------------------------
 @pytest.mark.parametrize(
     "make, mode, eps, batch, budget",
@@ -238,10 +247,7 @@ def test_a_run_cut_into_slices_of_its_pending_state_gives_the_boxes_of_one_run(m
         for c in got:
             got[c].append(r[c])
         todo += distributed.split_state(r["pending"], 2)
-    for c in got:
-        parts = np.concatenate(got[c]).reshape(-1, 2 * problem.n)
-        mine = whole[c].reshape(-1, 2 * problem.n)
-        assert np.array_equal(parts[np.lexsort(parts.T[::-1])], mine[np.lexsort(mine.T[::-1])]), c
+    assert_slices_are_the_whole(got, whole, problem.n)
 
 
 def test_small_rounds_keep_a_total_orientation_shard_near_its_budget():
@@ -318,10 +324,7 @@ def test_a_map_cut_by_its_work_budget_mid_search_and_resumed_gives_the_boxes_of_
             todo += distributed.split_state(r["pending"], 3)
         assert stopped > 10, "no search was stopped midway"
         assert (lps, boxes) == (whole["lps"], whole["boxes"])
-        for c in got:
-            parts = np.concatenate(got[c]).reshape(-1, 2 * problem.n)
-            mine = whole[c].reshape(-1, 2 * problem.n)
-            assert np.array_equal(parts[np.lexsort(parts.T[::-1])], mine[np.lexsort(mine.T[::-1])]), c
+        assert_slices_are_the_whole(got, whole, problem.n)
 
 
 def test_a_map_cut_by_time_limits_and_resumed_gives_the_boxes_of_one_run():
@@ -342,10 +345,7 @@ def test_a_map_cut_by_time_limits_and_resumed_gives_the_boxes_of_one_run():
             got[c].append(r[c])
     assert slices > 3
     assert (lps, boxes) == (whole["lps"], whole["boxes"])
-    for c in got:
-        parts = np.concatenate(got[c]).reshape(-1, 2 * problem.n)
-        mine = whole[c].reshape(-1, 2 * problem.n)
-        assert np.array_equal(parts[np.lexsort(parts.T[::-1])], mine[np.lexsort(mine.T[::-1])]), c
+    assert_slices_are_the_whole(got, whole, problem.n)
 
 
 def test_a_search_stopped_midway_resumes_from_a_saved_state():
