@@ -157,38 +157,72 @@ def simulate(log: distributed.RunLog, workers: int, overhead: float = 0.0, by: s
 def _split_by_tasks(log, seeds, children, workers, t0, overhead, driver, submit, driver_submit, wake, collect):
     sizes = [k for k, _ in log.groups] or [len(seeds)]
     assert sum(sizes) == len(seeds), "the groups hold the seed shards"
-    ready: list[tuple[float, tuple, list]] = []  # (ready at, path, the shards it submits, or its own shard)
+    # (ready at, path, sequence, what): a group of seed shards, a shard's task (its chain), or the
+    # merge of the tasks a task submitted.
+    ready: list[tuple[float, tuple, int, tuple]] = []
+    seq = 0
+
+    def push(at: float, path: tuple, what: tuple) -> None:
+        nonlocal seq
+        heapq.heappush(ready, (at, path, seq, what))
+        seq += 1
+
     i = 0
     for g, k in enumerate(sizes):
-        heapq.heappush(ready, (t0 + (g + 1) * driver_submit, (0, g), seeds[i : i + k]))
+        push(t0 + (g + 1) * driver_submit, (0, g), ("group", seeds[i : i + k]))
         i += k
+    # A task's merge: its tasks not yet started, the latest end among those started, how many.
+    merges: dict[int, list] = {}
+    parent_of: dict[tuple, int] = {}  # a submitted shard's path -> the task that submitted it
     free = [t0] * workers  # when each worker is next free: a heap
-    arrivals = []
+    arrivals: list[tuple[float, int]] = []  # what the driver takes: (when, results in it)
+
+    def submitted(task: int, path: tuple, subs: list, done: float) -> None:
+        for j, c in enumerate(subs):
+            push(done + (j + 1) * submit, c.path, ("shard", c))
+            parent_of[c.path] = task
+        merges[task][0] += len(subs)
+        merges[task][2] += len(subs)
+
     while ready:
-        at, _, item = heapq.heappop(ready)
+        at, path, task, what = heapq.heappop(ready)
         start = max(at, heapq.heappop(free)) + overhead
-        if isinstance(item, list):  # a group of seed shards
-            done, subs = start, item
+        if what[0] == "merge":
+            end = start  # it only passes its tasks' results on: Ray's cost per task
+            arrivals.append((end, what[1]))
+            heapq.heappush(free, end)
+            continue
+        merges[task] = [0, 0.0, 0]
+        if what[0] == "group":
+            done, subs = start, what[1]
+            submitted(task, path, subs, done)
+            end = done + len(subs) * submit
+            arrivals.append((end, 1))
         else:
+            item = what[1]
             done, subs = start + item.cpu_seconds, children.get(item.path, [])
             while subs:  # the task submits the others and runs the first piece itself
                 keep, subs = subs[0], subs[1:]
-                for j, c in enumerate(subs):
-                    heapq.heappush(ready, (done + (j + 1) * submit, c.path, c))
+                submitted(task, path, subs, done)
                 done += len(subs) * submit + keep.cpu_seconds
                 subs = children.get(keep.path, [])
-        for j, c in enumerate(subs):
-            heapq.heappush(ready, (done + (j + 1) * submit, c.path, c))
-        end = done + len(subs) * submit
+            end = done
         heapq.heappush(free, end)
-        arrivals.append(end)
+        if what[0] == "shard":
+            p = parent_of[what[1].path] if what[1].path in parent_of else None
+            if p is not None:
+                m = merges[p]
+                m[0] -= 1
+                m[1] = max(m[1], end)
+                if not m[0]:
+                    push(m[1], path, ("merge", m[2]))
     arrivals.sort()
     t = t0 + len(sizes) * driver_submit  # the driver, past its submits
     i = 0
     while i < len(arrivals):
-        t = max(t, arrivals[i]) + (collect if i + 1 < len(arrivals) else 0.0)
-        k = bisect.bisect_right(arrivals, t, lo=i) - i
-        t += wake + k * driver
+        t = max(t, arrivals[i][0]) + (collect if i + 1 < len(arrivals) else 0.0)
+        k = bisect.bisect_right(arrivals, (t, math.inf), lo=i) - i
+        t += wake + sum(n for _, n in arrivals[i : i + k]) * driver
         i += k
     return t
 
@@ -238,7 +272,7 @@ def record(problem: solver.Problem, eps: float) -> distributed.RunLog:
     todo = [((1, i), s) for i, s in reversed(list(enumerate(seeds)))]
     while todo:
         path, st = todo.pop()
-        r = distributed.run_shard(args, ev, "orient", st, None, distributed.TASK_WORK, None, {})[0]
+        r = distributed.run_shard(args, ev, "orient", st, None, distributed.TASK_WORK, None, {})["links"][0]
         log.shards.append(distributed.ShardRecord(path, distributed.state_size(st), r["boxes"], r["seconds"],
                                                   path[:-1], r["cpu_seconds"], 0.0, r["lps"]))
         if r["status"] == "box_limit" and distributed.state_size(r["pending"]):
@@ -255,16 +289,16 @@ def costs(log: distributed.RunLog, driver_cpu: float, workers_cpu: float) -> dic
     receipt, the merge's share, its fixed costs), a worker's per task it submitted, and a worker's
     per task it ran beyond its work and its submits (``overhead``)."""
     ran = log.results  # the shard tasks, fewer than the shards: each ran a chain of them
-    tasks = ran + len(log.groups)
+    results = ran + len(log.groups)  # what the driver took, in fewer receipts: the merges
     submits = sum(s.submit_seconds for s in log.shards) + sum(c for _, c in log.groups)
     work = sum(s.cpu_seconds for s in log.shards)
     rest = driver_cpu - log.seed_cpu_seconds - log.group_submit_seconds - log.wait_cpu_seconds
     return {
         "driver_submit": log.group_submit_seconds / max(1, len(log.groups)),
         "wake": log.wait_cpu_seconds / max(1, log.wakes),
-        "driver": rest / max(1, tasks),
+        "driver": rest / max(1, results),
         "submit": submits / max(1, ran),
-        "overhead": max(0.0, workers_cpu - work - submits) / max(1, tasks),
+        "overhead": max(0.0, workers_cpu - work - submits) / max(1, results + log.merges),
     }
 
 

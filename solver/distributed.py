@@ -146,11 +146,11 @@ def _task(function: Callable) -> Any:
 
 
 def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: int | None, max_work: int,
-              time_limit: float | None, options: dict, resplit: int = 0) -> list[dict]:
+              time_limit: float | None, options: dict, resplit: int = 0) -> dict:
     """One shard on one worker: the core from the shard's pending state, one thread (a task is
     one CPU of the cluster), until ``max_work`` units of work (or ``max_boxes`` box tests: its share
-    of a run's box budget), handing back what is still pending: a list of one core result, or of
-    several with ``resplit`` (below).
+    of a run's box budget), handing back what is still pending: ``links``, a list of one core
+    result, or of several with ``resplit`` (below), and ``merged``.
 
     The core checks its budget between rounds and, in a total-orientation map, before each part
     test of a position box's orientation search, which stops there when the box's share of the
@@ -166,13 +166,15 @@ def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: i
     driver can rebuild from ``pending`` should one be lost), and the task runs the first itself,
     the same way, its result next in the list (its path the parent's + ``(0,)``): the same tree
     of shards, with a task, a submit and a result fewer per re-split, each costing the one driver
-    a receipt (docs/distributed.md, "Scale-up")."""
+    a receipt (docs/distributed.md, "Scale-up"). ``merged`` is the ref of one more task,
+    :func:`merge_results` of every child the chain submitted, in order (None without any): the
+    driver takes their results from it, not one by one."""
     t0 = time.perf_counter()
 
     def left() -> float | None:
         return None if time_limit is None else max(1e-3, time_limit - (time.perf_counter() - t0))
 
-    links = []
+    links, children = [], []
     while True:
         cpu0 = time.process_time()
         r = _core.pave(
@@ -184,9 +186,10 @@ def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: i
         r["cpu_seconds"] = time.process_time() - cpu0
         links.append(r)
         if not (resplit and r["witness"] is None and r["status"] == "box_limit" and state_size(r["pending"])):
-            return links
+            return {"links": links, "merged": _merged(children)}
         state, *rest = split_state(r["pending"], resplit)
         r["children"] = _submit(args, eps, mode, rest, max_boxes, max_work, left(), options, resplit)
+        children += r["children"]
         r["submit_seconds"] = time.process_time() - cpu0 - r["cpu_seconds"]
 
 
@@ -195,7 +198,20 @@ def run_group(args: dict, eps: list[float], mode: str, shards: list[dict], max_b
     """A group of seed shards, submitted as tasks from a worker (see ``SEED_GROUPS``)."""
     cpu0 = time.process_time()
     refs = _submit(args, eps, mode, shards, max_boxes, max_work, time_limit, options, resplit)
-    return {"children": refs, "submit_seconds": time.process_time() - cpu0}
+    return {"children": refs, "merged": _merged(refs), "submit_seconds": time.process_time() - cpu0}
+
+
+def merge_results(*results: dict) -> list[dict]:
+    """The results of a task's re-split shards, as one object (a Ray task whose arguments are the
+    shards' tasks: Ray runs it once they are all done, no worker waits for them). The one driver
+    takes one result per re-split instead of one per task: a result of a task a worker submitted
+    costs it 0.7 ms of CPU, one after another, which capped the speed-up (docs/distributed.md,
+    "Scale-up")."""
+    return list(results)
+
+
+def _merged(refs: list) -> Any:
+    return _task(merge_results).remote(*refs) if refs else None
 
 
 def _submit(args, eps, mode, shards, max_boxes, max_work, time_limit, options, resplit) -> list:
@@ -278,8 +294,9 @@ class RunLog:
     wakes: int = 0
     wait_cpu_seconds: float = 0.0
     #: The shard tasks whose results the driver took: fewer than the shards when tasks ran the
-    #: first piece of their re-splits themselves.
+    #: first piece of their re-splits themselves; and the merges it took them from.
     results: int = 0
+    merges: int = 0
 
 
 @dataclass
@@ -378,16 +395,20 @@ class _Run:
 
     def distribute(self, ray, state: dict, deadline: float | None, progress, options: dict) -> dict:
         # Without a box budget, on a cluster of WORKER_SPLIT_CPUS or more, the tasks submit their
-        # re-split shards themselves and the driver sends only the groups of seed shards; else
-        # (a budget is the driver's to share out) the driver submits every shard itself, a few per
-        # CPU in flight, in path order. The shards, their paths and budgets are the same.
+        # re-split shards themselves and the driver sends only the groups of seed shards, then
+        # takes the shards' results in merges (run_shard, merge_results); else (a budget is the
+        # driver's to share out) the driver submits every shard itself, a few per CPU in flight,
+        # in path order. The shards, their paths and budgets are the same.
         cpus = int(ray.cluster_resources().get("CPU", 1))
         resplit = RESPLIT if self.max_boxes is None and cpus >= WORKER_SPLIT_CPUS else 0
         budget = None if self.max_boxes is None else self.max_boxes - self.boxes()
         seeds = [_Shard.of((1, i), s) for i, s in enumerate(split_state(state, SEED_SHARDS))]
         queue: list[tuple[tuple[int, ...], _Shard]] = []  # shards the driver submits: a heap by path
-        running: dict[Any, _Shard] = {}  # every task known to be submitted and not yet collected
+        running: dict[Any, _Shard] = {}  # tasks whose result the driver takes itself
         groups: dict[Any, list[_Shard]] = {}
+        # A merge's ref -> its tasks' refs (to cancel them, or to take their results one by one
+        # should the merge fail) and shards, in order.
+        merges: dict[Any, list[tuple[Any, _Shard]]] = {}
         attempts: dict[tuple[int, ...], int] = {}
         stopped: list[tuple[tuple[int, ...], dict]] = []  # shards stopped by the time limit or cancel
         witness_path: tuple[int, ...] | None = None
@@ -400,12 +421,55 @@ class _Run:
                           resplit)[0]
             running[ref] = x
 
-        def behind_witness(refs: list) -> None:
+        def late(x: _Shard) -> bool:
+            return witness_path is not None and x.path > witness_path
+
+        def behind_witness() -> None:
             # Shards after the witness in path order do not count: stopped, with what they submitted.
-            late = [ref for ref in refs if running[ref].path > witness_path]
-            for ref in late:
+            cancel = [ref for ref, x in running.items() if late(x)]
+            for ref in cancel:
                 running.pop(ref)
-            _cancel(ray, late)
+            for m, subs in list(merges.items()):
+                cancel += [ref for ref, x in subs if late(x)]
+                if all(late(x) for _, x in subs):
+                    del merges[m]
+                    cancel.append(m)
+            _cancel(ray, cancel)
+
+        def take(x: _Shard, chain: dict) -> None:
+            # A task's result: its shard, then the first piece of each re-split, which it ran itself.
+            nonlocal budget, witness_path, stop
+            links = chain["links"]
+            self.log.results += 1
+            if budget is not None:
+                budget += x.n - sum(r["boxes"] for r in links)
+            path, size = x.path, x.size
+            subs = []
+            for r in links:
+                self.log.shards.append(ShardRecord(path, size, r["boxes"], r["seconds"], path[:-1],
+                                                   r["cpu_seconds"], r.get("submit_seconds", 0.0), r["lps"]))
+                self.add(path, r)
+                pending = r["pending"]
+                if "children" not in r:
+                    break
+                children = r.pop("children")  # the part keeps no ref: their results go once taken
+                first, *rest = _Shard.pieces(path, pending, resplit)
+                subs += zip(children, rest)
+                path, size = first.path, first.size
+            if subs:
+                merges[chain["merged"]] = subs
+            if r["witness"] is not None:
+                if witness_path is None or path < witness_path:
+                    witness_path = path
+            elif state_size(pending):
+                if r["status"] in ("cancelled", "time_limit"):
+                    stopped.append((path + (0,), pending))
+                    stop = stop or r["status"]
+                else:
+                    for c in _Shard.pieces(path, pending, RESPLIT):
+                        heapq.heappush(queue, (c.path, c))
+            if witness_path is not None:
+                behind_witness()
 
         if resplit:
             cpu0 = time.process_time()
@@ -419,10 +483,10 @@ class _Run:
         else:
             queue = [(x.path, x) for x in seeds]  # sorted by path: a heap
         try:
-            while queue or running or groups:
+            while queue or running or groups or merges:
                 while queue and stop is None and len(running) < slots:
                     path, x = heapq.heappop(queue)
-                    if witness_path is not None and path > witness_path:
+                    if late(x):
                         continue
                     if budget is not None:
                         # A task's box tests: at most its work over BOX_WORK (and one round more).
@@ -433,10 +497,10 @@ class _Run:
                             break
                         budget -= x.n
                     launch(x)
-                if not running and not groups:
+                if not running and not groups and not merges:
                     break
                 cpu0 = time.process_time()
-                done, rest = ray.wait([*groups, *running], num_returns=1, timeout=POLL)
+                done, rest = ray.wait([*groups, *merges, *running], num_returns=1, timeout=POLL)
                 if done and rest:
                     if resplit:
                         time.sleep(COLLECT)  # no shard of the driver's waits: let results gather
@@ -455,15 +519,29 @@ class _Run:
                                 launch(x)
                             continue
                         self.log.groups.append((len(g), got["submit_seconds"]))
-                        running.update(zip(got["children"], g))
+                        merges[got["merged"]] = list(zip(got["children"], g))
                         if witness_path is not None:
-                            behind_witness(got["children"])
+                            behind_witness()
+                        continue
+                    if ref in merges:
+                        subs = merges.pop(ref)
+                        try:
+                            got = ray.get(ref)
+                        except ray.exceptions.RayError:
+                            # A task of the merge failed, was lost or cancelled: the driver takes
+                            # their results one by one instead (and submits lost ones again).
+                            running.update((c, x) for c, x in subs if not late(x))
+                            continue
+                        self.log.merges += 1
+                        for (_, x), chain in zip(subs, got):
+                            if not late(x):
+                                take(x, chain)
                         continue
                     x = running.pop(ref, None)
                     if x is None:
                         continue  # cancelled a moment ago, behind a witness earlier in path order
                     try:
-                        links = ray.get(ref)
+                        chain = ray.get(ref)
                     except ray.exceptions.RayTaskError:
                         raise  # the core itself failed: not a fault of the cluster
                     except ray.exceptions.RayError:
@@ -474,50 +552,25 @@ class _Run:
                             raise
                         launch(x)
                         continue
-                    self.log.results += 1
-                    if budget is not None:
-                        budget += x.n - sum(r["boxes"] for r in links)
-                    path, size = x.path, x.size
-                    for r in links:  # the shard, then the first piece of each re-split, run by the task
-                        self.log.shards.append(ShardRecord(path, size, r["boxes"], r["seconds"], path[:-1],
-                                                           r["cpu_seconds"], r.get("submit_seconds", 0.0), r["lps"]))
-                        self.add(path, r)
-                        pending = r["pending"]
-                        if "children" not in r:
-                            break
-                        children = r.pop("children")  # the part keeps no ref: their results go once taken
-                        first, *rest = _Shard.pieces(path, pending, resplit)
-                        running.update(zip(children, rest))
-                        if witness_path is not None:
-                            behind_witness(children)
-                        path, size = first.path, first.size
-                    if r["witness"] is not None:
-                        if witness_path is None or path < witness_path:
-                            witness_path = path
-                        behind_witness(list(running))
-                    elif state_size(pending):
-                        if r["status"] in ("cancelled", "time_limit"):
-                            stopped.append((path + (0,), pending))
-                            stop = stop or r["status"]
-                        else:
-                            for c in _Shard.pieces(path, pending, RESPLIT):
-                                heapq.heappush(queue, (c.path, c))
+                    take(x, chain)
                 secs = time.perf_counter() - self.t0
                 if deadline is not None and time.perf_counter() >= deadline:
                     stop = stop or "time_limit"
                 if progress is not None and stop is None and secs - last_report >= POLL:
                     last_report = secs
-                    if progress(self.report(queue, running, groups, secs)):
+                    if progress(self.report(queue, running, groups, merges, secs)):
                         stop = "cancelled"
                 if stop in ("cancelled", "time_limit"):
                     # A stopped task's shard is not lost: its start boxes count as undecided.
                     stopped += [(x.path, x.state()) for x in running.values()]
                     stopped += [(x.path, x.state()) for g in groups.values() for x in g]
-                    _cancel(ray, [*running, *groups])
+                    stopped += [(x.path, x.state()) for subs in merges.values() for _, x in subs]
+                    _cancel(ray, [*running, *groups, *_merged_refs(merges)])
                     running.clear()
                     groups.clear()
+                    merges.clear()
         except BaseException:
-            _cancel(ray, [*running, *groups])
+            _cancel(ray, [*running, *groups, *_merged_refs(merges)])
             raise
         if witness_path is not None:
             return self.merge(witness_path=witness_path)
@@ -527,7 +580,7 @@ class _Run:
             progress(self.final_report(out))
         return out
 
-    def report(self, queue: list, running: dict, groups: dict, secs: float) -> dict:
+    def report(self, queue: list, running: dict, groups: dict, merges: dict, secs: float) -> dict:
         rs = [r for _, r in self.parts]
         total = self.volume_total()
         decided = sum(r["volume_inside"] + r["volume_outside"] for r in rs)
@@ -537,7 +590,7 @@ class _Run:
             "outside": sum(r["n_outside"] for r in rs),
             "undecided": sum(len(r["undecided"]) for r in rs),
             "pending": sum(x.size for _, x in queue) + sum(x.size for x in running.values())
-            + sum(x.size for g in groups.values() for x in g),
+            + sum(x.size for g in groups.values() for x in g) + sum(x.size for subs in merges.values() for _, x in subs),
             "volume_decided": min(1.0, decided / total) if total > 0 else 0.0,
             "seconds": secs,
         }
@@ -614,10 +667,26 @@ def _geometry_splits(values: list[dict[str, int]]) -> dict[str, int]:
     return {k: total[k] for k in sorted(total, key=order)}
 
 
+def _merged_refs(merges: dict) -> list:
+    """The merges' refs and their tasks'."""
+    return [*merges, *(c for subs in merges.values() for c, _ in subs)]
+
+
+def _named(got: Any) -> list:
+    """The tasks a finished task's result names: a group's shards, a chain's re-split shards, a
+    merge's chains' (and the merges)."""
+    if isinstance(got, list):  # a merge
+        return [c for chain in got for c in _named(chain)]
+    links = got.get("links", [got])
+    merged = [got["merged"]] if got.get("merged") is not None else []
+    return [c for r in links for c in r.get("children", [])] + merged
+
+
 def _cancel(ray, refs: list) -> None:
     """Cancels tasks and what they submitted: Ray's cancel reaches the tasks a running task has
     submitted, not those of a task already finished, whose result names them (``children``)."""
-    todo = list(refs)
+    seen = set(refs)  # a merge is named by its task's result and known to the driver
+    todo = list(seen)
     end = time.perf_counter() + CANCEL_WAIT
     while todo and time.perf_counter() < end:
         for ref in todo:
@@ -625,10 +694,11 @@ def _cancel(ray, refs: list) -> None:
         done, todo = ray.wait(todo, num_returns=len(todo), timeout=end - time.perf_counter())
         for ref in done:
             try:
-                got = ray.get(ref)  # a shard's chain (a list), or a group's result
-                todo += [c for r in (got if isinstance(got, list) else [got]) for c in r.get("children", [])]
+                named = [c for c in _named(ray.get(ref)) if c not in seen]
             except ray.exceptions.RayError:
-                pass  # cancelled before it finished, or lost
+                continue  # cancelled before it finished, or lost
+            seen.update(named)
+            todo += named
 
 
 def _left(deadline: float | None) -> float | None:

@@ -391,31 +391,34 @@ def test_a_pending_state_that_does_not_fit_is_refused():
 def test_the_simulated_scale_up_runs_the_engine_s_policy(monkeypatch):
     # bench/bench_scale.py's model of solver/distributed.py (docs/distributed.md, "Scale-up"): on
     # WORKER_SPLIT_CPUS workers or more the driver sends the groups of seed shards, each task submits
-    # its re-split shards itself, and the driver takes the results in batches; below, the driver
-    # submits every shard, one after another.
+    # its re-split shards itself and a merge of them, and the driver takes the merges in batches;
+    # below, the driver submits every shard, one after another.
     from bench.bench_scale import simulate
 
     monkeypatch.setattr(distributed, "WORKER_SPLIT_CPUS", 2)
     wide = distributed.RunLog(seed_cpu_seconds=0.5, groups=[(64, 0.0), (64, 0.0)], shards=[
         distributed.ShardRecord((1, i), 1, boxes=10, cpu_seconds=0.01) for i in range(128)])
-    assert simulate(wide, 64)["makespan"] == pytest.approx(0.5 + 2 * 0.01)  # two rounds of 64 tasks
+    # Two rounds of 64 tasks; the first group's merge waits for a worker, free at the end.
+    assert simulate(wide, 64)["makespan"] == pytest.approx(0.5 + 2 * 0.01)
     # One group of two shards, the first of which is split again in two, on two workers.
     tree = distributed.RunLog(seed_cpu_seconds=0.5, groups=[(2, 0.0)], shards=[
         distributed.ShardRecord(p, 1, boxes=10, cpu_seconds=0.01) for p in ((1, 0), (1, 1), (1, 0, 0), (1, 0, 1))])
     # The group is sent at 0.502 and submits (1, 0) and (1, 1), ready at 0.503 and 0.504; (1, 0)
     # ends at 0.513, submits (1, 0, 1), ready at 0.514 (on the worker (1, 1) leaves then), and
-    # runs (1, 0, 0) itself, to 0.524.
+    # runs (1, 0, 0) itself, to 0.524; the merges of the group's two tasks and of (1, 0, 1) then
+    # run at once.
     assert simulate(tree, 2, submit=0.001, driver_submit=0.002)["makespan"] == pytest.approx(0.524)
-    # A driver taking 20 ms per result ends last: results at 0.504 (the group), 0.514 ((1, 1)) and
-    # 0.524 ((1, 0) with (1, 0, 0), and (1, 0, 1)), taken one batch at a time.
+    # A driver taking 20 ms per result ends last: the group's at 0.504, then at 0.524 the two
+    # merges, with three results ((1, 0) with (1, 0, 0), (1, 1) and (1, 0, 1)) in one batch.
     assert simulate(tree, 2, submit=0.001, driver_submit=0.002, driver=0.02)["makespan"] == pytest.approx(0.584)
-    # Letting results gather 15 ms after each first one: at 0.519 it takes the first two (+ 1 ms
-    # for the wait, 2 ms for the results), at 0.539 the last two.
+    # Letting results gather 15 ms after each first one: at 0.519 it takes the group's (+ 1 ms for
+    # the wait, 1 ms for the result), at 0.539 the merges (+ 1 ms, 3 ms).
     gather = simulate(tree, 2, submit=0.001, driver_submit=0.002, driver=0.001, wake=0.001, collect=0.015)
-    assert gather["makespan"] == pytest.approx(0.539 + 0.001 + 0.002)
+    assert gather["makespan"] == pytest.approx(0.539 + 0.001 + 0.003)
     slow = simulate(tree, 2, overhead=0.003, submit=0.001, driver_submit=0.002)
-    # The group and two tasks on the path: (1, 0, 0), run by (1, 0)'s task, costs no task's overhead.
-    assert slow["makespan"] == pytest.approx(0.524 + 3 * 0.003)
+    # The group, two tasks and a merge on the path: (1, 0, 0), run by (1, 0)'s task, costs no
+    # task's overhead; the merge of (1, 0, 1), the last one, does.
+    assert slow["makespan"] == pytest.approx(0.524 + 4 * 0.003)
     assert slow["efficiency"] < simulate(tree, 2)["efficiency"]
     # Split by the driver (one worker, below WORKER_SPLIT_CPUS): 5 ms of the driver's before each
     # task, 2 ms of the worker's in it, one task after another.
