@@ -193,10 +193,14 @@ def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: i
         r["submit_seconds"] = time.process_time() - cpu0 - r["cpu_seconds"]
 
 
-def run_group(args: dict, eps: list[float], mode: str, shards: list[dict], max_boxes: int | None, max_work: int,
-              time_limit: float | None, options: dict, resplit: int) -> dict:
-    """A group of seed shards, submitted as tasks from a worker (see ``SEED_GROUPS``)."""
+def run_group(args: dict, eps: list[float], mode: str, seed: dict, pieces: int, first: int, last: int,
+              max_boxes: int | None, max_work: int, time_limit: float | None, options: dict, resplit: int) -> dict:
+    """Shards ``first`` to ``last`` (excluded) of the seed's pending state cut into ``pieces``,
+    submitted as tasks from a worker (see ``SEED_GROUPS``). The state is one object of Ray's store
+    that every group fetches: pickling each group's shards cost the driver 4 ms a group, one after
+    another."""
     cpu0 = time.process_time()
+    shards = split_state(seed, pieces)[first:last]
     refs = _submit(args, eps, mode, shards, max_boxes, max_work, time_limit, options, resplit)
     return {"children": refs, "merged": _merged(refs), "submit_seconds": time.process_time() - cpu0}
 
@@ -311,10 +315,6 @@ class _Shard:
     source: tuple[dict, int, int] | None = None  # (pending state, piece, pieces)
 
     @classmethod
-    def of(cls, path: tuple[int, ...], state: dict) -> _Shard:
-        return cls(path, state_size(state), state_=state)
-
-    @classmethod
     def pieces(cls, path: tuple[int, ...], pending: dict, pieces: int) -> list[_Shard]:
         cuts = _cuts(state_size(pending), pieces)
         return [cls(path + (i,), b - a, source=(pending, i, pieces)) for i, (a, b) in enumerate(pairwise(cuts))]
@@ -402,7 +402,7 @@ class _Run:
         cpus = int(ray.cluster_resources().get("CPU", 1))
         resplit = RESPLIT if self.max_boxes is None and cpus >= WORKER_SPLIT_CPUS else 0
         budget = None if self.max_boxes is None else self.max_boxes - self.boxes()
-        seeds = [_Shard.of((1, i), s) for i, s in enumerate(split_state(state, SEED_SHARDS))]
+        seeds = _Shard.pieces((1,), state, SEED_SHARDS)
         queue: list[tuple[tuple[int, ...], _Shard]] = []  # shards the driver submits: a heap by path
         running: dict[Any, _Shard] = {}  # tasks whose result the driver takes itself
         groups: dict[Any, list[_Shard]] = {}
@@ -474,9 +474,9 @@ class _Run:
         if resplit:
             cpu0 = time.process_time()
             group = _task(run_group)
-            cuts = _cuts(len(seeds), SEED_GROUPS)
-            for a, b in pairwise(cuts):
-                ref = group.remote(self.problem, self.eps, self.mode, [x.state() for x in seeds[a:b]], None, TASK_WORK,
+            seed = ray.put(state)
+            for a, b in pairwise(_cuts(len(seeds), SEED_GROUPS)):
+                ref = group.remote(self.problem, self.eps, self.mode, seed, SEED_SHARDS, a, b, None, TASK_WORK,
                                    _left(deadline), options, resplit)
                 groups[ref] = seeds[a:b]
             self.log.group_submit_seconds = time.process_time() - cpu0
