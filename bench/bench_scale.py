@@ -19,8 +19,9 @@ shards and Ray's per-task costs measured in both runs (:func:`costs`, :func:`dri
 worker processes' CPU while idle, :func:`idle_workers_cpu`, taken off first), the makespan the
 engine would have on W workers (:func:`simulate`: split by the driver below ``WORKER_SPLIT_CPUS``,
 else the driver sends the groups of seed shards, each task submits its re-split shards but the
-first, which it runs itself, and the driver takes the results in batches), against the ideal (the
-seed's CPU seconds + total shard work / W), and the efficiency ideal / makespan: with every cost
+first, which it runs itself, and a merge of them, and the driver takes the merges in batches),
+against the ideal (total work, the seed's CPU seconds included, / W), and the efficiency ideal /
+makespan: with every cost
 (each shard costing its CPU seconds, its box tests or its units of work at the run's mean),
 without the driver's, and with none (the tree alone). With ``--record``, the same for the tree
 recorded in this process (:func:`record`), with the same costs.
@@ -112,17 +113,20 @@ def simulate(log: distributed.RunLog, workers: int, overhead: float = 0.0, by: s
     runs it without a box budget: split by the tasks on ``WORKER_SPLIT_CPUS`` workers or more, else
     by the driver. The seed takes its CPU seconds; every task costs its recorded CPU seconds (its
     work, not the waits of a loaded machine) plus ``overhead`` (Ray's cost per task on the
-    worker); ready tasks start on the first free worker. The ideal: seed + total work / workers.
+    worker); ready tasks start on the first free worker. The ideal: total work (the seed's and the
+    shards') / workers.
 
     Split by the tasks: after the seed, the driver submits the groups of seed shards
     (``driver_submit`` seconds each, one after another); a group's task submits its shards and a
     shard's task, once its work is done, all its re-split shards but the first (``submit`` seconds
     each, on that task's worker: a shard is ready when its submit is done), then runs the first
     itself, and so on down the chain; tasks start in the order they became ready (path order among
-    equals). The driver takes results as the engine does: it wakes at the first finished task, lets
+    equals). A task that submitted tasks also submitted their merge, which is ready when they have
+    all ended and costs a worker ``overhead`` (it only passes their results on). The driver takes
+    the group's results and the merges as the engine does: it wakes at the first finished one, lets
     others gather for ``collect`` seconds if any are still out, and takes every one finished by
-    then, ``wake`` seconds for the wait and ``driver`` seconds per result (a task's, its chain
-    included), one batch after another; the run ends when it has the last one.
+    then, ``wake`` seconds for the wait and ``driver`` seconds per task's result in them (a group's
+    counts one), one batch after another; the run ends when it has the last one.
 
     Split by the driver: it submits every shard and splits what comes back, ``driver_task``
     seconds per task one after another (submit, receipt and split), in path order among the
@@ -149,8 +153,9 @@ def simulate(log: distributed.RunLog, workers: int, overhead: float = 0.0, by: s
     else:
         end = _split_by_tasks(log, seeds, children, workers, t0, overhead, driver, submit, driver_submit, wake,
                               collect)
-    work = sum(s.cpu_seconds for s in shards)
-    ideal = t0 + work / workers
+    # The issue's ideal: all the work, the seed's included, spread evenly. Until session 14 the
+    # bench took the seed as serial (seed + shard work / workers), which rewards a long seed.
+    ideal = (t0 + sum(s.cpu_seconds for s in shards)) / workers
     return {"workers": workers, "makespan": end, "ideal": ideal, "efficiency": ideal / end if end > 0 else 1.0}
 
 
@@ -269,15 +274,16 @@ def record(problem: solver.Problem, eps: float) -> distributed.RunLog:
     seeds = distributed.split_state(state, distributed.SEED_SHARDS)
     cuts = distributed._cuts(len(seeds), distributed.SEED_GROUPS)
     log.groups = [(b - a, 0.0) for a, b in pairwise(cuts)]
-    todo = [((1, i), s) for i, s in reversed(list(enumerate(seeds)))]
+    job = distributed.Job(args, ev, "orient", {}, 0, distributed.TASK_WORK_FLOOR)
+    todo = [((1, i), s, distributed.TASK_WORK) for i, s in reversed(list(enumerate(seeds)))]
     while todo:
-        path, st = todo.pop()
-        r = distributed.run_shard(args, ev, "orient", st, None, distributed.TASK_WORK, None, {})["links"][0]
+        path, st, work = todo.pop()
+        r = distributed.run_shard(job, st, None, work, None)["links"][0]
         log.shards.append(distributed.ShardRecord(path, distributed.state_size(st), r["boxes"], r["seconds"],
                                                   path[:-1], r["cpu_seconds"], 0.0, r["lps"]))
         if r["status"] == "box_limit" and distributed.state_size(r["pending"]):
             pieces = distributed.split_state(r["pending"], distributed.RESPLIT)
-            todo += [(path + (i,), c) for i, c in reversed(list(enumerate(pieces)))]
+            todo += [(path + (i,), c, job.child_work(work)) for i, c in reversed(list(enumerate(pieces)))]
     log.results = len(log.shards)
     return log
 

@@ -37,9 +37,11 @@ from solver.errors import OptionError
 ENGINES = ("local", "ray")
 
 #: The split policy. Box tests the local core runs per step while it seeds the pending list, and
-#: the pending boxes after which it stops seeding.
-SEED_STEP = 512
-SEED_PENDING = 512
+#: the pending boxes after which it stops seeding. The seed runs alone, so it is kept short: one
+#: step of 256 leaves cube8's frame about 490 boxes pending in 0.02 s; with 512 and 512 it took a
+#: second step, 1,907 box tests and 0.11 s at eps 0.05 (3,286 and 0.20 s at eps 0.02).
+SEED_STEP = 256
+SEED_PENDING = 256
 #: The initial pending list is cut into this many shards (fewer when fewer boxes are pending).
 SEED_SHARDS = 128
 #: The driver sends the seed shards in this many groups, one task each, which submits its group's
@@ -47,13 +49,14 @@ SEED_SHARDS = 128
 #: them would keep 64 workers waiting for 60 ms), a worker submits as fast and the groups' workers
 #: do it side by side.
 SEED_GROUPS = 8
-#: A task's budget, in the core's units of work (its LPs plus ``_core.BOX_WORK`` per box test:
-#: ``paver::work``), which track its CPU time; see :func:`run_shard` for how it is kept. A budget
-#: of box tests did not: a box test of cube8's frame at eps 0.05 costs 26 to 367 us from shard to
-#: shard, a unit of work 3.8 to 10 us, so a full task does 0.1 to 0.3 s of work. Smaller budgets
-#: balance the split tree better but make more tasks, each costing the one driver a receipt
-#: (docs/distributed.md, "Scale-up").
-TASK_WORK = 32768
+#: A seed shard's budget, in the core's units of work (its LPs plus ``_core.BOX_WORK`` per box
+#: test: ``paver::work``), which track its CPU time; see :func:`run_shard` for how it is kept. A
+#: budget of box tests did not: a box test of cube8's frame at eps 0.05 costs 26 to 367 us from
+#: shard to shard, a unit of work 3.8 to 10 us. Each re-split halves the budget, down to
+#: ``TASK_WORK_FLOOR`` (:meth:`Job.child_work`). Smaller budgets balance the split tree better but
+#: make more tasks, each costing Ray milliseconds of CPU (docs/distributed.md, "Scale-up").
+TASK_WORK = 16384
+TASK_WORK_FLOOR = 4096
 #: Position boxes per round of the core in a total-orientation shard (see :func:`run_shard`): one,
 #: so that a box's orientation search gets all the work left and the shard ends within a part test
 #: of its budget (in rounds of 16 each box gets a sixteenth, and the last round's boxes all stop
@@ -145,12 +148,31 @@ def _task(function: Callable) -> Any:
     return _TASKS[name]
 
 
-def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: int | None, max_work: int,
-              time_limit: float | None, options: dict, resplit: int = 0) -> dict:
+@dataclass(frozen=True)
+class Job:
+    """What every shard of one run shares, sent with each task as one argument (each argument of a
+    task costs the submitting process its own serialization: 9 of them cost 0.74 ms a submit here,
+    this and four more 0.54 ms)."""
+
+    problem: dict
+    eps: list[float]
+    mode: str
+    options: dict
+    resplit: int = 0  # see run_shard
+    work_floor: int = 0  # see child_work
+
+    def child_work(self, work: int) -> int:
+        """The budget of a re-split shard: half its parent's, down to ``work_floor``. A dear region
+        is re-split ever finer, so the chain of tasks down to its last piece lasts about twice the
+        first budget instead of one budget per level (docs/distributed.md, "Scale-up")."""
+        return max(work // 2, min(work, self.work_floor))
+
+
+def run_shard(job: Job, state: dict, max_boxes: int | None, max_work: int, time_limit: float | None) -> dict:
     """One shard on one worker: the core from the shard's pending state, one thread (a task is
     one CPU of the cluster), until ``max_work`` units of work (or ``max_boxes`` box tests: its share
     of a run's box budget), handing back what is still pending: ``links``, a list of one core
-    result, or of several with ``resplit`` (below), and ``merged``.
+    result, or of several with ``job.resplit`` (below), and ``merged``.
 
     The core checks its budget between rounds and, in a total-orientation map, before each part
     test of a position box's orientation search, which stops there when the box's share of the
@@ -160,15 +182,15 @@ def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: i
     27,000 LPs). Its rounds are of ``ORIENT_ROUND`` position boxes, in one call (the problem, the
     pending state and the result are converted once: calls of one round each cost 0.3 ms apiece).
 
-    With ``resplit`` (in a Ray task), the boxes still pending after the budget are split into that
-    many shards; all but the first are submitted as tasks from here with the same arguments
-    (``children``: their refs, in the order of ``split_state(pending, resplit)[1:]``, which the
-    driver can rebuild from ``pending`` should one be lost), and the task runs the first itself,
-    the same way, its result next in the list (its path the parent's + ``(0,)``): the same tree
-    of shards, with a task, a submit and a result fewer per re-split, each costing the one driver
-    a receipt (docs/distributed.md, "Scale-up"). ``merged`` is the ref of one more task,
-    :func:`merge_results` of every child the chain submitted, in order (None without any): the
-    driver takes their results from it, not one by one."""
+    With ``job.resplit`` (in a Ray task), the boxes still pending after the budget are split into
+    that many shards, each with the budget ``job.child_work(max_work)``; all but the first are
+    submitted as tasks from here (``children``: their refs, in the order of ``split_state(pending,
+    resplit)[1:]``, which the driver can rebuild from ``pending`` should one be lost), and the task
+    runs the first itself, the same way, its result next in the list (its path the parent's +
+    ``(0,)``): the same tree of shards, with a task, a submit and a result fewer per re-split, each
+    costing the one driver a receipt (docs/distributed.md, "Scale-up"). ``merged`` is the ref of
+    one more task, :func:`merge_results` of every child the chain submitted, in order (None without
+    any): the driver takes their results from it, not one by one."""
     t0 = time.perf_counter()
 
     def left() -> float | None:
@@ -178,30 +200,31 @@ def run_shard(args: dict, eps: list[float], mode: str, state: dict, max_boxes: i
     while True:
         cpu0 = time.process_time()
         r = _core.pave(
-            args, eps, mode=mode, pending=state, keep_pending=True, check_corners=False, threads=1,
+            job.problem, job.eps, mode=job.mode, pending=state, keep_pending=True, check_corners=False, threads=1,
             max_boxes=max_boxes, max_work=max_work, time_limit=left(), progress=None,
-            batch=ORIENT_ROUND if mode == "orient" else None, **options,
+            batch=ORIENT_ROUND if job.mode == "orient" else None, **job.options,
         )
         # The work itself, whatever else the machine runs (bench/bench_scale.py simulates from it).
         r["cpu_seconds"] = time.process_time() - cpu0
         links.append(r)
-        if not (resplit and r["witness"] is None and r["status"] == "box_limit" and state_size(r["pending"])):
+        if not (job.resplit and r["witness"] is None and r["status"] == "box_limit" and state_size(r["pending"])):
             return {"links": links, "merged": _merged(children)}
-        state, *rest = split_state(r["pending"], resplit)
-        r["children"] = _submit(args, eps, mode, rest, max_boxes, max_work, left(), options, resplit)
+        state, *rest = split_state(r["pending"], job.resplit)
+        max_work = job.child_work(max_work)
+        r["children"] = _submit(job, rest, max_boxes, max_work, left())
         children += r["children"]
         r["submit_seconds"] = time.process_time() - cpu0 - r["cpu_seconds"]
 
 
-def run_group(args: dict, eps: list[float], mode: str, seed: dict, pieces: int, first: int, last: int,
-              max_boxes: int | None, max_work: int, time_limit: float | None, options: dict, resplit: int) -> dict:
+def run_group(job: Job, seed: dict, pieces: int, first: int, last: int, max_work: int,
+              time_limit: float | None) -> dict:
     """Shards ``first`` to ``last`` (excluded) of the seed's pending state cut into ``pieces``,
     submitted as tasks from a worker (see ``SEED_GROUPS``). The state is one object of Ray's store
     that every group fetches: pickling each group's shards cost the driver 4 ms a group, one after
     another."""
     cpu0 = time.process_time()
     shards = split_state(seed, pieces)[first:last]
-    refs = _submit(args, eps, mode, shards, max_boxes, max_work, time_limit, options, resplit)
+    refs = _submit(job, shards, None, max_work, time_limit)
     return {"children": refs, "merged": _merged(refs), "submit_seconds": time.process_time() - cpu0}
 
 
@@ -218,11 +241,11 @@ def _merged(refs: list) -> Any:
     return _task(merge_results).remote(*refs) if refs else None
 
 
-def _submit(args, eps, mode, shards, max_boxes, max_work, time_limit, options, resplit) -> list:
+def _submit(job: Job, shards: list[dict], max_boxes: int | None, max_work: int, time_limit: float | None) -> list:
     # The problem (a few kB) goes inline with each task: as an object of the store (ray.put)
     # every task fetched it through the raylet, about 1 ms of CPU per task.
     task = _task(run_shard)
-    return [task.remote(args, eps, mode, s, max_boxes, max_work, time_limit, options, resplit) for s in shards]
+    return [task.remote(job, s, max_boxes, max_work, time_limit) for s in shards]
 
 
 # --- pending states -------------------------------------------------------------------------------
@@ -310,14 +333,15 @@ class _Shard:
 
     path: tuple[int, ...]
     size: int
+    work: int  # its budget of work
     n: int | None = None  # its share of the run's box budget
     state_: dict | None = None
     source: tuple[dict, int, int] | None = None  # (pending state, piece, pieces)
 
     @classmethod
-    def pieces(cls, path: tuple[int, ...], pending: dict, pieces: int) -> list[_Shard]:
+    def pieces(cls, path: tuple[int, ...], pending: dict, pieces: int, work: int) -> list[_Shard]:
         cuts = _cuts(state_size(pending), pieces)
-        return [cls(path + (i,), b - a, source=(pending, i, pieces)) for i, (a, b) in enumerate(pairwise(cuts))]
+        return [cls(path + (i,), b - a, work, source=(pending, i, pieces)) for i, (a, b) in enumerate(pairwise(cuts))]
 
     def state(self) -> dict:
         if self.state_ is None:
@@ -402,7 +426,8 @@ class _Run:
         cpus = int(ray.cluster_resources().get("CPU", 1))
         resplit = RESPLIT if self.max_boxes is None and cpus >= WORKER_SPLIT_CPUS else 0
         budget = None if self.max_boxes is None else self.max_boxes - self.boxes()
-        seeds = _Shard.pieces((1,), state, SEED_SHARDS)
+        job = Job(self.problem, self.eps, self.mode, options, resplit, TASK_WORK_FLOOR)
+        seeds = _Shard.pieces((1,), state, SEED_SHARDS, TASK_WORK)
         queue: list[tuple[tuple[int, ...], _Shard]] = []  # shards the driver submits: a heap by path
         running: dict[Any, _Shard] = {}  # tasks whose result the driver takes itself
         groups: dict[Any, list[_Shard]] = {}
@@ -417,8 +442,7 @@ class _Run:
         last_report = 0.0
 
         def launch(x: _Shard) -> None:
-            ref = _submit(self.problem, self.eps, self.mode, [x.state()], x.n, TASK_WORK, _left(deadline), options,
-                          resplit)[0]
+            ref = _submit(job, [x.state()], x.n, x.work, _left(deadline))[0]
             running[ref] = x
 
         def late(x: _Shard) -> bool:
@@ -443,7 +467,7 @@ class _Run:
             self.log.results += 1
             if budget is not None:
                 budget += x.n - sum(r["boxes"] for r in links)
-            path, size = x.path, x.size
+            path, size, work = x.path, x.size, x.work
             subs = []
             for r in links:
                 self.log.shards.append(ShardRecord(path, size, r["boxes"], r["seconds"], path[:-1],
@@ -453,7 +477,8 @@ class _Run:
                 if "children" not in r:
                     break
                 children = r.pop("children")  # the part keeps no ref: their results go once taken
-                first, *rest = _Shard.pieces(path, pending, resplit)
+                work = job.child_work(work)
+                first, *rest = _Shard.pieces(path, pending, resplit, work)
                 subs += zip(children, rest)
                 path, size = first.path, first.size
             if subs:
@@ -466,7 +491,7 @@ class _Run:
                     stopped.append((path + (0,), pending))
                     stop = stop or r["status"]
                 else:
-                    for c in _Shard.pieces(path, pending, RESPLIT):
+                    for c in _Shard.pieces(path, pending, RESPLIT, job.child_work(work)):
                         heapq.heappush(queue, (c.path, c))
             if witness_path is not None:
                 behind_witness()
@@ -476,8 +501,7 @@ class _Run:
             group = _task(run_group)
             seed = ray.put(state)
             for a, b in pairwise(_cuts(len(seeds), SEED_GROUPS)):
-                ref = group.remote(self.problem, self.eps, self.mode, seed, SEED_SHARDS, a, b, None, TASK_WORK,
-                                   _left(deadline), options, resplit)
+                ref = group.remote(job, seed, SEED_SHARDS, a, b, TASK_WORK, _left(deadline))
                 groups[ref] = seeds[a:b]
             self.log.group_submit_seconds = time.process_time() - cpu0
         else:
@@ -490,7 +514,7 @@ class _Run:
                         continue
                     if budget is not None:
                         # A task's box tests: at most its work over BOX_WORK (and one round more).
-                        x.n = min(TASK_WORK // _core.BOX_WORK, budget)
+                        x.n = min(x.work // _core.BOX_WORK, budget)
                         if x.n <= 0:
                             stop = "box_limit"
                             heapq.heappush(queue, (path, x))

@@ -428,10 +428,12 @@ def test_the_simulated_scale_up_runs_the_engine_s_policy(monkeypatch):
 def test_a_split_tree_recorded_in_one_process_is_the_engine_s(monkeypatch):
     # bench/bench_scale.py's record: the seed and every shard as the engine runs them, one after
     # another here: the seed's box tests and the shards' add up to the local run's, each shard's
-    # parent is in the tree (re-split into RESPLIT pieces at most), and the groups hold the seeds.
+    # parent is in the tree (re-split into RESPLIT pieces at most), the groups hold the seeds, and
+    # each re-split halves the budget down to the floor.
     from bench.bench_scale import record
 
     monkeypatch.setattr(distributed, "TASK_WORK", 3000)
+    monkeypatch.setattr(distributed, "TASK_WORK_FLOOR", 700)
     problem = cube8_frame()
     log = record(problem, 0.1)
     local = _core.pave(problem.core_args(), resolution(problem, 0.1, None, None)[0], mode="orient")
@@ -440,7 +442,21 @@ def test_a_split_tree_recorded_in_one_process_is_the_engine_s(monkeypatch):
     seeds = [p for p in paths if len(p) == 2]
     assert sum(k for k, _ in log.groups) == len(seeds) and len(paths) > len(seeds)
     assert all(p[:-1] in paths and p[-1] < distributed.RESPLIT for p in paths if len(p) > 2)
-    assert all(s.lps + _core.BOX_WORK * s.boxes < distributed.TASK_WORK + 500 for s in log.shards)
+
+    def budget(path: tuple) -> int:
+        return max(3000 >> (len(path) - 2), 700)
+
+    assert all(s.lps + _core.BOX_WORK * s.boxes < budget(s.path) + 500 for s in log.shards)
+    # Shards that ran out of budget did so at their depth's: 3,000, 1,500, 750, then the floor.
+    spent = [(len(s.path), s.lps + _core.BOX_WORK * s.boxes) for s in log.shards
+             if any(q[:-1] == s.path for q in paths)]
+    assert {d for d, _ in spent} >= {2, 3, 4, 5}
+    assert all(w >= budget((0,) * d) for d, w in spent)
+
+
+def test_a_re_split_shard_gets_half_its_parent_s_budget_down_to_the_floor():
+    job = distributed.Job({}, [], "orient", {}, 8, 1000)
+    assert [job.child_work(w) for w in (8000, 2000, 1500, 1000, 600)] == [4000, 1000, 1000, 1000, 600]
 
 
 # --- identical results ----------------------------------------------------------------------------
