@@ -24,6 +24,7 @@ import math
 import os
 import re
 import time
+import uuid
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from itertools import pairwise
@@ -160,6 +161,8 @@ class Job:
     options: dict
     resplit: int = 0  # see run_shard
     work_floor: int = 0  # see child_work
+    board: str | None = None  # the name of the driver's Board (see run_shard), and the run's key on it
+    run: str = ""
 
     def child_work(self, work: int) -> int:
         """The budget of a re-split shard: half its parent's, down to ``work_floor``. A dear region
@@ -168,7 +171,8 @@ class Job:
         return max(work // 2, min(work, self.work_floor))
 
 
-def run_shard(job: Job, state: dict, max_boxes: int | None, max_work: int, time_limit: float | None) -> dict:
+def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | None, max_work: int,
+              time_limit: float | None) -> dict:
     """One shard on one worker: the core from the shard's pending state, one thread (a task is
     one CPU of the cluster), until ``max_work`` units of work (or ``max_boxes`` box tests: its share
     of a run's box budget), handing back what is still pending: ``links``, a list of one core
@@ -184,13 +188,21 @@ def run_shard(job: Job, state: dict, max_boxes: int | None, max_work: int, time_
 
     With ``job.resplit`` (in a Ray task), the boxes still pending after the budget are split into
     that many shards, each with the budget ``job.child_work(max_work)``; all but the first are
-    submitted as tasks from here (``children``: their refs, in the order of ``split_state(pending,
+    submitted as tasks from here (``children``: how many, in the order of ``split_state(pending,
     resplit)[1:]``, which the driver can rebuild from ``pending`` should one be lost), and the task
     runs the first itself, the same way, its result next in the list (its path the parent's +
     ``(0,)``): the same tree of shards, with a task, a submit and a result fewer per re-split, each
     costing the one driver a receipt (docs/distributed.md, "Scale-up"). ``merged`` is the ref of
     one more task, :func:`merge_results` of every child the chain submitted, in order (None without
-    any): the driver takes their results from it, not one by one."""
+    any): the driver takes their results from it, not one by one.
+
+    The results name no task: each task's ref would cost the driver a borrow from the worker that
+    owns it. So the driver cannot cancel what workers submitted; it posts instead, on its
+    :class:`Board`, runs that are over and a ``false`` run's witness path, and a task asks it,
+    before each re-split, whether its shard (``path``) still counts: if not, it re-splits no more
+    and returns what it has (its pending boxes included, so a result taken anyway loses none). The
+    answer is asked for when the link starts and read, without waiting, when it ends: no task
+    waits for the board, and a board not yet up, or lost, answers nothing (the tasks go on)."""
     t0 = time.perf_counter()
 
     def left() -> float | None:
@@ -198,6 +210,7 @@ def run_shard(job: Job, state: dict, max_boxes: int | None, max_work: int, time_
 
     links, children = [], []
     while True:
+        question = _ask(job, path)
         cpu0 = time.process_time()
         r = _core.pave(
             job.problem, job.eps, mode=job.mode, pending=state, keep_pending=True, check_corners=False, threads=1,
@@ -209,10 +222,15 @@ def run_shard(job: Job, state: dict, max_boxes: int | None, max_work: int, time_
         links.append(r)
         if not (job.resplit and r["witness"] is None and r["status"] == "box_limit" and state_size(r["pending"])):
             return {"links": links, "merged": _merged(children)}
+        if _answer(question):  # the run is over, or this shard behind its witness
+            return {"links": links, "merged": _merged(children)}
         state, *rest = split_state(r["pending"], job.resplit)
         max_work = job.child_work(max_work)
-        r["children"] = _submit(job, rest, max_boxes, max_work, left())
-        children += r["children"]
+        kids = _submit(job, [path + (i,) for i in range(1, job.resplit)][: len(rest)], rest, max_boxes, max_work,
+                       left())
+        r["children"] = len(kids)
+        children += kids
+        path = path + (0,)
         r["submit_seconds"] = time.process_time() - cpu0 - r["cpu_seconds"]
 
 
@@ -224,8 +242,8 @@ def run_group(job: Job, seed: dict, pieces: int, first: int, last: int, max_work
     another."""
     cpu0 = time.process_time()
     shards = split_state(seed, pieces)[first:last]
-    refs = _submit(job, shards, None, max_work, time_limit)
-    return {"children": refs, "merged": _merged(refs), "submit_seconds": time.process_time() - cpu0}
+    refs = _submit(job, [(1, i) for i in range(first, last)], shards, None, max_work, time_limit)
+    return {"merged": _merged(refs), "submit_seconds": time.process_time() - cpu0}
 
 
 def merge_results(*results: dict) -> list[dict]:
@@ -241,11 +259,70 @@ def _merged(refs: list) -> Any:
     return _task(merge_results).remote(*refs) if refs else None
 
 
-def _submit(job: Job, shards: list[dict], max_boxes: int | None, max_work: int, time_limit: float | None) -> list:
+def _submit(job: Job, paths: list[tuple[int, ...]], shards: list[dict], max_boxes: int | None, max_work: int,
+            time_limit: float | None) -> list:
     # The problem (a few kB) goes inline with each task: as an object of the store (ray.put)
     # every task fetched it through the raylet, about 1 ms of CPU per task.
     task = _task(run_shard)
-    return [task.remote(job, s, max_boxes, max_work, time_limit) for s in shards]
+    return [task.remote(job, p, s, max_boxes, max_work, time_limit) for p, s in zip(paths, shards, strict=True)]
+
+
+class Board:
+    """What a run's tasks ask before they re-split (see :func:`run_shard`): whether the run is
+    over (cancelled, stopped by its time limit, or done) or, for a ``false``, its witness path,
+    after which shards no longer count. One actor per driver process, found by its name, kept for
+    the process's later runs (an actor is a process of its own: seconds to start)."""
+
+    def __init__(self) -> None:
+        self.over: set[str] = set()
+        self.witness: dict[str, tuple[int, ...]] = {}
+
+    def post(self, run: str, over: bool = False, witness: tuple[int, ...] | None = None) -> None:
+        if over:
+            self.over.add(run)
+            self.witness.pop(run, None)
+        elif witness is not None and run not in self.over:
+            self.witness[run] = min(self.witness.get(run, witness), witness)
+
+    def counts(self, run: str, path: tuple[int, ...]) -> bool:
+        w = self.witness.get(run)
+        return run not in self.over and (w is None or tuple(path) <= w)
+
+
+_BOARD = f"wfw-board-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+_BOARDS: dict[str, Any] = {}  # a worker's handles of the boards it asked
+
+
+def _board(ray) -> Any:
+    """This driver's board, started on first use (and again after a new ``ray.init``)."""
+    return ray.remote(num_cpus=0)(Board).options(name=_BOARD, get_if_exists=True).remote()
+
+
+def _ask(job: Job, path: tuple[int, ...]) -> Any:
+    if job.board is None or not job.resplit:
+        return None
+    ray = _ray()
+    try:
+        if job.board not in _BOARDS:
+            _BOARDS[job.board] = ray.get_actor(job.board)
+        return _BOARDS[job.board].counts.remote(job.run, path)
+    except (ValueError, ray.exceptions.RayError):
+        _BOARDS.pop(job.board, None)
+        return None  # not up yet, or lost: no answer
+
+
+def _answer(question: Any) -> bool:
+    """Whether the board has answered that the shard no longer counts (never waits for it)."""
+    if question is None:
+        return False
+    ray = _ray()
+    ready, _ = ray.wait([question], timeout=0)
+    if not ready:
+        return False
+    try:
+        return not ray.get(question)
+    except ray.exceptions.RayError:
+        return False
 
 
 # --- pending states -------------------------------------------------------------------------------
@@ -426,14 +503,14 @@ class _Run:
         cpus = int(ray.cluster_resources().get("CPU", 1))
         resplit = RESPLIT if self.max_boxes is None and cpus >= WORKER_SPLIT_CPUS else 0
         budget = None if self.max_boxes is None else self.max_boxes - self.boxes()
-        job = Job(self.problem, self.eps, self.mode, options, resplit, TASK_WORK_FLOOR)
+        board = _board(ray) if resplit else None
+        job = Job(self.problem, self.eps, self.mode, options, resplit, TASK_WORK_FLOOR,
+                  _BOARD if resplit else None, uuid.uuid4().hex)
         seeds = _Shard.pieces((1,), state, SEED_SHARDS, TASK_WORK)
         queue: list[tuple[tuple[int, ...], _Shard]] = []  # shards the driver submits: a heap by path
         running: dict[Any, _Shard] = {}  # tasks whose result the driver takes itself
         groups: dict[Any, list[_Shard]] = {}
-        # A merge's ref -> its tasks' refs (to cancel them, or to take their results one by one
-        # should the merge fail) and shards, in order.
-        merges: dict[Any, list[tuple[Any, _Shard]]] = {}
+        merges: dict[Any, list[_Shard]] = {}  # a merge's ref -> its tasks' shards, in order
         attempts: dict[tuple[int, ...], int] = {}
         stopped: list[tuple[tuple[int, ...], dict]] = []  # shards stopped by the time limit or cancel
         witness_path: tuple[int, ...] | None = None
@@ -442,20 +519,22 @@ class _Run:
         last_report = 0.0
 
         def launch(x: _Shard) -> None:
-            ref = _submit(job, [x.state()], x.n, x.work, _left(deadline))[0]
+            ref = _submit(job, [x.path], [x.state()], x.n, x.work, _left(deadline))[0]
             running[ref] = x
 
         def late(x: _Shard) -> bool:
             return witness_path is not None and x.path > witness_path
 
         def behind_witness() -> None:
-            # Shards after the witness in path order do not count: stopped, with what they submitted.
+            # Shards after the witness in path order do not count: the driver's own tasks and the
+            # merges of such shards only are cancelled, the workers' tasks read it on the board.
+            if board is not None:
+                board.post.remote(job.run, witness=witness_path)
             cancel = [ref for ref, x in running.items() if late(x)]
             for ref in cancel:
                 running.pop(ref)
             for m, subs in list(merges.items()):
-                cancel += [ref for ref, x in subs if late(x)]
-                if all(late(x) for _, x in subs):
+                if all(late(x) for x in subs):
                     del merges[m]
                     cancel.append(m)
             _cancel(ray, cancel)
@@ -476,10 +555,10 @@ class _Run:
                 pending = r["pending"]
                 if "children" not in r:
                     break
-                children = r.pop("children")  # the part keeps no ref: their results go once taken
                 work = job.child_work(work)
                 first, *rest = _Shard.pieces(path, pending, resplit, work)
-                subs += zip(children, rest)
+                assert r.pop("children") == len(rest), "a task cuts its pending boxes as the driver does"
+                subs += rest
                 path, size = first.path, first.size
             if subs:
                 merges[chain["merged"]] = subs
@@ -543,7 +622,7 @@ class _Run:
                                 launch(x)
                             continue
                         self.log.groups.append((len(g), got["submit_seconds"]))
-                        merges[got["merged"]] = list(zip(got["children"], g))
+                        merges[got["merged"]] = g
                         if witness_path is not None:
                             behind_witness()
                         continue
@@ -552,12 +631,19 @@ class _Run:
                         try:
                             got = ray.get(ref)
                         except ray.exceptions.RayError:
-                            # A task of the merge failed, was lost or cancelled: the driver takes
-                            # their results one by one instead (and submits lost ones again).
-                            running.update((c, x) for c, x in subs if not late(x))
+                            # A task of the merge failed or was lost (its worker, or the worker
+                            # that submitted it, died): the driver submits the shards again, each
+                            # a pure function of its arrays. What is left of the lost tasks' work
+                            # is never taken.
+                            for x in subs:
+                                if not late(x):
+                                    attempts[x.path] = attempts.get(x.path, 0) + 1
+                                    if attempts[x.path] > RETRIES:
+                                        raise
+                                    launch(x)
                             continue
                         self.log.merges += 1
-                        for (_, x), chain in zip(subs, got):
+                        for x, chain in zip(subs, got, strict=True):
                             if not late(x):
                                 take(x, chain)
                         continue
@@ -588,14 +674,19 @@ class _Run:
                     # A stopped task's shard is not lost: its start boxes count as undecided.
                     stopped += [(x.path, x.state()) for x in running.values()]
                     stopped += [(x.path, x.state()) for g in groups.values() for x in g]
-                    stopped += [(x.path, x.state()) for subs in merges.values() for _, x in subs]
-                    _cancel(ray, [*running, *groups, *_merged_refs(merges)])
+                    stopped += [(x.path, x.state()) for subs in merges.values() for x in subs]
+                    if board is not None:
+                        board.post.remote(job.run, over=True)
+                    _cancel(ray, [*running, *groups, *merges])
                     running.clear()
                     groups.clear()
                     merges.clear()
         except BaseException:
-            _cancel(ray, [*running, *groups, *_merged_refs(merges)])
+            _cancel(ray, [*running, *groups, *merges])
             raise
+        finally:
+            if board is not None:
+                board.post.remote(job.run, over=True)  # stragglers behind a witness stop
         if witness_path is not None:
             return self.merge(witness_path=witness_path)
         leftover = [s for _, s in sorted(stopped + [(p, x.state()) for p, x in queue], key=lambda e: e[0])]
@@ -614,7 +705,7 @@ class _Run:
             "outside": sum(r["n_outside"] for r in rs),
             "undecided": sum(len(r["undecided"]) for r in rs),
             "pending": sum(x.size for _, x in queue) + sum(x.size for x in running.values())
-            + sum(x.size for g in groups.values() for x in g) + sum(x.size for subs in merges.values() for _, x in subs),
+            + sum(x.size for g in groups.values() for x in g) + sum(x.size for subs in merges.values() for x in subs),
             "volume_decided": min(1.0, decided / total) if total > 0 else 0.0,
             "seconds": secs,
         }
@@ -691,24 +782,17 @@ def _geometry_splits(values: list[dict[str, int]]) -> dict[str, int]:
     return {k: total[k] for k in sorted(total, key=order)}
 
 
-def _merged_refs(merges: dict) -> list:
-    """The merges' refs and their tasks'."""
-    return [*merges, *(c for subs in merges.values() for c, _ in subs)]
-
-
 def _named(got: Any) -> list:
-    """The tasks a finished task's result names: a group's shards, a chain's re-split shards, a
-    merge's chains' (and the merges)."""
+    """The merges a finished task's result names: a group's, a chain's, a merge's chains'."""
     if isinstance(got, list):  # a merge
         return [c for chain in got for c in _named(chain)]
-    links = got.get("links", [got])
-    merged = [got["merged"]] if got.get("merged") is not None else []
-    return [c for r in links for c in r.get("children", [])] + merged
+    return [got["merged"]] if got.get("merged") is not None else []
 
 
 def _cancel(ray, refs: list) -> None:
-    """Cancels tasks and what they submitted: Ray's cancel reaches the tasks a running task has
-    submitted, not those of a task already finished, whose result names them (``children``)."""
+    """Cancels tasks and what they submitted that Ray's cancel reaches: the tasks a running task
+    has submitted and, of a task already finished, the merge its result names. The tasks such a
+    merge waits for read the run's end on the board (:func:`run_shard`)."""
     seen = set(refs)  # a merge is named by its task's result and known to the driver
     todo = list(seen)
     end = time.perf_counter() + CANCEL_WAIT

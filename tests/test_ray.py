@@ -172,6 +172,7 @@ def fine_shards(monkeypatch):
     monkeypatch.setattr(distributed, "SEED_PENDING", 8)
     monkeypatch.setattr(distributed, "SEED_SHARDS", 6)
     monkeypatch.setattr(distributed, "TASK_WORK", 2000)
+    monkeypatch.setattr(distributed, "TASK_WORK_FLOOR", 500)  # 2,000 then 1,000 then 500 units
     monkeypatch.setattr(distributed, "RESPLIT", 3)
     monkeypatch.setattr(distributed, "SEED_GROUPS", 2)
     monkeypatch.setattr(distributed, "WORKER_SPLIT_CPUS", 1)  # the tasks submit their re-split shards
@@ -457,6 +458,37 @@ def test_a_split_tree_recorded_in_one_process_is_the_engine_s(monkeypatch):
 def test_a_re_split_shard_gets_half_its_parent_s_budget_down_to_the_floor():
     job = distributed.Job({}, [], "orient", {}, 8, 1000)
     assert [job.child_work(w) for w in (8000, 2000, 1500, 1000, 600)] == [4000, 1000, 1000, 1000, 600]
+
+
+def test_the_board_says_which_shards_of_a_run_still_count():
+    # solver/distributed.py's Board: every shard counts until a witness is posted, then those up to
+    # it in path order (the earliest of several witnesses), and none once the run is over.
+    board = distributed.Board()
+    assert board.counts("a", (1, 5, 0))
+    board.post("a", witness=(1, 5, 2))
+    board.post("a", witness=(1, 6))  # a later witness does not move it
+    assert board.counts("a", (1, 5, 0)) and board.counts("a", (1, 5, 2)) and board.counts("a", (1, 4, 7, 7))
+    assert not board.counts("a", (1, 5, 3)) and not board.counts("a", (1, 6))
+    assert board.counts("b", (1, 9))  # another run
+    board.post("a", over=True)
+    board.post("a", witness=(0, 0))  # too late: the run is over
+    assert not board.counts("a", (1, 0)) and board.counts("b", (1, 9))
+
+
+def test_a_task_re_splits_no_more_once_its_run_is_over(cluster):
+    # A task asks the board before each re-split (without waiting for it): a run the driver has
+    # posted over submits nothing more, and the task hands back its pending boxes.
+    distributed.connect(cluster.address)
+    board = distributed._board(ray)
+    ray.get(board.post.remote("over-run", over=True))  # the board is up and knows
+    problem = cube8_frame()
+    args, ev = problem.core_args(), resolution(problem, 0.05, None, None)[0]
+    state = _core.pave(args, ev, mode="orient", max_boxes=256, keep_pending=True)["pending"]
+    job = distributed.Job(args, ev, "orient", {}, 4, 1000, distributed._BOARD, "over-run")
+    # 8,000 units of work (tens of ms) before the answer is read; the board answers in about 1 ms.
+    out = distributed.run_shard(job, (1, 0), state, None, 8000, None)
+    assert len(out["links"]) == 1 and out["merged"] is None
+    assert "children" not in out["links"][0] and distributed.state_size(out["links"][0]["pending"])
 
 
 # --- identical results ----------------------------------------------------------------------------
