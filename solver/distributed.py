@@ -55,9 +55,12 @@ SEED_GROUPS = 8
 #: budget of box tests did not: a box test of cube8's frame at eps 0.05 costs 26 to 367 us from
 #: shard to shard, a unit of work 3.8 to 10 us. Each re-split halves the budget, down to
 #: ``TASK_WORK_FLOOR`` (:meth:`Job.child_work`). Smaller budgets balance the split tree better but
-#: make more tasks, each costing Ray milliseconds of CPU (docs/distributed.md, "Scale-up").
-TASK_WORK = 16384
-TASK_WORK_FLOOR = 4096
+#: make more tasks, each costing Ray milliseconds of CPU (docs/distributed.md, "Scale-up"): of
+#: the policies simulated at 64 workers, 65,536 down to 8,192 did best for cube8's frame at eps
+#: 0.02 (79 %, 16,384 down to 4,096: 61 %), maps of a minute of CPU and more, for which a cluster is
+#: worth starting; at eps 0.05, 10 CPU s, 16,384 down to 4,096 did best (49 %, this one 34 %).
+TASK_WORK = 65536
+TASK_WORK_FLOOR = 8192
 #: Position boxes per round of the core in a total-orientation shard (see :func:`run_shard`): one,
 #: so that a box's orientation search gets all the work left and the shard ends within a part test
 #: of its budget (in rounds of 16 each box gets a sixteenth, and the last round's boxes all stop
