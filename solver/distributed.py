@@ -4,9 +4,12 @@ The local core runs first until enough boxes are pending, then the pending boxes
 parents handed them (the core's pending state: hints and unresolved orientation parts), are
 shipped as shards of plain arrays to Ray tasks. Each task runs the same core on its shard with its
 own budget of work (LPs and box tests: deterministic counts that track CPU time), splits the
-boxes still pending into new shards, submits them as tasks itself but the first, which it runs
-itself (and so on), and hands back its classified boxes: work keeps balancing without a task ever
-holding much, and the one driver only collects (it sends a handful of tasks, not one per shard).
+boxes still pending into new shards with half its budget, submits them as tasks itself but the
+first, which it runs itself (and so on), with one more task that merges their results, and hands
+back its classified boxes: work keeps balancing without a task ever holding much, and the one
+driver only collects, a merge at a time (it sends a handful of tasks, not one per shard). It
+reaches the tasks workers submitted through its board (:class:`Board`), which they ask before
+they re-split.
 
 A box's outcome depends only on the box and its parent's hand-over, so the union of the shards'
 boxes is exactly the local run's. The driver's answer does not depend on timing or on the number
@@ -155,8 +158,8 @@ def _task(function: Callable) -> Any:
 @dataclass(frozen=True)
 class Job:
     """What every shard of one run shares, sent with each task as one argument (each argument of a
-    task costs the submitting process its own serialization: 9 of them cost 0.74 ms a submit here,
-    this and four more 0.54 ms)."""
+    task costs the submitting process its own serialization: a submit of 9 small arguments cost
+    0.74 ms of CPU here, of 2 holding the same 0.54 ms)."""
 
     problem: dict
     eps: list[float]
