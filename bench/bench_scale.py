@@ -177,18 +177,21 @@ def _split_by_tasks(log, seeds, children, workers, t0, overhead, driver, submit,
     for g, k in enumerate(sizes):
         push(t0 + (g + 1) * driver_submit, (0, g), ("group", seeds[i : i + k]))
         i += k
-    # A task's merge: its tasks not yet started, the latest end among those started, how many.
-    merges: dict[int, list] = {}
+    # A task's merge: how many tasks it submitted, how many of them have not started yet, and the
+    # latest end of those that have.
+    submitted: dict[int, int] = {}
+    unstarted: dict[int, int] = {}
+    latest: dict[int, float] = {}
     parent_of: dict[tuple, int] = {}  # a submitted shard's path -> the task that submitted it
     free = [t0] * workers  # when each worker is next free: a heap
     arrivals: list[tuple[float, int]] = []  # what the driver takes: (when, results in it)
 
-    def submitted(task: int, path: tuple, subs: list, done: float) -> None:
+    def submit_all(task: int, subs: list, done: float) -> None:
         for j, c in enumerate(subs):
             push(done + (j + 1) * submit, c.path, ("shard", c))
             parent_of[c.path] = task
-        merges[task][0] += len(subs)
-        merges[task][2] += len(subs)
+        submitted[task] = submitted.get(task, 0) + len(subs)
+        unstarted[task] = unstarted.get(task, 0) + len(subs)
 
     while ready:
         at, path, task, what = heapq.heappop(ready)
@@ -198,30 +201,26 @@ def _split_by_tasks(log, seeds, children, workers, t0, overhead, driver, submit,
             arrivals.append((end, what[1]))
             heapq.heappush(free, end)
             continue
-        merges[task] = [0, 0.0, 0]
         if what[0] == "group":
             done, subs = start, what[1]
-            submitted(task, path, subs, done)
+            submit_all(task, subs, done)
             end = done + len(subs) * submit
             arrivals.append((end, 1))
-        else:
-            item = what[1]
-            done, subs = start + item.cpu_seconds, children.get(item.path, [])
-            while subs:  # the task submits the others and runs the first piece itself
-                keep, subs = subs[0], subs[1:]
-                submitted(task, path, subs, done)
-                done += len(subs) * submit + keep.cpu_seconds
-                subs = children.get(keep.path, [])
-            end = done
-        heapq.heappush(free, end)
-        if what[0] == "shard":
-            p = parent_of[what[1].path] if what[1].path in parent_of else None
-            if p is not None:
-                m = merges[p]
-                m[0] -= 1
-                m[1] = max(m[1], end)
-                if not m[0]:
-                    push(m[1], path, ("merge", m[2]))
+            heapq.heappush(free, end)
+            continue
+        item = what[1]
+        done, subs = start + item.cpu_seconds, children.get(item.path, [])
+        while subs:  # the task submits the others and runs the first piece itself
+            keep, subs = subs[0], subs[1:]
+            submit_all(task, subs, done)
+            done += len(subs) * submit + keep.cpu_seconds
+            subs = children.get(keep.path, [])
+        heapq.heappush(free, done)
+        parent = parent_of[item.path]  # a group's or a task's: every shard was submitted by one
+        unstarted[parent] -= 1
+        latest[parent] = max(latest.get(parent, 0.0), done)
+        if not unstarted[parent]:  # its last task has started: when they all end is known
+            push(latest[parent], path, ("merge", submitted[parent]))
     arrivals.sort()
     t = t0 + len(sizes) * driver_submit  # the driver, past its submits
     i = 0

@@ -279,14 +279,20 @@ class Board:
     after which shards no longer count. One actor per driver process, found by its name, kept for
     the process's later runs (an actor is a process of its own: seconds to start)."""
 
+    #: Runs over that it remembers, the oldest forgotten first (a task of a forgotten run goes on:
+    #: only work whose result nobody takes).
+    KEEP = 10_000
+
     def __init__(self) -> None:
-        self.over: set[str] = set()
+        self.over: dict[str, None] = {}  # in the order posted
         self.witness: dict[str, tuple[int, ...]] = {}
 
     def post(self, run: str, over: bool = False, witness: tuple[int, ...] | None = None) -> None:
         if over:
-            self.over.add(run)
+            self.over[run] = None
             self.witness.pop(run, None)
+            while len(self.over) > self.KEEP:
+                del self.over[next(iter(self.over))]
         elif witness is not None and run not in self.over:
             self.witness[run] = min(self.witness.get(run, witness), witness)
 
@@ -301,7 +307,9 @@ _BOARDS: dict[str, Any] = {}  # a worker's handles of the boards it asked
 
 def _board(ray) -> Any:
     """This driver's board, started on first use (and again after a new ``ray.init``)."""
-    return ray.remote(num_cpus=0)(Board).options(name=_BOARD, get_if_exists=True).remote()
+    if "Board" not in _TASKS:
+        _TASKS["Board"] = ray.remote(num_cpus=0)(Board)
+    return _TASKS["Board"].options(name=_BOARD, get_if_exists=True).remote()
 
 
 def _ask(job: Job, path: tuple[int, ...]) -> Any:

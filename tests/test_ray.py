@@ -473,6 +473,11 @@ def test_the_board_says_which_shards_of_a_run_still_count():
     board.post("a", over=True)
     board.post("a", witness=(0, 0))  # too late: the run is over
     assert not board.counts("a", (1, 0)) and board.counts("b", (1, 9))
+    # It remembers the last KEEP runs over; a task of an older one goes on (work nobody takes).
+    board.KEEP = 2
+    board.post("b", over=True)
+    board.post("c", over=True)
+    assert board.counts("a", (1, 0)) and not board.counts("b", (1, 0)) and not board.counts("c", (1, 0))
 
 
 def test_a_task_re_splits_no_more_once_its_run_is_over(cluster):
