@@ -3,7 +3,7 @@ the local engine and with Ray on this machine at 1 and 2 worker processes, and a
 scale-up from the recorded per-shard costs.
 
     python bench/bench_scale.py [--eps 0.05[,0.02]] [--runs 3] [--workers 1,2] [--simulate 8,64,512]
-                                [--record] [--json FILE]
+                                [--record] [--budgets FIRST,FLOOR] [--json FILE]
 
 For each eps: the local engine's time (all cores), then for each Ray size (a Ray instance started
 here with that many CPUs, one worker process per CPU; its start is not timed) the time, the number
@@ -432,8 +432,15 @@ def main(argv: list[str] | None = None) -> int:
                    "in the last Ray run)")
     p.add_argument("--record", action="store_true", help="also simulate the tree recorded in this process "
                    "(bench_scale.record), with the same costs")
+    p.add_argument("--budgets", metavar="FIRST,FLOOR", help="the split policy's budgets of work instead of "
+                   "solver/distributed.py's TASK_WORK and TASK_WORK_FLOOR (a seed shard's, and the floor each "
+                   "re-split halves it down to), for every run of this bench")
     p.add_argument("--json", metavar="FILE")
     a = p.parse_args(argv)
+    if a.budgets:
+        # The driver hands every task its budget and the floor (solver/distributed.py's Job), so
+        # setting them here sets them for the workers too.
+        distributed.TASK_WORK, distributed.TASK_WORK_FLOOR = (int(v) for v in a.budgets.split(","))
     a.workers = [int(w) for w in a.workers.split(",")]
     a.simulate = [int(w) for w in a.simulate.split(",")]
     rows = [run_eps(float(e), a) for e in a.eps.split(",")]
