@@ -93,6 +93,9 @@ POLL = 0.1
 COLLECT = 0.01
 #: Seconds a stopped run waits for its cancelled tasks to end (each ends in well under a second).
 CANCEL_WAIT = 30.0
+#: Seconds a task waits at most for the board's answer before it re-splits (see run_shard): the
+#: answer takes about 1 ms, and a board that lags longer says nothing (the shard re-splits).
+BOARD_WAIT = 0.02
 
 PaveFn = Callable[..., dict]
 
@@ -206,9 +209,11 @@ def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | Non
     owns it. So the driver cannot cancel what workers submitted; it posts instead, on its
     :class:`Board`, runs that are over and a ``false`` run's witness path, and a task asks it,
     before each re-split, whether its shard (``path``) still counts: if not, it re-splits no more
-    and returns what it has (its pending boxes included, so a result taken anyway loses none). The
-    answer is asked for when the link starts and read, without waiting, when it ends: no task
-    waits for the board, and a board not yet up, or lost, answers nothing (the tasks go on)."""
+    and returns what it has (its pending boxes included, so a result taken anyway loses none). It
+    asks only there, once per re-split (about one link in five), and waits at most ``BOARD_WAIT``
+    for the answer: asked at every link, and read only when the link was over, the board fell
+    behind on a loaded machine with short links, and a cancelled run's tree went on growing
+    (tests/test_ray.py). A board not yet up, or lost, answers nothing, and the tasks go on."""
     t0 = time.perf_counter()
 
     def left() -> float | None:
@@ -216,7 +221,6 @@ def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | Non
 
     links, children = [], []
     while True:
-        question = _ask(job, path)
         cpu0 = time.process_time()
         r = _core.pave(
             job.problem, job.eps, mode=job.mode, pending=state, keep_pending=True, check_corners=False, threads=1,
@@ -228,7 +232,7 @@ def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | Non
         links.append(r)
         if not (job.resplit and r["witness"] is None and r["status"] == "box_limit" and state_size(r["pending"])):
             return {"links": links, "merged": _merged(children)}
-        if _answer(question):  # the run is over, or this shard behind its witness
+        if not _counts(job, path):  # the run is over, or this shard behind its witness
             return {"links": links, "merged": _merged(children)}
         state, *rest = split_state(r["pending"], job.resplit)
         max_work = job.child_work(max_work)
@@ -312,31 +316,21 @@ def _board(ray) -> Any:
     return _TASKS["Board"].options(name=_BOARD, get_if_exists=True).remote()
 
 
-def _ask(job: Job, path: tuple[int, ...]) -> Any:
+def _counts(job: Job, path: tuple[int, ...]) -> bool:
+    """Whether the shard still counts, as far as the board says within ``BOARD_WAIT`` seconds (a
+    board not up yet, busy or lost says nothing: the shard counts)."""
     if job.board is None or not job.resplit:
-        return None
+        return True
     ray = _ray()
     try:
         if job.board not in _BOARDS:
             _BOARDS[job.board] = ray.get_actor(job.board)
-        return _BOARDS[job.board].counts.remote(job.run, path)
+        question = _BOARDS[job.board].counts.remote(job.run, path)
+        ready, _ = ray.wait([question], timeout=BOARD_WAIT)
+        return not ready or bool(ray.get(question))
     except (ValueError, ray.exceptions.RayError):
         _BOARDS.pop(job.board, None)
-        return None  # not up yet, or lost: no answer
-
-
-def _answer(question: Any) -> bool:
-    """Whether the board has answered that the shard no longer counts (never waits for it)."""
-    if question is None:
-        return False
-    ray = _ray()
-    ready, _ = ray.wait([question], timeout=0)
-    if not ready:
-        return False
-    try:
-        return not ray.get(question)
-    except ray.exceptions.RayError:
-        return False
+        return True
 
 
 # --- pending states -------------------------------------------------------------------------------

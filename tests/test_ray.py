@@ -119,6 +119,10 @@ class Cluster:
         rows = [line.split(None, 2) for line in out.splitlines()]
         return [(int(r[0]), r[2] if len(r) > 2 else "") for r in rows if int(r[1]) == proc.pid]
 
+    def shard_processes(self) -> list[int]:
+        """Processes of any node running a shard."""
+        return [pid for node in self.nodes for pid, args in self._session(node) if args.startswith("ray::run_shard")]
+
     def second_node_workers(self) -> list[int]:
         """Processes of the second node running a shard (Ray names them after the task)."""
         return [pid for pid, args in self._session(self.nodes[1]) if args.startswith("ray::run_shard")]
@@ -481,8 +485,8 @@ def test_the_board_says_which_shards_of_a_run_still_count():
 
 
 def test_a_task_re_splits_no_more_once_its_run_is_over(cluster):
-    # A task asks the board before each re-split (without waiting for it): a run the driver has
-    # posted over submits nothing more, and the task hands back its pending boxes.
+    # A task asks the board before each re-split (waiting at most BOARD_WAIT): a run the driver
+    # has posted over submits nothing more, and the task hands back its pending boxes.
     distributed.connect(cluster.address)
     board = distributed._board(ray)
     ray.get(board.post.remote("over-run", over=True))  # the board is up and knows
@@ -490,7 +494,6 @@ def test_a_task_re_splits_no_more_once_its_run_is_over(cluster):
     args, ev = problem.core_args(), resolution(problem, 0.05, None, None)[0]
     state = _core.pave(args, ev, mode="orient", max_boxes=256, keep_pending=True)["pending"]
     job = distributed.Job(args, ev, "orient", {}, 4, 1000, distributed._BOARD, "over-run")
-    # 8,000 units of work (tens of ms) before the answer is read; the board answers in about 1 ms.
     out = distributed.run_shard(job, (1, 0), state, None, 8000, None)
     assert len(out["links"]) == 1 and out["merged"] is None
     assert "children" not in out["links"][0] and distributed.state_size(out["links"][0]["pending"])
@@ -729,6 +732,30 @@ def test_a_cancelled_run_keeps_its_boxes_and_resumes_as_locally(cluster, fine_sh
     local = solver.total_orientation(problem, eps=0.1, resume=part)
     far = solver.total_orientation(problem, eps=0.1, resume=part, engine="ray", ray_address=cluster.address)
     assert_same_map(local, far)
+
+
+def test_a_cancelled_run_leaves_no_shard_running(cluster, fine_shards):
+    # The driver cannot cancel the tasks workers submitted (it holds no ref of them): it posts the
+    # run as over on its board, and each task re-splits no more. A map of a minute of CPU, on this
+    # cluster's two CPUs, cancelled after 2 s, its shards running.
+    problem = cube8_frame()
+    first: list[float] = []
+    running: list[int] = []
+
+    def cancel() -> bool:
+        first.append(time.perf_counter())
+        if first[-1] - first[0] < 2.0:
+            return False
+        running.extend(cluster.shard_processes())
+        return True
+
+    part = solver.total_orientation(problem, eps=0.02, engine="ray", ray_address=cluster.address, cancel=cancel)
+    assert part.stats.status == "cancelled" and running
+    # What was queued runs one part each and stops: within seconds, not the map's minute.
+    t0 = time.perf_counter()
+    while cluster.shard_processes() and time.perf_counter() - t0 < 20:
+        time.sleep(0.05)
+    assert not cluster.shard_processes(), "shards still running 20 s after the cancel"
 
 
 def test_a_box_budget_on_ray_is_shared_out_by_the_driver(cluster, fine_shards):
