@@ -328,11 +328,9 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
             ray.shutdown()
         ray.init(num_cpus=w, include_dashboard=False, logging_level="warning", log_to_driver=False)
         solver.total_orientation(problem, eps=0.1, engine="ray")  # not timed: the workers start
-        split_cpus, distributed.WORKER_SPLIT_CPUS = distributed.WORKER_SPLIT_CPUS, 1
-        try:  # and the driver's board, which the tasks' way of splitting (below) starts once
-            solver.total_orientation(problem, eps=0.1, engine="ray")
-        finally:
-            distributed.WORKER_SPLIT_CPUS = split_cpus
+        # And the driver's board, which the tasks' way of splitting (below) uses: its process's
+        # start would count as the first run's (eps 0.1 can end in the seed, before any board).
+        ray.get(distributed._board(ray).counts.remote("", ()))
         idle = idle_workers_cpu()
         times, cpus, per_task, per_driver_task = [], [], [], []
         for _ in range(a.runs):
