@@ -85,9 +85,9 @@ WORKER_SPLIT_CPUS = 8
 RETRIES = 5
 #: Seconds between the driver's checks of cancel and progress while tasks run.
 POLL = 0.1
-#: Seconds the driver lets finished tasks gather after the first, when it has no shards of its own
-#: to submit: a wait costs it microseconds per task still running (about 2 ms with a few hundred),
-#: so waking for every finished task would cost more than the result itself (0.7 ms); polling on a
+#: Seconds the driver lets finished merges gather after the first, when it has no shards of its
+#: own to submit: a wait costs it microseconds per ref still out (about 2 ms with a few hundred),
+#: so waking for every finished one would cost more than its results (0.3 ms a task's); polling on a
 #: clock instead costs it CPU for every second the run lasts. Workers never wait for the driver,
 #: but the run's end does: 10 ms simulated better than 20 or 40 at 64 workers.
 COLLECT = 0.01
