@@ -93,9 +93,10 @@ POLL = 0.1
 COLLECT = 0.01
 #: Seconds a stopped run waits for its cancelled tasks to end (each ends in well under a second).
 CANCEL_WAIT = 30.0
-#: Seconds a task waits at most for the board's answer before it re-splits (see run_shard): the
-#: answer takes about 1 ms, and a board that lags longer says nothing (the shard re-splits).
-BOARD_WAIT = 0.02
+#: Seconds a task waits at most for the board's answer before it re-splits (see run_shard). The
+#: answer takes about 1 ms; without one the task hands its pending boxes back to the driver. Going
+#: on without an answer let a cancelled run's tree grow on under CI's load (tests/test_ray.py).
+BOARD_WAIT = 0.1
 
 PaveFn = Callable[..., dict]
 
@@ -211,9 +212,11 @@ def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | Non
     before each re-split, whether its shard (``path``) still counts: if not, it re-splits no more
     and returns what it has (its pending boxes included, so a result taken anyway loses none). It
     asks only there, once per re-split (about one link in five), and waits at most ``BOARD_WAIT``
-    for the answer: asked at every link, and read only when the link was over, the board fell
-    behind on a loaded machine with short links, and a cancelled run's tree went on growing
-    (tests/test_ray.py). A board not yet up, or lost, answers nothing, and the tasks go on."""
+    for the answer. Without one (a board busy or lost) the task does not re-split either: the
+    driver splits what it hands back, as on a small cluster, so the result is the same and a run
+    that is over stops. (Asked at every link and read only when the link was over, the board fell
+    behind on a loaded machine with short links; going on without an answer, a cancelled run's
+    tree grew on: tests/test_ray.py.)"""
     t0 = time.perf_counter()
 
     def left() -> float | None:
@@ -317,8 +320,9 @@ def _board(ray) -> Any:
 
 
 def _counts(job: Job, path: tuple[int, ...]) -> bool:
-    """Whether the shard still counts, as far as the board says within ``BOARD_WAIT`` seconds (a
-    board not up yet, busy or lost says nothing: the shard counts)."""
+    """Whether the shard may re-split: the board has said, within ``BOARD_WAIT`` seconds, that it
+    still counts. Without an answer (a board busy or lost) it does not: the task hands its pending
+    boxes back and the driver splits them, so a run stays the same and one that is over stops."""
     if job.board is None or not job.resplit:
         return True
     ray = _ray()
@@ -327,10 +331,10 @@ def _counts(job: Job, path: tuple[int, ...]) -> bool:
             _BOARDS[job.board] = ray.get_actor(job.board)
         question = _BOARDS[job.board].counts.remote(job.run, path)
         ready, _ = ray.wait([question], timeout=BOARD_WAIT)
-        return not ready or bool(ray.get(question))
+        return bool(ready) and bool(ray.get(question))
     except (ValueError, ray.exceptions.RayError):
         _BOARDS.pop(job.board, None)
-        return True
+        return False
 
 
 # --- pending states -------------------------------------------------------------------------------
@@ -512,6 +516,11 @@ class _Run:
         resplit = RESPLIT if self.max_boxes is None and cpus >= WORKER_SPLIT_CPUS else 0
         budget = None if self.max_boxes is None else self.max_boxes - self.boxes()
         board = _board(ray) if resplit else None
+        if board is not None:
+            try:  # up before any task asks it (its process starts once per driver process)
+                ray.get(board.counts.remote("", ()), timeout=60)
+            except ray.exceptions.GetTimeoutError:
+                pass  # the tasks get no answer and hand their boxes back: slower, the same result
         job = Job(self.problem, self.eps, self.mode, options, resplit, TASK_WORK_FLOOR,
                   _BOARD if resplit else None, uuid.uuid4().hex)
         seeds = _Shard.pieces((1,), state, SEED_SHARDS, TASK_WORK)

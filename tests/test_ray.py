@@ -758,6 +758,26 @@ def test_a_cancelled_run_leaves_no_shard_running(cluster, fine_shards):
     assert not cluster.shard_processes(), "shards still running 20 s after the cancel"
 
 
+def test_tasks_without_a_board_hand_their_boxes_back_and_the_map_is_the_same(cluster, fine_shards, monkeypatch):
+    # A task that gets no answer from the board (busy, lost, never up) does not re-split: it hands
+    # its pending boxes back and the driver splits them. Here no board answers at all.
+    class NoBoard:
+        class _Call:
+            def remote(self, *args):
+                return ray.put(True)
+
+        post = counts = _Call()
+
+    monkeypatch.setattr(distributed, "_board", lambda ray: NoBoard())
+    monkeypatch.setattr(distributed, "_BOARD", "wfw-no-such-board")
+    problem = cube8_frame()
+    local = solver.total_orientation(problem, eps=0.1)
+    far = solver.total_orientation(problem, eps=0.1, engine="ray", ray_address=cluster.address)
+    assert_same_map(local, far)
+    log = distributed.LAST_RUN
+    assert len(log.shards) > len(log.groups) and all(s.submit_seconds == 0 for s in log.shards)
+
+
 def test_a_box_budget_on_ray_is_shared_out_by_the_driver(cluster, fine_shards):
     # A budget is the driver's to share: it submits every shard itself, none split by a task.
     problem = cube8_frame()
