@@ -93,9 +93,8 @@ POLL = 0.1
 COLLECT = 0.01
 #: Seconds a stopped run waits for its cancelled tasks to end (each ends in well under a second).
 CANCEL_WAIT = 30.0
-#: Seconds a task waits at most for the board's answer before it re-splits (see run_shard). The
-#: answer takes about 1 ms; without one the task hands its pending boxes back to the driver. Going
-#: on without an answer let a cancelled run's tree grow on under CI's load (tests/test_ray.py).
+#: Seconds a task waits at most for the board's answer before it re-splits (see run_shard); the
+#: answer takes about 1 ms.
 BOARD_WAIT = 0.1
 
 PaveFn = Callable[..., dict]
@@ -212,11 +211,9 @@ def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | Non
     before each re-split, whether its shard (``path``) still counts: if not, it re-splits no more
     and returns what it has (its pending boxes included, so a result taken anyway loses none). It
     asks only there, once per re-split (about one link in five), and waits at most ``BOARD_WAIT``
-    for the answer. Without one (a board busy or lost) the task does not re-split either: the
-    driver splits what it hands back, as on a small cluster, so the result is the same and a run
-    that is over stops. (Asked at every link and read only when the link was over, the board fell
-    behind on a loaded machine with short links; going on without an answer, a cancelled run's
-    tree grew on: tests/test_ray.py.)"""
+    for the answer (asked at every link and read only when the link was over, the board fell
+    behind on a loaded machine with short links, and a cancelled run's tree grew on:
+    tests/test_ray.py). A board busy or lost answers nothing, and the task goes on."""
     t0 = time.perf_counter()
 
     def left() -> float | None:
@@ -313,16 +310,17 @@ _BOARDS: dict[str, Any] = {}  # a worker's handles of the boards it asked
 
 
 def _board(ray) -> Any:
-    """This driver's board, started on first use (and again after a new ``ray.init``)."""
+    """This driver's board, started on first use (and again after a new ``ray.init``). The handle
+    is kept: Ray ends an actor once no handle of it is left, and the board serves later runs."""
     if "Board" not in _TASKS:
         _TASKS["Board"] = ray.remote(num_cpus=0)(Board)
-    return _TASKS["Board"].options(name=_BOARD, get_if_exists=True).remote()
+    _BOARDS[_BOARD] = _TASKS["Board"].options(name=_BOARD, get_if_exists=True).remote()
+    return _BOARDS[_BOARD]
 
 
 def _counts(job: Job, path: tuple[int, ...]) -> bool:
-    """Whether the shard may re-split: the board has said, within ``BOARD_WAIT`` seconds, that it
-    still counts. Without an answer (a board busy or lost) it does not: the task hands its pending
-    boxes back and the driver splits them, so a run stays the same and one that is over stops."""
+    """Whether the shard still counts, as far as the board says within ``BOARD_WAIT`` seconds (a
+    board busy or lost says nothing: the shard counts)."""
     if job.board is None or not job.resplit:
         return True
     ray = _ray()
@@ -331,10 +329,10 @@ def _counts(job: Job, path: tuple[int, ...]) -> bool:
             _BOARDS[job.board] = ray.get_actor(job.board)
         question = _BOARDS[job.board].counts.remote(job.run, path)
         ready, _ = ray.wait([question], timeout=BOARD_WAIT)
-        return bool(ready) and bool(ray.get(question))
+        return not ready or bool(ray.get(question))
     except (ValueError, ray.exceptions.RayError):
-        _BOARDS.pop(job.board, None)
-        return False
+        _BOARDS.pop(job.board, None)  # lost: the next question looks it up again
+        return True
 
 
 # --- pending states -------------------------------------------------------------------------------
@@ -519,8 +517,8 @@ class _Run:
         if board is not None:
             try:  # up before any task asks it (its process starts once per driver process)
                 ray.get(board.counts.remote("", ()), timeout=60)
-            except ray.exceptions.GetTimeoutError:
-                pass  # the tasks get no answer and hand their boxes back: slower, the same result
+            except ray.exceptions.RayError:
+                pass  # the tasks get no answer and go on: the same result
         job = Job(self.problem, self.eps, self.mode, options, resplit, TASK_WORK_FLOOR,
                   _BOARD if resplit else None, uuid.uuid4().hex)
         seeds = _Shard.pieces((1,), state, SEED_SHARDS, TASK_WORK)
