@@ -71,8 +71,8 @@ def same_boxes(a, b) -> bool:
 
 def ray_cpu() -> dict[str, float]:
     """CPU seconds so far of the processes of the Ray instance this process started (its
-    descendants, from /proc): the worker processes (named ``ray::...``), the driver's board (an
-    actor: ``ray::Board...``), raylet, gcs_server and the rest; empty without /proc."""
+    descendants, from /proc): the worker processes (named ``ray::...``), raylet, gcs_server (which
+    also serves the driver's notices to the tasks) and the rest; empty without /proc."""
     tick = os.sysconf("SC_CLK_TCK")
     stats = {}
     for d in Path("/proc").glob("[0-9]*"):
@@ -90,8 +90,7 @@ def ray_cpu() -> dict[str, float]:
     while todo:
         pid = todo.pop()
         name, _, cpu = stats[pid]
-        key = ("board" if name.startswith("ray::Board") else "workers" if name.startswith("ray::")
-               else name if name in ("raylet", "gcs_server") else "other")
+        key = ("workers" if name.startswith("ray::") else name if name in ("raylet", "gcs_server") else "other")
         out[key] = out.get(key, 0.0) + cpu
         todo += children.get(pid, [])
     return out
@@ -328,9 +327,6 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
             ray.shutdown()
         ray.init(num_cpus=w, include_dashboard=False, logging_level="warning", log_to_driver=False)
         solver.total_orientation(problem, eps=0.1, engine="ray")  # not timed: the workers start
-        # And the driver's board, which the tasks' way of splitting (below) uses: its process's
-        # start would count as the first run's (eps 0.1 can end in the seed, before any board).
-        ray.get(distributed._board(ray).counts.remote("", ()))
         idle = idle_workers_cpu()
         times, cpus, per_task, per_driver_task = [], [], [], []
         for _ in range(a.runs):
@@ -361,8 +357,7 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
             driver, wall = time.process_time() - c0, time.perf_counter() - t0
             used = {k: v - before.get(k, 0.0) for k, v in ray_cpu().items()}
             log = distributed.LAST_RUN
-            per_task.append(costs(log, driver, used.get("workers", 0.0) - idle * wall)
-                            | {"board": used.get("board", 0.0) / max(1, log.results)})
+            per_task.append(costs(log, driver, used.get("workers", 0.0) - idle * wall))
         boxes = log.seed_boxes + sum(s.boxes for s in log.shards)
         ray_rows[w] = {
             "workers": w,
@@ -386,8 +381,7 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
         # The engine's way at that size, its costs as measured (without the driver's: zero).
         if w < distributed.WORKER_SPLIT_CPUS:
             return by_driver | ({} if drivers else {"driver_task": 0.0})
-        # The board's CPU is its own process's, on no task's path.
-        return {k: v for k, v in cost.items() if k != "board"} | {"collect": distributed.COLLECT} | (
+        return cost | {"collect": distributed.COLLECT} | (
             {} if drivers else {"driver": 0.0, "driver_submit": 0.0, "wake": 0.0})
 
     def sims(log: distributed.RunLog, tree: str) -> list[dict]:
@@ -456,8 +450,7 @@ def main(argv: list[str] | None = None) -> int:
     print("\nPer-task costs (ms of CPU): " + "; ".join(
         f"eps {r['eps']:g}, split by the tasks: driver per group sent {r['costs']['driver_submit'] * 1e3:.2f}, "
         f"per wait {r['costs']['wake'] * 1e3:.2f}, per result taken {r['costs']['driver'] * 1e3:.2f}; worker per "
-        f"task submitted {r['costs']['submit'] * 1e3:.2f}, per task run {r['costs']['overhead'] * 1e3:.2f}; the "
-        f"board (its own process, no task waits for it) per task {r['costs']['board'] * 1e3:.2f}; split by "
+        f"task submitted {r['costs']['submit'] * 1e3:.2f}, per task run {r['costs']['overhead'] * 1e3:.2f}; split by "
         f"the driver: driver per task {r['driver_costs']['driver_task'] * 1e3:.2f}, worker per task run "
         f"{r['driver_costs']['overhead'] * 1e3:.2f}" for r in rows))
     print("\n| eps | tree | shards | simulated workers | makespan s | ideal s | efficiency | by box tests | by work "

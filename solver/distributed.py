@@ -8,7 +8,7 @@ boxes still pending into new shards with half its budget, submits them as tasks 
 first, which it runs itself (and so on), with one more task that merges their results, and hands
 back its classified boxes: work keeps balancing without a task ever holding much, and the one
 driver only collects, a merge at a time (it sends a handful of tasks, not one per shard). It
-reaches the tasks workers submitted through its board (:class:`Board`), which they ask before
+reaches the tasks workers submitted through notices (:class:`Notices`), which they read before
 they re-split.
 
 A box's outcome depends only on the box and its parent's hand-over, so the union of the shards'
@@ -22,6 +22,7 @@ The only module that imports Ray, on first use: ``pip install 'wfw[ray]'``.
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import math
 import os
@@ -93,9 +94,9 @@ POLL = 0.1
 COLLECT = 0.01
 #: Seconds a stopped run waits for its cancelled tasks to end (each ends in well under a second).
 CANCEL_WAIT = 30.0
-#: Seconds a task waits at most for the board's answer before it re-splits (see run_shard); the
-#: answer takes about 1 ms.
-BOARD_WAIT = 0.1
+#: The namespace, in the key-value store of Ray's control service (GCS), of the driver's notices to
+#: its runs' tasks (:class:`Notices`).
+NOTICES = "wfw-notices"
 
 PaveFn = Callable[..., dict]
 
@@ -170,8 +171,7 @@ class Job:
     options: dict
     resplit: int = 0  # see run_shard
     work_floor: int = 0  # see child_work
-    board: str | None = None  # the name of the driver's Board (see run_shard), and the run's key on it
-    run: str = ""
+    run: str = ""  # the run's key in the driver's notices (see run_shard); none without it
 
     def child_work(self, work: int) -> int:
         """The budget of a re-split shard: half its parent's, down to ``work_floor``. A dear region
@@ -206,14 +206,11 @@ def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | Non
     any): the driver takes their results from it, not one by one.
 
     The results name no task: each task's ref would cost the driver a borrow from the worker that
-    owns it. So the driver cannot cancel what workers submitted; it posts instead, on its
-    :class:`Board`, runs that are over and a ``false`` run's witness path, and a task asks it,
-    before each re-split, whether its shard (``path``) still counts: if not, it re-splits no more
-    and returns what it has (its pending boxes included, so a result taken anyway loses none). It
-    asks only there, once per re-split (about one link in five), and waits at most ``BOARD_WAIT``
-    for the answer (asked at every link and read only when the link was over, the board fell
-    behind on a loaded machine with short links, and a cancelled run's tree grew on:
-    tests/test_ray.py). A board busy or lost answers nothing, and the task goes on."""
+    owns it. So the driver cannot cancel what workers submitted; it posts instead a notice
+    (:class:`Notices`) of a run that is over or of a ``false`` run's witness path, and a task reads
+    it before each re-split: if its shard (``path``) no longer counts, it re-splits no more and
+    returns what it has (its pending boxes included, so a result taken anyway loses none). A notice
+    that cannot be read is none, and the task goes on: notices decide nothing about a result."""
     t0 = time.perf_counter()
 
     def left() -> float | None:
@@ -232,7 +229,7 @@ def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | Non
         links.append(r)
         if not (job.resplit and r["witness"] is None and r["status"] == "box_limit" and state_size(r["pending"])):
             return {"links": links, "merged": _merged(children)}
-        if not _counts(job, path):  # the run is over, or this shard behind its witness
+        if not still_counts(read_notice(job), path):  # the run is over, or this shard behind its witness
             return {"links": links, "merged": _merged(children)}
         state, *rest = split_state(r["pending"], job.resplit)
         max_work = job.child_work(max_work)
@@ -277,62 +274,60 @@ def _submit(job: Job, paths: list[tuple[int, ...]], shards: list[dict], max_boxe
     return [task.remote(job, p, s, max_boxes, max_work, time_limit) for p, s in zip(paths, shards, strict=True)]
 
 
-class Board:
-    """What a run's tasks ask before they re-split (see :func:`run_shard`): whether the run is
-    over (cancelled, stopped by its time limit, or done) or, for a ``false``, its witness path,
-    after which shards no longer count. One actor per driver process, found by its name, kept for
-    the process's later runs (an actor is a process of its own: seconds to start)."""
+class Notices:
+    """The driver's notices to its runs' tasks, one per run: ``over`` (cancelled, stopped by its
+    time limit, or done) or, for a ``false``, the witness's path, after which shards no longer
+    count. They are keys of the key-value store of Ray's control service (GCS), which a task reads
+    in one call (0.3 ms of its CPU, 0.5 ms in all, here) that no Python process serves: an actor
+    that tasks asked fell behind on a loaded machine, and a task waiting for its answer lent its CPU
+    to Ray, which started more workers on it (a cancelled run's tree then grew on for 10 to 20 s:
+    tests/test_ray.py)."""
 
-    #: Runs over that it remembers, the oldest forgotten first (a task of a forgotten run goes on:
-    #: only work whose result nobody takes).
+    #: Runs a driver process keeps notices of, the oldest deleted first (a task of a run whose
+    #: notice is gone goes on: only work whose result nobody takes).
     KEEP = 10_000
 
     def __init__(self) -> None:
-        self.over: dict[str, None] = {}  # in the order posted
-        self.witness: dict[str, tuple[int, ...]] = {}
+        self.runs: dict[str, None] = {}  # in the order posted
 
-    def post(self, run: str, over: bool = False, witness: tuple[int, ...] | None = None) -> None:
-        if over:
-            self.over[run] = None
-            self.witness.pop(run, None)
-            while len(self.over) > self.KEEP:
-                del self.over[next(iter(self.over))]
-        elif witness is not None and run not in self.over:
-            self.witness[run] = min(self.witness.get(run, witness), witness)
+    def post(self, run: str, witness: tuple[int, ...] | None = None) -> None:
+        """Posts ``run`` as over, or (``witness``) its witness's path. Each post is one call to the
+        control service; a post that fails is lost (the tasks go on)."""
+        from ray.experimental import internal_kv
 
-    def counts(self, run: str, path: tuple[int, ...]) -> bool:
-        w = self.witness.get(run)
-        return run not in self.over and (w is None or tuple(path) <= w)
-
-
-_BOARD = f"wfw-board-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-_BOARDS: dict[str, Any] = {}  # a worker's handles of the boards it asked
+        value = b"over" if witness is None else ",".join(map(str, witness)).encode()
+        with contextlib.suppress(Exception):  # a notice decides nothing: see run_shard
+            internal_kv._internal_kv_put(run, value, overwrite=True, namespace=NOTICES)
+            self.runs[run] = None
+            while len(self.runs) > self.KEEP:
+                old = next(iter(self.runs))
+                del self.runs[old]
+                internal_kv._internal_kv_del(old, namespace=NOTICES)
 
 
-def _board(ray) -> Any:
-    """This driver's board, started on first use (and again after a new ``ray.init``). The handle
-    is kept: Ray ends an actor once no handle of it is left, and the board serves later runs."""
-    if "Board" not in _TASKS:
-        _TASKS["Board"] = ray.remote(num_cpus=0)(Board)
-    _BOARDS[_BOARD] = _TASKS["Board"].options(name=_BOARD, get_if_exists=True).remote()
-    return _BOARDS[_BOARD]
+_NOTICES = Notices()
 
 
-def _counts(job: Job, path: tuple[int, ...]) -> bool:
-    """Whether the shard still counts, as far as the board says within ``BOARD_WAIT`` seconds (a
-    board busy or lost says nothing: the shard counts)."""
-    if job.board is None or not job.resplit:
-        return True
-    ray = _ray()
+def read_notice(job: Job) -> bytes | None:
+    """The notice of the task's run, or None (none posted, none kept, or the control service not
+    answering)."""
+    if not job.run or not job.resplit:
+        return None
     try:
-        if job.board not in _BOARDS:
-            _BOARDS[job.board] = ray.get_actor(job.board)
-        question = _BOARDS[job.board].counts.remote(job.run, path)
-        ready, _ = ray.wait([question], timeout=BOARD_WAIT)
-        return not ready or bool(ray.get(question))
-    except (ValueError, ray.exceptions.RayError):
-        _BOARDS.pop(job.board, None)  # lost: the next question looks it up again
+        from ray.experimental import internal_kv
+
+        return internal_kv._internal_kv_get(job.run, namespace=NOTICES)
+    except Exception:  # noqa: BLE001 - a notice decides nothing: see run_shard
+        return None
+
+
+def still_counts(notice: bytes | None, path: tuple[int, ...]) -> bool:
+    """Whether a shard at ``path`` still counts, given its run's notice."""
+    if notice is None:
         return True
+    if notice == b"over":
+        return False
+    return tuple(path) <= tuple(int(i) for i in notice.split(b","))
 
 
 # --- pending states -------------------------------------------------------------------------------
@@ -513,14 +508,8 @@ class _Run:
         cpus = int(ray.cluster_resources().get("CPU", 1))
         resplit = RESPLIT if self.max_boxes is None and cpus >= WORKER_SPLIT_CPUS else 0
         budget = None if self.max_boxes is None else self.max_boxes - self.boxes()
-        board = _board(ray) if resplit else None
-        if board is not None:
-            try:  # up before any task asks it (its process starts once per driver process)
-                ray.get(board.counts.remote("", ()), timeout=60)
-            except ray.exceptions.RayError:
-                pass  # the tasks get no answer and go on: the same result
         job = Job(self.problem, self.eps, self.mode, options, resplit, TASK_WORK_FLOOR,
-                  _BOARD if resplit else None, uuid.uuid4().hex)
+                  uuid.uuid4().hex if resplit else "")
         seeds = _Shard.pieces((1,), state, SEED_SHARDS, TASK_WORK)
         queue: list[tuple[tuple[int, ...], _Shard]] = []  # shards the driver submits: a heap by path
         running: dict[Any, _Shard] = {}  # tasks whose result the driver takes itself
@@ -529,6 +518,7 @@ class _Run:
         attempts: dict[tuple[int, ...], int] = {}
         stopped: list[tuple[tuple[int, ...], dict]] = []  # shards stopped by the time limit or cancel
         witness_path: tuple[int, ...] | None = None
+        posted: list = [None]  # the notice last posted: a witness path, or "over"
         stop = None  # why the run ends early: "cancelled", "time_limit" or "box_limit"
         slots = 2 * max(1, cpus)
         last_report = 0.0
@@ -537,14 +527,18 @@ class _Run:
             ref = _submit(job, [x.path], [x.state()], x.n, x.work, _left(deadline))[0]
             running[ref] = x
 
+        def notify(notice: tuple[int, ...] | str) -> None:
+            if job.run and posted[0] != notice:
+                _NOTICES.post(job.run, witness=None if notice == "over" else notice)
+                posted[0] = notice
+
         def late(x: _Shard) -> bool:
             return witness_path is not None and x.path > witness_path
 
         def behind_witness() -> None:
             # Shards after the witness in path order do not count: the driver's own tasks and the
-            # merges of such shards only are cancelled, the workers' tasks read it on the board.
-            if board is not None:
-                board.post.remote(job.run, witness=witness_path)
+            # merges of such shards only are cancelled, the workers' tasks read it in a notice.
+            notify(witness_path)
             cancel = [ref for ref, x in running.items() if late(x)]
             for ref in cancel:
                 running.pop(ref)
@@ -690,19 +684,17 @@ class _Run:
                     stopped += [(x.path, x.state()) for x in running.values()]
                     stopped += [(x.path, x.state()) for g in groups.values() for x in g]
                     stopped += [(x.path, x.state()) for subs in merges.values() for x in subs]
-                    if board is not None:
-                        board.post.remote(job.run, over=True)
+                    notify("over")
                     _cancel(ray, [*running, *groups, *merges])
                     running.clear()
                     groups.clear()
                     merges.clear()
         except BaseException:
+            notify("over")
             _cancel(ray, [*running, *groups, *merges])
             raise
-        finally:
-            if board is not None:
-                board.post.remote(job.run, over=True)  # stragglers behind a witness stop
         if witness_path is not None:
+            notify("over")  # no shard counts any more
             return self.merge(witness_path=witness_path)
         leftover = [s for _, s in sorted(stopped + [(p, x.state()) for p, x in queue], key=lambda e: e[0])]
         out = self.merge(leftover, stop or "complete")
@@ -807,7 +799,7 @@ def _named(got: Any) -> list:
 def _cancel(ray, refs: list) -> None:
     """Cancels tasks and what they submitted that Ray's cancel reaches: the tasks a running task
     has submitted and, of a task already finished, the merge its result names. The tasks such a
-    merge waits for read the run's end on the board (:func:`run_shard`)."""
+    merge waits for read the run's end in its notice (:func:`run_shard`)."""
     seen = set(refs)  # a merge is named by its task's result and known to the driver
     todo = list(seen)
     end = time.perf_counter() + CANCEL_WAIT

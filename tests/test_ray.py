@@ -464,39 +464,52 @@ def test_a_re_split_shard_gets_half_its_parent_s_budget_down_to_the_floor():
     assert [job.child_work(w) for w in (8000, 2000, 1500, 1000, 600)] == [4000, 1000, 1000, 1000, 600]
 
 
-def test_the_board_says_which_shards_of_a_run_still_count():
-    # solver/distributed.py's Board: every shard counts until a witness is posted, then those up to
-    # it in path order (the earliest of several witnesses), and none once the run is over.
-    board = distributed.Board()
-    assert board.counts("a", (1, 5, 0))
-    board.post("a", witness=(1, 5, 2))
-    board.post("a", witness=(1, 6))  # a later witness does not move it
-    assert board.counts("a", (1, 5, 0)) and board.counts("a", (1, 5, 2)) and board.counts("a", (1, 4, 7, 7))
-    assert not board.counts("a", (1, 5, 3)) and not board.counts("a", (1, 6))
-    assert board.counts("b", (1, 9))  # another run
-    board.post("a", over=True)
-    board.post("a", witness=(0, 0))  # too late: the run is over
-    assert not board.counts("a", (1, 0)) and board.counts("b", (1, 9))
-    # It remembers the last KEEP runs over; a task of an older one goes on (work nobody takes).
-    board.KEEP = 2
-    board.post("b", over=True)
-    board.post("c", over=True)
-    assert board.counts("a", (1, 0)) and not board.counts("b", (1, 0)) and not board.counts("c", (1, 0))
+def test_a_notice_says_which_shards_of_a_run_still_count():
+    # solver/distributed.py's notices: every shard counts until one is posted; behind a witness,
+    # those up to it in path order; none once the run is over.
+    assert distributed.still_counts(None, (1, 5, 0))
+    witness = b"1,5,2"
+    assert all(distributed.still_counts(witness, p) for p in [(1, 5, 0), (1, 5, 2), (1, 4, 7, 7)])
+    assert not any(distributed.still_counts(witness, p) for p in [(1, 5, 3), (1, 6)])
+    assert not distributed.still_counts(b"over", (1, 0))
 
 
-def test_a_task_re_splits_no_more_once_its_run_is_over(cluster):
-    # A task asks the board before each re-split (waiting at most BOARD_WAIT): a run the driver
-    # has posted over submits nothing more, and the task hands back its pending boxes.
+def test_a_task_re_splits_no_more_once_its_run_is_over(cluster, monkeypatch):
+    # A task reads its run's notice before each re-split: a run the driver has posted over submits
+    # nothing more, and the task hands back its pending boxes.
     distributed.connect(cluster.address)
-    board = distributed._board(ray)
-    ray.get(board.post.remote("over-run", over=True))  # the board is up and knows
     problem = cube8_frame()
     args, ev = problem.core_args(), resolution(problem, 0.05, None, None)[0]
+
+    def job(run: str) -> distributed.Job:
+        return distributed.Job(args, ev, "orient", {}, 4, 1000, run)
+
+    distributed._NOTICES.post("over-run")
     state = _core.pave(args, ev, mode="orient", max_boxes=256, keep_pending=True)["pending"]
-    job = distributed.Job(args, ev, "orient", {}, 4, 1000, distributed._BOARD, "over-run")
-    out = distributed.run_shard(job, (1, 0), state, None, 8000, None)
+    out = distributed.run_shard(job("over-run"), (1, 0), state, None, 8000, None)
     assert len(out["links"]) == 1 and out["merged"] is None
     assert "children" not in out["links"][0] and distributed.state_size(out["links"][0]["pending"])
+    # A witness's path goes through the control service's store and back.
+    distributed._NOTICES.post("false-run", witness=(1, 5, 2))
+    notice = distributed.read_notice(job("false-run"))
+    assert distributed.still_counts(notice, (1, 5, 2)) and not distributed.still_counts(notice, (1, 6))
+    assert distributed.read_notice(job("no-such-run")) is None
+    # A driver keeps the notices of its last KEEP runs.
+    monkeypatch.setattr(distributed.Notices, "KEEP", 2)
+    notices = distributed.Notices()
+    for run in ("k1", "k2", "k3"):
+        notices.post(run)
+    assert distributed.read_notice(job("k1")) is None and distributed.read_notice(job("k3")) == b"over"
+    # A store that does not answer posts and reads nothing: the task goes on.
+    from ray.experimental import internal_kv
+
+    def down(*args, **kwargs):
+        raise ConnectionError("the control service is down")
+
+    monkeypatch.setattr(internal_kv, "_internal_kv_get", down)
+    monkeypatch.setattr(internal_kv, "_internal_kv_put", down)
+    distributed.Notices().post("k4")
+    assert distributed.read_notice(job("k3")) is None
 
 
 # --- identical results ----------------------------------------------------------------------------
@@ -734,14 +747,12 @@ def test_a_cancelled_run_keeps_its_boxes_and_resumes_as_locally(cluster, fine_sh
     assert_same_map(local, far)
 
 
-@pytest.mark.xfail(reason="known defect (issue 16, session 14's note): after other runs in the same driver process "
-                   "the board's answers do not stop a cancelled run's tasks; alone, they stop within a second",
-                   strict=False)
 def test_a_cancelled_run_leaves_no_shard_running(cluster, fine_shards):
     # The driver cannot cancel the tasks workers submitted (it holds no ref of them): it posts the
-    # run as over on its board, and each task re-splits no more. A map of a minute of CPU, on this
-    # cluster's two CPUs, cancelled after 2 s, its shards running.
+    # run as over, and each task re-splits no more. A map of a minute of CPU, on this cluster's two
+    # CPUs, cancelled after 2 s, its shards running, after other runs in this driver process.
     problem = cube8_frame()
+    solver.total_orientation(problem, eps=0.1, engine="ray", ray_address=cluster.address)
     first: list[float] = []
     running: list[int] = []
 
@@ -754,25 +765,20 @@ def test_a_cancelled_run_leaves_no_shard_running(cluster, fine_shards):
 
     part = solver.total_orientation(problem, eps=0.02, engine="ray", ray_address=cluster.address, cancel=cancel)
     assert part.stats.status == "cancelled" and running
-    # What was queued runs one part each and stops: within seconds, not the map's minute.
-    t0 = time.perf_counter()
-    while cluster.shard_processes() and time.perf_counter() - t0 < 20:
-        time.sleep(0.05)
-    assert not cluster.shard_processes(), "shards still running 20 s after the cancel"
+    # What was queued runs one link each and stops: within seconds, not the map's minute. Queued
+    # tasks start one after another, so the cluster is idle once no shard has run for a second.
+    t0 = last = time.perf_counter()
+    while time.perf_counter() - last < 1.0 and time.perf_counter() - t0 < 20:
+        if cluster.shard_processes():
+            last = time.perf_counter()
+        time.sleep(0.02)
+    assert time.perf_counter() - last >= 1.0, "shards still running 20 s after the cancel"
 
 
-def test_tasks_without_a_board_go_on_and_the_map_is_the_same(cluster, fine_shards, monkeypatch):
-    # A task that gets no answer from the board (busy, lost, never up) goes on: the board decides
-    # nothing about a result. Here no board answers at all.
-    class NoBoard:
-        class _Call:
-            def remote(self, *args, **kwargs):
-                return ray.put(True)
-
-        post = counts = _Call()
-
-    monkeypatch.setattr(distributed, "_board", lambda ray: NoBoard())
-    monkeypatch.setattr(distributed, "_BOARD", "wfw-no-such-board")
+def test_tasks_without_a_notice_go_on_and_the_map_is_the_same(cluster, fine_shards, monkeypatch):
+    # A task that reads no notice (none posted, or the store not answering) goes on: notices
+    # decide nothing about a result. Here the driver posts none.
+    monkeypatch.setattr(distributed.Notices, "post", lambda self, run, witness=None: None)
     problem = cube8_frame()
     local = solver.total_orientation(problem, eps=0.1)
     far = solver.total_orientation(problem, eps=0.1, engine="ray", ray_address=cluster.address)
