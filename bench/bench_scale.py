@@ -277,7 +277,7 @@ def record(problem: solver.Problem, eps: float) -> distributed.RunLog:
     todo = [((1, i), s, distributed.TASK_WORK) for i, s in reversed(list(enumerate(seeds)))]
     while todo:
         path, st, work = todo.pop()
-        r = distributed.run_shard(job, path, st, None, work, None)["links"][0]
+        r = distributed.links_of(distributed.run_shard(job, path, st, None, work, None))[0]
         log.shards.append(distributed.ShardRecord(path, distributed.state_size(st), r["boxes"], r["seconds"],
                                                   path[:-1], r["cpu_seconds"], 0.0, r["lps"]))
         if r["status"] == "box_limit" and distributed.state_size(r["pending"]):

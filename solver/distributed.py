@@ -26,6 +26,7 @@ import contextlib
 import heapq
 import math
 import os
+import pickle
 import re
 import time
 import uuid
@@ -199,7 +200,8 @@ def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | Non
     that many shards, each with the budget ``job.child_work(max_work)``; all but the first are
     submitted as tasks from here (``children``: how many, in the order of ``split_state(pending,
     resplit)[1:]``, which the driver can rebuild from ``pending`` should one be lost), and the task
-    runs the first itself, the same way, its result next in the list (its path the parent's +
+    runs the first itself, the same way, its result next in the list (``links`` is packed in one
+    pickle: :func:`links_of`) (its path the parent's +
     ``(0,)``): the same tree of shards, with a task, a submit and a result fewer per re-split, each
     costing the one driver a receipt (docs/distributed.md, "Scale-up"). ``merged`` is the ref of
     one more task, :func:`merge_results` of every child the chain submitted, in order (None without
@@ -228,9 +230,9 @@ def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | Non
         r["cpu_seconds"] = time.process_time() - cpu0
         links.append(r)
         if not (job.resplit and r["witness"] is None and r["status"] == "box_limit" and state_size(r["pending"])):
-            return {"links": links, "merged": _merged(children)}
+            return {"links": _packed(links), "merged": _merged(children)}
         if not still_counts(read_notice(job), path):  # the run is over, or this shard behind its witness
-            return {"links": links, "merged": _merged(children)}
+            return {"links": _packed(links), "merged": _merged(children)}
         state, *rest = split_state(r["pending"], job.resplit)
         max_work = job.child_work(max_work)
         kids = _submit(job, [path + (i,) for i in range(1, job.resplit)][: len(rest)], rest, max_boxes, max_work,
@@ -239,6 +241,19 @@ def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | Non
         children += kids
         path = path + (0,)
         r["submit_seconds"] = time.process_time() - cpu0 - r["cpu_seconds"]
+
+
+def _packed(links: list[dict]) -> bytes:
+    # One pickle of the links' dicts and arrays: Ray's own serialization handles each array out of
+    # band, at about 30 us apiece to unpack (a link has about 9), which the one driver paid per
+    # result, one after another; one pickle unpacks in about a sixth of that, and a merge task
+    # passes bytes on untouched.
+    return pickle.dumps(links, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def links_of(chain: dict) -> list[dict]:
+    """The core results of a task's chain of links (see :func:`run_shard`)."""
+    return pickle.loads(chain["links"])  # the cluster's own tasks wrote it
 
 
 def run_group(job: Job, seed: dict, pieces: int, first: int, last: int, max_work: int,
@@ -551,7 +566,7 @@ class _Run:
         def take(x: _Shard, chain: dict) -> None:
             # A task's result: its shard, then the first piece of each re-split, which it ran itself.
             nonlocal budget, witness_path, stop
-            links = chain["links"]
+            links = links_of(chain)
             self.log.results += 1
             if budget is not None:
                 budget += x.n - sum(r["boxes"] for r in links)

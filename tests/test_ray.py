@@ -487,8 +487,9 @@ def test_a_task_re_splits_no_more_once_its_run_is_over(cluster, monkeypatch):
     distributed._NOTICES.post("over-run")
     state = _core.pave(args, ev, mode="orient", max_boxes=256, keep_pending=True)["pending"]
     out = distributed.run_shard(job("over-run"), (1, 0), state, None, 8000, None)
-    assert len(out["links"]) == 1 and out["merged"] is None
-    assert "children" not in out["links"][0] and distributed.state_size(out["links"][0]["pending"])
+    links = distributed.links_of(out)
+    assert len(links) == 1 and out["merged"] is None
+    assert "children" not in links[0] and distributed.state_size(links[0]["pending"])
     # A witness's path goes through the control service's store and back.
     distributed._NOTICES.post("false-run", witness=(1, 5, 2))
     notice = distributed.read_notice(job("false-run"))
