@@ -200,10 +200,10 @@ def run_shard(job: Job, path: tuple[int, ...], state: dict, max_boxes: int | Non
     that many shards, each with the budget ``job.child_work(max_work)``; all but the first are
     submitted as tasks from here (``children``: how many, in the order of ``split_state(pending,
     resplit)[1:]``, which the driver can rebuild from ``pending`` should one be lost), and the task
-    runs the first itself, the same way, its result next in the list (``links`` is packed in one
-    pickle: :func:`links_of`) (its path the parent's +
-    ``(0,)``): the same tree of shards, with a task, a submit and a result fewer per re-split, each
-    costing the one driver a receipt (docs/distributed.md, "Scale-up"). ``merged`` is the ref of
+    runs the first itself, the same way, its result next in the list (its path the parent's +
+    ``(0,)``; the list travels as one pickle: :func:`links_of`): the same tree of shards, with a
+    task, a submit and a result fewer per re-split, each costing the one driver a receipt
+    (docs/distributed.md, "Scale-up"). ``merged`` is the ref of
     one more task, :func:`merge_results` of every child the chain submitted, in order (None without
     any): the driver takes their results from it, not one by one.
 
@@ -421,6 +421,9 @@ class RunLog:
     #: first piece of their re-splits themselves; and the merges it took them from.
     results: int = 0
     merges: int = 0
+    #: Shards the driver submitted again itself because the task, group or merge that held them
+    #: was lost with its worker (Ray's own retries of a task are not counted).
+    resubmitted: int = 0
 
 
 @dataclass
@@ -644,6 +647,7 @@ class _Run:
                         except ray.exceptions.RayError:
                             for x in g:  # its worker is lost: the driver submits the shards itself
                                 launch(x)
+                            self.log.resubmitted += len(g)
                             continue
                         self.log.groups.append((len(g), got["submit_seconds"]))
                         merges[got["merged"]] = g
@@ -665,6 +669,7 @@ class _Run:
                                     if attempts[x.path] > RETRIES:
                                         raise
                                     launch(x)
+                                    self.log.resubmitted += 1
                             continue
                         self.log.merges += 1
                         for x, chain in zip(subs, got, strict=True):
@@ -685,6 +690,7 @@ class _Run:
                         if attempts[x.path] > RETRIES:
                             raise
                         launch(x)
+                        self.log.resubmitted += 1
                         continue
                     take(x, chain)
                 secs = time.perf_counter() - self.t0

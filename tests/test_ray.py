@@ -702,32 +702,45 @@ def head_node_held():
 
 @pytest.mark.parametrize("split_by", ["tasks", "driver"])
 def test_a_worker_killed_mid_map_loses_nothing(cluster, monkeypatch, split_by):
-    # Split by tasks, the killed process can own tasks it submitted: the driver submits them again.
+    # Split by the driver, it owns every task and Ray retries the killed one. Split by the tasks,
+    # the killed process can own tasks it submitted and their merge, which fail with it: the
+    # driver submits their shards again. The second node has one CPU and the groups run there
+    # first, so its first shard process is most often a group's, the owner of the group's shards;
+    # the map is run again (up to 3 times) until a kill has hit an owner.
     monkeypatch.setattr(distributed, "TASK_WORK", 8000)
     monkeypatch.setattr(distributed, "WORKER_SPLIT_CPUS", 1 if split_by == "tasks" else 10**6)
     problem = cube8_frame()
     local = solver.total_orientation(problem, eps=0.1)
-    killed: list[int] = []
-    done = threading.Event()
+    resubmitted = []
+    for _ in range(3 if split_by == "tasks" else 1):
+        killed: list[int] = []
+        done = threading.Event()
 
-    def kill_one() -> None:
-        while not killed and not done.is_set():
-            for pid in cluster.second_node_workers():
-                os.kill(pid, signal.SIGKILL)  # one worker process of the second node, mid-shard
-                killed.append(pid)
-                break
-            time.sleep(0.005)
+        def kill_one(killed=killed, done=done) -> None:
+            while not killed and not done.is_set():
+                for pid in cluster.second_node_workers():
+                    os.kill(pid, signal.SIGKILL)  # one worker process of the second node, mid-shard
+                    killed.append(pid)
+                    break
+                time.sleep(0.005)
 
-    with head_node_held():
-        killer = threading.Thread(target=kill_one)
-        killer.start()
-        try:
-            far = solver.total_orientation(problem, eps=0.1, engine="ray", ray_address=cluster.address)
-        finally:
-            done.set()
-            killer.join()
-    assert killed, "no shard was seen running on the second node"
-    assert_same_map(local, far)
+        with head_node_held():
+            killer = threading.Thread(target=kill_one)
+            killer.start()
+            try:
+                far = solver.total_orientation(problem, eps=0.1, engine="ray", ray_address=cluster.address)
+            finally:
+                done.set()
+                killer.join()
+        assert killed, "no shard was seen running on the second node"
+        assert_same_map(local, far)
+        resubmitted.append(distributed.LAST_RUN.resubmitted)
+        if resubmitted[-1]:
+            break
+    if split_by == "tasks":
+        assert resubmitted[-1] > 0, f"no kill hit a process owning tasks in {len(resubmitted)} runs"
+    else:
+        assert resubmitted == [0]  # Ray's retries, not the driver's
 
 
 def test_a_cancelled_run_keeps_its_boxes_and_resumes_as_locally(cluster, fine_shards):
