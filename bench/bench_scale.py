@@ -23,8 +23,9 @@ first, which it runs itself, and a merge of them, and the driver takes the merge
 against the ideal (total work, the seed's CPU seconds included, / W), and the efficiency ideal /
 makespan: with every cost
 (each shard costing its CPU seconds, its box tests or its units of work at the run's mean),
-without the driver's, and with none (the tree alone). With ``--record``, the same for the tree
-recorded in this process (:func:`record`), with the same costs.
+without the driver's, and with none (the tree alone); and the bound the tree's critical path puts
+on any schedule of it, costs aside (:func:`critical_path`: ideal / the longest chain). With
+``--record``, the same for the tree recorded in this process (:func:`record`), with the same costs.
 
 Targets (issue 16): Ray with 2 workers within 15 % of the local engine; simulated efficiency
 >= 80 % at 64 workers at eps 0.05 and 0.02.
@@ -104,6 +105,16 @@ def idle_workers_cpu(seconds: float = 5.0) -> float:
     before = ray_cpu()
     time.sleep(seconds)
     return (ray_cpu().get("workers", 0.0) - before.get("workers", 0.0)) / seconds
+
+
+def critical_path(log: distributed.RunLog) -> float:
+    """CPU seconds of the seed and the longest chain of shards in the tree, each after its parent:
+    on any number of workers, no schedule of the tree ends sooner (its first budget sets it: a
+    chain of halving budgets lasts about twice the first)."""
+    longest: dict[tuple[int, ...], float] = {}
+    for s in sorted(log.shards, key=lambda s: len(s.path)):  # parents first
+        longest[s.path] = s.cpu_seconds + longest.get(s.path[:-1], 0.0)
+    return log.seed_cpu_seconds + max(longest.values(), default=0.0)
 
 
 def simulate(log: distributed.RunLog, workers: int, overhead: float = 0.0, by: str | None = None,
@@ -393,6 +404,7 @@ def run_eps(eps: float, a: argparse.Namespace) -> dict:
             "no_driver": simulate(log, w, **costs_at(w, False))["efficiency"],
             "no_driver_by_boxes": simulate(log, w, by="boxes", **costs_at(w, False))["efficiency"],
             "work_only": simulate(log, w)["efficiency"],
+            "bound": min(1.0, simulate(log, w)["ideal"] / critical_path(log)),
         } for w in a.simulate]
 
     # The same tree recorded in one process: its shards' CPU seconds without Ray's processes
@@ -454,14 +466,14 @@ def main(argv: list[str] | None = None) -> int:
         f"the driver: driver per task {r['driver_costs']['driver_task'] * 1e3:.2f}, worker per task run "
         f"{r['driver_costs']['overhead'] * 1e3:.2f}" for r in rows))
     print("\n| eps | tree | shards | simulated workers | makespan s | ideal s | efficiency | by box tests | by work "
-          "| without the driver's costs | by box tests | work only |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| without the driver's costs | by box tests | work only | critical-path bound |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         for s in r["simulated"]:
             print(f"| {r['eps']:g} | {s['tree']} | {s['shards']} | {s['workers']} | {s['makespan']:.2f} | {s['ideal']:.2f} "
                   f"| {s['efficiency']:.0%} "
                   f"| {s['by_boxes']:.0%} | {s['by_work']:.0%} | {s['no_driver']:.0%} | {s['no_driver_by_boxes']:.0%} "
-                  f"| {s['work_only']:.0%} |")
+                  f"| {s['work_only']:.0%} | {s['bound']:.0%} |")
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=2))
     return 0

@@ -430,6 +430,19 @@ def test_the_simulated_scale_up_runs_the_engine_s_policy(monkeypatch):
     assert simulate(tree, 1, driver_task=0.005, overhead=0.002)["makespan"] == pytest.approx(0.5 + 4 * 0.017)
 
 
+def test_the_critical_path_bounds_every_schedule_of_the_tree():
+    # bench/bench_scale.py's bound: the seed and the longest chain of shards, each after its parent.
+    from bench.bench_scale import critical_path, simulate
+
+    cpu = {(1, 0): 1.0, (1, 0, 0): 0.5, (1, 0, 1): 2.0, (1, 0, 1, 0): 0.25, (1, 1): 3.0}
+    log = distributed.RunLog(seed_cpu_seconds=0.1, groups=[(2, 0.0)], shards=[
+        distributed.ShardRecord(p, 1, boxes=10, cpu_seconds=c) for p, c in cpu.items()])
+    assert critical_path(log) == pytest.approx(0.1 + 1.0 + 2.0 + 0.25)
+    for workers in (1, 2, 8, 64):
+        assert simulate(log, workers)["makespan"] >= critical_path(log) - 1e-12
+    assert simulate(log, 64)["makespan"] == pytest.approx(critical_path(log))  # enough workers: the chain
+
+
 def test_a_split_tree_recorded_in_one_process_is_the_engine_s(monkeypatch):
     # bench/bench_scale.py's record: the seed and every shard as the engine runs them, one after
     # another here: the seed's box tests and the shards' add up to the local run's, each shard's
