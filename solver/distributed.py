@@ -308,10 +308,10 @@ class Notices:
     def post(self, run: str, witness: tuple[int, ...] | None = None) -> None:
         """Posts ``run`` as over, or (``witness``) its witness's path. Each post is one call to the
         control service; a post that fails is lost (the tasks go on)."""
-        from ray.experimental import internal_kv
-
         value = b"over" if witness is None else ",".join(map(str, witness)).encode()
         with contextlib.suppress(Exception):  # a notice decides nothing: see run_shard
+            from ray.experimental import internal_kv
+
             internal_kv._internal_kv_put(run, value, overwrite=True, namespace=NOTICES)
             self.runs[run] = None
             while len(self.runs) > self.KEEP:
